@@ -1,0 +1,226 @@
+"""Conditions: every parameter the paper leaves unstated, as one validated object.
+
+SPEC section 8. A ``Conditions`` value is passed to every trial, saved in every run's config
+and in every genome file, and replayed as saved. The defaults are the spec's.
+
+Each field is described once in ``CONDITION_TABLE`` (name, type, default, allowed range,
+unit, meaning); parsing of ``--set key=value``, validation and the docs read that table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+#: Default segment lengths per maze depth (home-J1, J1-J2, ..., last junction-goal centre).
+#: Depth 3 is SPEC section 1; depth 4 (16 goals, the paper's proposed extension) is this
+#: project's choice: the same H-tree with the lower levels halved every two levels, leaving
+#: at least 190 mm of wall between corridors.
+DEFAULT_SEGMENT_LENGTHS_MM = {
+    1: (450.0, 250.0),
+    2: (450.0, 600.0, 250.0),
+    3: (450.0, 600.0, 400.0, 250.0),
+    4: (450.0, 1200.0, 600.0, 400.0, 250.0),
+}
+
+
+class ConditionError(ValueError):
+    """A condition name or value that is not allowed."""
+
+
+@dataclass(frozen=True)
+class ConditionField:
+    name: str
+    kind: type
+    default: Any
+    lo: float
+    hi: float
+    unit: str
+    doc: str
+
+
+CONDITION_TABLE: tuple[ConditionField, ...] = (
+    ConditionField("dt_ms", float, 32.0, 1.0, 1000.0, "ms",
+                   "control step: one network Euler step and one motion update (Webots 4 default)"),
+    ConditionField("cmd_max", int, 10, 1, 1000, "units",
+                   "wheel command range is [-cmd_max, cmd_max] integer units"),
+    ConditionField("mm_s_per_unit", float, 8.0, 0.01, 1000.0, "mm/s",
+                   "wheel speed of one command unit (Khepera: 8 mm/s)"),
+    ConditionField("slip", float, 0.0, 0.0, 0.9, "fraction",
+                   "wheel slip: each wheel's speed times (1 + u), u uniform in [-slip, slip], "
+                   "per step (Webots DifferentialWheels default: 0.1)"),
+    ConditionField("sensor_noise", float, 0.05, 0.0, 1.0, "fraction",
+                   "IR reading times (1 + u), u uniform in [-sensor_noise, sensor_noise]"),
+    ConditionField("motor_noise_p", float, 0.2, 0.0, 1.0, "probability",
+                   "per wheel per step, the integer command changes by +-1 with this probability"),
+    ConditionField("sensor_range_mm", float, 50.0, 1.0, 1000.0, "mm",
+                   "IR reading falls linearly from 1 at 0 mm to 0 at this distance"),
+    ConditionField("corridor_width_mm", float, 160.0, 80.0, 1000.0, "mm",
+                   "width of every corridor of the maze"),
+    ConditionField("segment_lengths_mm", tuple, None, 1.0, 10000.0, "mm",
+                   "home-J1, J1-J2, ..., last junction-goal centre (depth + 1 numbers; "
+                   "default depends on depth)"),
+    ConditionField("depth", int, 3, 1, 4, "levels",
+                   "number of T-junctions on every path (3: 8 goals, 4: 16 goals)"),
+)
+_FIELDS = {f.name: f for f in CONDITION_TABLE}
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """The unstated parameters of one run (SPEC section 8), validated on construction."""
+
+    dt_ms: float = 32.0
+    cmd_max: int = 10
+    mm_s_per_unit: float = 8.0
+    slip: float = 0.0
+    sensor_noise: float = 0.05
+    motor_noise_p: float = 0.2
+    sensor_range_mm: float = 50.0
+    corridor_width_mm: float = 160.0
+    segment_lengths_mm: tuple | None = field(default=None)
+    depth: int = 3
+
+    def __post_init__(self) -> None:
+        for f in CONDITION_TABLE:
+            value = getattr(self, f.name)
+            if f.name == "segment_lengths_mm":
+                continue
+            value = _coerce(f, value)
+            object.__setattr__(self, f.name, value)
+        lengths = self.segment_lengths_mm
+        if lengths is None:
+            lengths = DEFAULT_SEGMENT_LENGTHS_MM[self.depth]
+        lengths = _coerce(_FIELDS["segment_lengths_mm"], lengths)
+        if len(lengths) != self.depth + 1:
+            raise ConditionError(
+                f"segment_lengths_mm has {len(lengths)} numbers but depth {self.depth} needs "
+                f"{self.depth + 1} (home-J1, one per junction level)")
+        object.__setattr__(self, "segment_lengths_mm", lengths)
+        half = self.corridor_width_mm / 2.0
+        if lengths[-1] + half <= 200.0 + 1.0:
+            raise ConditionError(
+                f"the goal arms ({lengths[-1]} mm + half a corridor) must reach beyond the "
+                "goal line 200 mm from the last junction")
+        for k, length in enumerate(lengths[1:], start=1):
+            if length < self.corridor_width_mm:
+                raise ConditionError(
+                    f"segment_lengths_mm[{k}] = {length} mm is shorter than a corridor width "
+                    f"({self.corridor_width_mm} mm): junctions would overlap")
+
+    # --- derived quantities -----------------------------------------------------------
+    @property
+    def dt_s(self) -> float:
+        return self.dt_ms / 1000.0
+
+    @property
+    def n_goals(self) -> int:
+        return 2 ** self.depth
+
+    # --- (de)serialisation ----------------------------------------------------------
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["segment_lengths_mm"] = list(self.segment_lengths_mm)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Conditions":
+        if not isinstance(d, dict):
+            raise ConditionError("conditions must be a JSON object of name: value")
+        unknown = sorted(set(d) - set(_FIELDS))
+        if unknown:
+            raise ConditionError(f"unknown condition {unknown[0]!r}; known: {', '.join(_FIELDS)}")
+        return cls(**d)
+
+    def with_overrides(self, assignments: list[str] | dict) -> "Conditions":
+        """A copy with ``["slip=0.1", "dt_ms=64"]`` (or a dict) applied."""
+        if isinstance(assignments, dict):
+            items = list(assignments.items())
+        else:
+            items = [parse_assignment(a) for a in assignments]
+        d = self.to_dict()
+        for name, value in items:
+            if name not in _FIELDS:
+                raise ConditionError(
+                    f"unknown condition {name!r}; known: {', '.join(_FIELDS)}")
+            d[name] = value
+        if any(n == "depth" for n, _ in items) and not any(
+                n == "segment_lengths_mm" for n, _ in items):
+            d["segment_lengths_mm"] = None  # the new depth's default lengths
+        return Conditions(**d)
+
+    def differences(self) -> dict:
+        """The conditions that differ from the defaults, name -> value."""
+        base = Conditions().to_dict()
+        return {k: v for k, v in self.to_dict().items() if base[k] != v}
+
+    def label(self) -> str:
+        diff = self.differences()
+        return "default" if not diff else ",".join(f"{k}={_fmt(v)}" for k, v in diff.items())
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, list):
+        return ":".join(_fmt(x) for x in v)
+    if isinstance(v, float) and v.is_integer():
+        return str(int(v))
+    return str(v)
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``"slip=0.1"`` -> ``("slip", "0.1")`` (the value is checked by ``Conditions``)."""
+    if "=" not in text:
+        raise ConditionError(f"expected NAME=VALUE, got {text!r}")
+    name, value = text.split("=", 1)
+    name = name.strip()
+    if name not in _FIELDS:
+        raise ConditionError(f"unknown condition {name!r}; known: {', '.join(_FIELDS)}")
+    return name, value.strip()
+
+
+def _coerce(f: ConditionField, value: Any) -> Any:
+    if f.kind is tuple:
+        if isinstance(value, str):
+            parts = [p for p in value.replace(":", ",").split(",") if p.strip()]
+        else:
+            try:
+                parts = list(value)
+            except TypeError:
+                raise ConditionError(f"{f.name} must be a list of numbers, got {value!r}") from None
+        out = tuple(_number(f, p, float) for p in parts)
+        for x in out:
+            _check_range(f, x)
+        return out
+    v = _number(f, value, f.kind)
+    _check_range(f, v)
+    return v
+
+
+def _number(f: ConditionField, value: Any, kind: type) -> Any:
+    if isinstance(value, bool):
+        raise ConditionError(f"{f.name} must be a number, got {value!r}")
+    try:
+        if isinstance(value, str):
+            value = float(value.strip())
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConditionError(f"{f.name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ConditionError(f"{f.name} must be finite, got {value!r}")
+    if kind is int:
+        if not v.is_integer():
+            raise ConditionError(f"{f.name} must be a whole number, got {value!r}")
+        return int(v)
+    return v
+
+
+def _check_range(f: ConditionField, v: float) -> None:
+    if not (f.lo <= v <= f.hi):
+        raise ConditionError(
+            f"{f.name} = {_fmt(v)} is out of range [{_fmt(f.lo)}, {_fmt(f.hi)}] {f.unit}")

@@ -1,0 +1,50 @@
+"""Fitness F = F_OA + F_goal (paper Eqs. 4-6, SPEC section 5).
+
+- F_OA: the per-step term Vbar (1 - sqrt(dV)) (1 - Smax), summed in the kernel over every step
+  of all 24 trials (the colliding step included), divided by 24 * 2000: crashing early does not
+  pay.
+- F_goal: per session with trial goals (g1, g2): g1 = g2 = g gives goal g 20; g1 != g2 gives g1
+  10 and g2 0; a single goal gives it 10. F_goal = sum over goals of the max over sessions.
+- Goals reached: the number of goals that scored 20 (the paper's performance measure).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .constants import GOAL_REWARD, MAX_STEPS
+
+
+def session_rewards(goals: np.ndarray, n_goals: int) -> np.ndarray:
+    """(P, M, 2) trial goals (<= 0: none) -> (P, M, n_goals) reward of each goal per session."""
+    goals = np.asarray(goals)
+    p, m, _ = goals.shape
+    g1, g2 = goals[..., 0], goals[..., 1]
+    r = np.zeros((p, m, n_goals + 1))
+    pi, mi = np.indices((p, m))
+    award1 = np.where(g1 > 0, np.where(g1 == g2, 2 * GOAL_REWARD, GOAL_REWARD), 0.0)
+    r[pi, mi, np.clip(g1, 0, None)] = award1
+    lone2 = (g2 > 0) & (g1 <= 0)
+    r2 = np.where(lone2, GOAL_REWARD, 0.0)
+    idx2 = np.where(lone2, g2, 0)
+    np.maximum.at(r, (pi, mi, idx2), r2)
+    return r[..., 1:]
+
+
+def goal_fitness(goals: np.ndarray, n_goals: int) -> tuple[np.ndarray, np.ndarray]:
+    """(P, M, 2) -> (F_goal (P,), goals reached (P,))."""
+    best = session_rewards(goals, n_goals).max(axis=1)
+    return best.sum(axis=1), (best >= 2 * GOAL_REWARD).sum(axis=1)
+
+
+def obstacle_fitness(fsum: np.ndarray, max_steps: int = MAX_STEPS) -> np.ndarray:
+    """(P, M, T) per-trial sums of f_t -> F_OA (P,) in [0, 1]."""
+    fsum = np.asarray(fsum)
+    n_trials = fsum.shape[1] * fsum.shape[2]
+    return fsum.reshape(fsum.shape[0], -1).sum(axis=1) / (n_trials * max_steps)
+
+
+def reached_goals(goals: np.ndarray, n_goals: int) -> list[list[int]]:
+    """Which goals each individual reached repeatedly (scored 20)."""
+    best = session_rewards(goals, n_goals).max(axis=1)
+    return [list(np.nonzero(row >= 2 * GOAL_REWARD)[0] + 1) for row in best]

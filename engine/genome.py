@@ -1,0 +1,175 @@
+"""The genome: one table, and encode / decode over it (paper section 2.1, SPEC section 4).
+
+Fields in order: tau (N), theta (N), w (the topology's allowed (i, j) pairs, row-major: the
+receiving neuron i outer), ws (5 x 8: receiving neuron outer, sensor inner), tn0 (12 x 2:
+session outer, TN1 then TN2). Each parameter is 5 bits, plain binary, most significant first,
+value = lo + (hi - lo) * k / 31. Bottleneck: 167 parameters = 835 bits; full: 163 = 815.
+
+``genome_table(kind)`` is the single description that encoding, decoding, genome-file
+validation, UI slider ranges and lesion groups read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .constants import (BITS_PER_PARAM, N_MOTOR_INPUT_NEURONS, N_SENSORS, N_SESSIONS, TAU_RANGE,
+                        THETA_RANGE, TN0_RANGE, WEIGHT_RANGE)
+from .network import NetworkParams, topology
+
+LEVELS = (1 << BITS_PER_PARAM) - 1  # 31
+
+
+@dataclass(frozen=True)
+class GenomeField:
+    name: str
+    shape: tuple[int, ...]
+    lo: float
+    hi: float
+    role: str  # what the field means
+    offset: int  # index of the field's first parameter
+
+    @property
+    def count(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def values(self) -> np.ndarray:
+        """The 32 values a parameter of this field can take."""
+        return self.lo + (self.hi - self.lo) * np.arange(LEVELS + 1) / LEVELS
+
+
+@dataclass(frozen=True)
+class GenomeTable:
+    kind: str
+    fields: tuple[GenomeField, ...]
+
+    @property
+    def n_params(self) -> int:
+        return sum(f.count for f in self.fields)
+
+    @property
+    def n_bits(self) -> int:
+        return self.n_params * BITS_PER_PARAM
+
+    def field(self, name: str) -> GenomeField:
+        for f in self.fields:
+            if f.name == name:
+                return f
+        raise KeyError(name)
+
+    @property
+    def lo(self) -> np.ndarray:
+        return np.concatenate([np.full(f.count, f.lo) for f in self.fields])
+
+    @property
+    def hi(self) -> np.ndarray:
+        return np.concatenate([np.full(f.count, f.hi) for f in self.fields])
+
+
+@lru_cache(maxsize=None)
+def genome_table(kind: str) -> GenomeTable:
+    top = topology(kind)
+    n = top.n_neurons
+    spec = [
+        ("tau", (n,), TAU_RANGE, "time constant of each neuron, in control steps"),
+        ("theta", (n,), THETA_RANGE, "bias of each neuron"),
+        ("w", (len(top.allowed),), WEIGHT_RANGE, "synaptic weight w_ij of each allowed pair"),
+        ("ws", (N_MOTOR_INPUT_NEURONS, N_SENSORS), WEIGHT_RANGE,
+         "weight of IR sensor k into neuron i (neurons 0-4)"),
+        ("tn0", (N_SESSIONS, 2), TN0_RANGE, "initial gamma of TN1, TN2 for each session"),
+    ]
+    fields, offset = [], 0
+    for name, shape, (lo, hi), role in spec:
+        f = GenomeField(name, shape, lo, hi, role, offset)
+        fields.append(f)
+        offset += f.count
+    return GenomeTable(kind, tuple(fields))
+
+
+def n_bits(kind: str) -> int:
+    return genome_table(kind).n_bits
+
+
+_WEIGHTS = (1 << np.arange(BITS_PER_PARAM - 1, -1, -1)).astype(np.int64)  # MSB first
+
+
+def bits_to_levels(bits: np.ndarray) -> np.ndarray:
+    """(..., n_bits) 0/1 -> (..., n_params) integer levels 0..31."""
+    bits = np.asarray(bits)
+    return (bits.reshape(*bits.shape[:-1], -1, BITS_PER_PARAM).astype(np.int64) * _WEIGHTS).sum(-1)
+
+
+def levels_to_bits(levels: np.ndarray) -> np.ndarray:
+    levels = np.asarray(levels, dtype=np.int64)
+    b = (levels[..., None] >> np.arange(BITS_PER_PARAM - 1, -1, -1)) & 1
+    return b.reshape(*levels.shape[:-1], -1).astype(np.uint8)
+
+
+def decode_flat(kind: str, bits: np.ndarray) -> np.ndarray:
+    """(..., n_bits) -> (..., n_params) parameter values in table order."""
+    t = genome_table(kind)
+    bits = np.asarray(bits)
+    if bits.shape[-1] != t.n_bits:
+        raise ValueError(f"a {kind} genome has {t.n_bits} bits, got {bits.shape[-1]}")
+    k = bits_to_levels(bits)
+    return t.lo + (t.hi - t.lo) * k / LEVELS
+
+
+def decode_population(kind: str, bits: np.ndarray) -> dict[str, np.ndarray]:
+    """(P, n_bits) -> dict of tau (P,N), theta (P,N), w (P,N,N), ws (P,5,8), tn0 (P,12,2)."""
+    t = genome_table(kind)
+    top = topology(kind)
+    bits = np.atleast_2d(bits)
+    vals = decode_flat(kind, bits)
+    p = vals.shape[0]
+    out = {}
+    for f in t.fields:
+        v = vals[:, f.offset:f.offset + f.count]
+        out[f.name] = v.reshape(p, *f.shape)
+    n = top.n_neurons
+    w = np.zeros((p, n, n))
+    ii, jj = np.array(top.allowed).T
+    w[:, ii, jj] = out["w"]
+    out["w"] = w
+    return out
+
+
+def decode(kind: str, bits: np.ndarray) -> NetworkParams:
+    d = decode_population(kind, np.asarray(bits)[None, :])
+    return NetworkParams(kind, d["tau"][0], d["theta"][0], d["w"][0], d["ws"][0], d["tn0"][0])
+
+
+def encode(params: NetworkParams) -> np.ndarray:
+    """Parameters -> bits, each value rounded to its nearest grid level (clipped to range)."""
+    t = genome_table(params.kind)
+    top = params.topology
+    ii, jj = np.array(top.allowed).T
+    flat = np.concatenate([params.tau, params.theta, params.w[ii, jj], params.ws.ravel(),
+                           params.tn0.ravel()])
+    if flat.size != t.n_params:
+        raise ValueError(f"expected {t.n_params} parameters, got {flat.size}")
+    k = np.clip(np.rint((flat - t.lo) / (t.hi - t.lo) * LEVELS), 0, LEVELS).astype(np.int64)
+    return levels_to_bits(k)
+
+
+def bits_from_string(text: str, kind: str) -> np.ndarray:
+    text = "".join(text.split())
+    bad = set(text) - {"0", "1"}
+    if bad:
+        raise ValueError(f"a bit string holds only 0 and 1, found {''.join(sorted(bad))[:10]!r}")
+    expected = n_bits(kind)
+    if len(text) != expected:
+        raise ValueError(f"a {kind} genome has {expected} bits, got {len(text)}")
+    return (np.frombuffer(text.encode(), dtype=np.uint8) - ord("0")).astype(np.uint8)
+
+
+def bits_to_string(bits: np.ndarray) -> str:
+    return "".join("1" if b else "0" for b in np.asarray(bits).ravel())
+
+
+def random_population(kind: str, size: int, rng: np.random.Generator) -> np.ndarray:
+    return rng.integers(0, 2, size=(size, n_bits(kind)), dtype=np.uint8)

@@ -1,0 +1,420 @@
+"""The numba kernels: sensing, the network step, motion, collision, whole trials and batches.
+
+All kernels live in this one module because numba's cache is keyed on the caller's file: a
+helper edited in another file could leave a stale compiled caller behind. They are free
+functions over flat float64 / int64 arrays; the caller allocates every output. The thin,
+checked layer around them is ``engine.trial``.
+
+One control step (SPEC section 2), in this order:
+
+1. read the 8 IR sensors: one ray each from its pose; d = distance to the first wall along the
+   ray (only the walls the culling grid lists for the robot's cell are tested);
+   value = max(0, 1 - d / range); with sensor noise value * (1 + u), u ~ U[-n, n], clipped to
+   [0, 1];
+2. one forward-Euler network step with those inputs (``network_step``);
+3. wheel commands from the updated motor activities, cmd = rint((2A - 1) * cmd_max) rounding
+   half to even; with motor noise each wheel's command moves by +-1 with probability p;
+   clipped to [-cmd_max, cmd_max];
+4. move: differential drive integrated as an exact arc over dt (a line when the wheels are
+   equal), wheel speed = cmd * mm_s_per_unit * (1 + u), u ~ U[-slip, slip] when slip > 0;
+5. collision (body disc closer than its radius to a wall) ends the trial; so does a goal;
+6. junction exits (turns) and the first-turn checkpoints P1 / P2 are recorded.
+
+Random numbers come from splitmix64 on a one-element uint64 state (``rng``), seeded per trial
+by the caller; draws happen in the order above (8 sensor draws; per wheel one draw, and a
+second for the sign when the command changes; 2 slip draws), so a trial depends on its seed
+only, never on the thread that runs it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from ._jit import njit, njit_parallel
+
+# conditions vector (engine.trial.condition_vector)
+C_DT_S, C_CMD_MAX, C_MM_S_PER_UNIT, C_SLIP, C_SENSOR_NOISE, C_MOTOR_NOISE_P, C_RANGE_MM, \
+    C_HALF_WIDTH_MM, C_AXLE_MM, C_RADIUS_MM = range(10)
+N_COND = 10
+# flags vector
+F_SENSOR_NOISE, F_MOTOR_NOISE, F_STOP_AT_CHECKPOINT = range(3)
+N_FLAGS = 3
+# float state of a trial
+S_X, S_Y, S_H, S_COS, S_SIN, S_FSUM = range(6)
+N_FSTATE = 6
+# int state of a trial
+I_STEP, I_OUTCOME, I_PFIRST, I_JUNCTION, I_NEXITS, I_LAST_CMD_L, I_LAST_CMD_R = range(7)
+N_ISTATE = 7
+# outcomes (I_OUTCOME): a goal number 1.., or one of these
+OUT_RUNNING = -9
+OUT_TIMEOUT = 0
+OUT_COLLISION = -1
+OUT_CHECKPOINT = -2  # stopped at P1 / P2 (BN clamp map trials)
+MAX_EXITS = 64  # junction exits kept per trial (junction, side 0 = L / 1 = R, step)
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_INV53 = 1.0 / 9007199254740992.0
+
+
+@njit
+def splitmix64(z):
+    """The splitmix64 finaliser of a uint64."""
+    z = (z ^ (z >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@njit
+def rng_uniform(rng):
+    """Next uniform double in [0, 1) from the splitmix64 stream in ``rng[0]``."""
+    s = rng[0] + _GOLDEN
+    rng[0] = s
+    return float(splitmix64(s) >> _S11) * _INV53
+
+
+@njit
+def round_half_even(v):
+    r = math.floor(v)
+    d = v - r
+    if d > 0.5 or (d == 0.5 and (r - 2.0 * math.floor(0.5 * r)) != 0.0):
+        r += 1.0
+    return r
+
+
+@njit
+def sigmoid(x):
+    return 1.0 / (1.0 + math.exp(-x))
+
+
+# --- geometry --------------------------------------------------------------------------------
+
+@njit
+def cell_range(x, y, grid, cell_start):
+    """(lo, hi, use_list): the culling-grid entries for position (x, y), or all walls."""
+    ci = int(math.floor((x - grid[0]) / grid[2]))
+    cj = int(math.floor((y - grid[1]) / grid[2]))
+    nx = int(grid[3])
+    ny = int(grid[4])
+    if ci < 0 or cj < 0 or ci >= nx or cj >= ny:
+        return 0, 0, False
+    c = ci * ny + cj
+    return cell_start[c], cell_start[c + 1], True
+
+
+@njit
+def ray_distance(ox, oy, dx, dy, max_d, walls, cell_walls, lo, hi, use_list):
+    """Distance along the unit ray (dx, dy) from (ox, oy) to the first wall, at most max_d."""
+    best = max_d
+    n = hi - lo if use_list else walls.shape[0]
+    for q in range(n):
+        w = cell_walls[lo + q] if use_list else q
+        x0 = walls[w, 0]
+        y0 = walls[w, 1]
+        x1 = walls[w, 2]
+        y1 = walls[w, 3]
+        if x0 == x1:  # vertical wall
+            if dx != 0.0:
+                t = (x0 - ox) / dx
+                if t >= 0.0 and t < best:
+                    yy = oy + t * dy
+                    if yy >= y0 and yy <= y1:
+                        best = t
+        else:  # horizontal wall
+            if dy != 0.0:
+                t = (y0 - oy) / dy
+                if t >= 0.0 and t < best:
+                    xx = ox + t * dx
+                    if xx >= x0 and xx <= x1:
+                        best = t
+    return best
+
+
+@njit
+def sense(x, y, c, s, sensors, range_mm, walls, grid, cell_start, cell_walls, out):
+    """Noise-free IR readings of a robot at (x, y) with heading cos c, sin s into ``out``."""
+    lo, hi, use_list = cell_range(x, y, grid, cell_start)
+    for k in range(sensors.shape[0]):
+        fwd = sensors[k, 0]
+        left = sensors[k, 1]
+        ca = sensors[k, 2]
+        sa = sensors[k, 3]
+        ox = x + c * fwd - s * left
+        oy = y + s * fwd + c * left
+        dx = c * ca - s * sa
+        dy = s * ca + c * sa
+        d = ray_distance(ox, oy, dx, dy, range_mm, walls, cell_walls, lo, hi, use_list)
+        out[k] = 1.0 - d / range_mm
+
+
+@njit
+def collides(x, y, radius, walls, grid, cell_start, cell_walls):
+    """True when the body disc at (x, y) is closer than ``radius`` to a wall."""
+    lo, hi, use_list = cell_range(x, y, grid, cell_start)
+    r2 = radius * radius
+    n = hi - lo if use_list else walls.shape[0]
+    for q in range(n):
+        w = cell_walls[lo + q] if use_list else q
+        px = min(max(x, walls[w, 0]), walls[w, 2])
+        py = min(max(y, walls[w, 1]), walls[w, 3])
+        if (x - px) * (x - px) + (y - py) * (y - py) < r2:
+            return True
+    return False
+
+
+@njit
+def in_rect(x, y, r):
+    return x >= r[0] and x <= r[1] and y >= r[2] and y <= r[3]
+
+
+# --- network ---------------------------------------------------------------------------------
+
+@njit
+def network_step(gamma, act, tau_inv, theta, w, ws, inputs, clamp_mask, clamp_val):
+    """One forward-Euler step of Eq. 1, in place.
+
+    On entry ``act`` holds A = sigma(gamma - theta) of the current state; on exit ``gamma`` is
+    the next state and ``act`` its activities. Neurons with ``clamp_mask`` set are held at
+    ``clamp_val``. Sensor weights ``ws`` feed the first ``ws.shape[0]`` neurons.
+    """
+    n = gamma.shape[0]
+    n_in = ws.shape[0]
+    for i in range(n):
+        acc = -gamma[i]
+        for j in range(n):
+            acc += w[i, j] * act[j]
+        if i < n_in:
+            for k in range(ws.shape[1]):
+                acc += ws[i, k] * inputs[k]
+        gamma[i] = gamma[i] + acc * tau_inv[i]
+    for i in range(n):
+        if clamp_mask[i]:
+            gamma[i] = clamp_val[i]
+        act[i] = sigmoid(gamma[i] - theta[i])
+
+
+@njit
+def wheel_command(a, cmd_max):
+    """Integer wheel command from a motor activity in (0, 1)."""
+    return round_half_even((2.0 * a - 1.0) * cmd_max)
+
+
+@njit
+def motor_noise(cmd, p, cmd_max, rng):
+    if rng_uniform(rng) < p:
+        cmd += 1.0 if rng_uniform(rng) < 0.5 else -1.0
+    return min(max(cmd, -cmd_max), cmd_max)
+
+
+# --- one step of the robot -------------------------------------------------------------------
+
+@njit
+def robot_step(cmd_l, cmd_r, fs, ist, rng, walls, grid, cell_start, cell_walls, junctions,
+               goals, checkpoints, cond, flags, exits):
+    """Move by one control step with integer commands; then collision, goal, turns, P1 / P2.
+
+    Updates the trial state ``fs`` / ``ist`` and returns the outcome (OUT_RUNNING if the
+    trial goes on). Does not count the step: the caller does.
+    """
+    vl = cmd_l * cond[C_MM_S_PER_UNIT]
+    vr = cmd_r * cond[C_MM_S_PER_UNIT]
+    slip = cond[C_SLIP]
+    if slip > 0.0:
+        vl *= 1.0 + slip * (2.0 * rng_uniform(rng) - 1.0)
+        vr *= 1.0 + slip * (2.0 * rng_uniform(rng) - 1.0)
+    dt = cond[C_DT_S]
+    v = 0.5 * (vl + vr)
+    om = (vr - vl) / cond[C_AXLE_MM]
+    x = fs[S_X]
+    y = fs[S_Y]
+    if om == 0.0:
+        x += v * dt * fs[S_COS]
+        y += v * dt * fs[S_SIN]
+    else:
+        h1 = fs[S_H] + om * dt
+        c1 = math.cos(h1)
+        s1 = math.sin(h1)
+        rad = v / om
+        x += rad * (s1 - fs[S_SIN])
+        y -= rad * (c1 - fs[S_COS])
+        fs[S_H] = h1
+        fs[S_COS] = c1
+        fs[S_SIN] = s1
+    fs[S_X] = x
+    fs[S_Y] = y
+    ist[I_LAST_CMD_L] = int(cmd_l)
+    ist[I_LAST_CMD_R] = int(cmd_r)
+    step = ist[I_STEP]
+
+    if collides(x, y, cond[C_RADIUS_MM], walls, grid, cell_start, cell_walls):
+        ist[I_OUTCOME] = OUT_COLLISION
+        return OUT_COLLISION
+    for g in range(goals.shape[0]):
+        if in_rect(x, y, goals[g]):
+            ist[I_OUTCOME] = g + 1
+            return g + 1
+
+    half = cond[C_HALF_WIDTH_MM]
+    cur = ist[I_JUNCTION]
+    if cur >= 0:
+        dx = x - junctions[cur, 0]
+        dy = y - junctions[cur, 1]
+        along = dx * junctions[cur, 2] + dy * junctions[cur, 3]
+        lat = dx * junctions[cur, 4] + dy * junctions[cur, 5]
+        if abs(along) > half or abs(lat) > half:
+            if abs(lat) > half and abs(lat) >= abs(along):
+                n = ist[I_NEXITS]
+                if n < exits.shape[0]:
+                    exits[n, 0] = cur
+                    exits[n, 1] = 0 if lat > 0.0 else 1
+                    exits[n, 2] = step
+                    ist[I_NEXITS] = n + 1
+            ist[I_JUNCTION] = -1
+            cur = -1
+    if cur < 0:
+        for j in range(junctions.shape[0]):
+            if abs(x - junctions[j, 0]) <= half and abs(y - junctions[j, 1]) <= half:
+                ist[I_JUNCTION] = j
+                break
+    if ist[I_PFIRST] == 0:
+        if in_rect(x, y, checkpoints[0]):
+            ist[I_PFIRST] = 1
+        elif in_rect(x, y, checkpoints[1]):
+            ist[I_PFIRST] = 2
+        if ist[I_PFIRST] != 0 and flags[F_STOP_AT_CHECKPOINT]:
+            ist[I_OUTCOME] = OUT_CHECKPOINT
+            return OUT_CHECKPOINT
+    return OUT_RUNNING
+
+
+@njit
+def trial_init(gamma0, theta, clamp_mask, clamp_val, home, seed, gamma, act, fs, ist, rng):
+    """Start a trial at the home pose with initial network state ``gamma0``."""
+    for i in range(gamma.shape[0]):
+        gamma[i] = clamp_val[i] if clamp_mask[i] else gamma0[i]
+        act[i] = sigmoid(gamma[i] - theta[i])
+    fs[S_X] = home[0]
+    fs[S_Y] = home[1]
+    fs[S_H] = home[2]
+    fs[S_COS] = math.cos(home[2])
+    fs[S_SIN] = math.sin(home[2])
+    fs[S_FSUM] = 0.0
+    ist[I_STEP] = 0
+    ist[I_OUTCOME] = OUT_RUNNING
+    ist[I_PFIRST] = 0
+    ist[I_JUNCTION] = -1
+    ist[I_NEXITS] = 0
+    ist[I_LAST_CMD_L] = 0
+    ist[I_LAST_CMD_R] = 0
+    rng[0] = seed
+
+
+@njit
+def trial_advance(tau_inv, theta, w, ws, clamp_mask, clamp_val, sensors, walls, grid,
+                  cell_start, cell_walls, junctions, goals, checkpoints, cond, flags,
+                  max_steps, n_steps, gamma, act, inputs, fs, ist, rng, exits,
+                  tr_gamma, tr_act, tr_inputs, tr_cmd, tr_pose):
+    """Run up to ``n_steps`` network-driven steps of a trial (fewer if it ends).
+
+    ``tr_*`` arrays of length 0 record nothing; of length >= max_steps they record, at index
+    ``step``, the state after that step: gamma and A of every neuron, the inputs, the
+    (noisy) wheel commands and the pose (x, y, heading). Returns the outcome.
+    """
+    record = tr_gamma.shape[0] > 0
+    cmd_max = cond[C_CMD_MAX]
+    n_sens = inputs.shape[0]
+    for _ in range(n_steps):
+        if ist[I_OUTCOME] != OUT_RUNNING:
+            break
+        if ist[I_STEP] >= max_steps:
+            ist[I_OUTCOME] = OUT_TIMEOUT
+            break
+        sense(fs[S_X], fs[S_Y], fs[S_COS], fs[S_SIN], sensors, cond[C_RANGE_MM], walls, grid,
+              cell_start, cell_walls, inputs)
+        smax = 0.0
+        if flags[F_SENSOR_NOISE]:
+            amp = cond[C_SENSOR_NOISE]
+            for k in range(n_sens):
+                v = inputs[k] * (1.0 + amp * (2.0 * rng_uniform(rng) - 1.0))
+                inputs[k] = min(max(v, 0.0), 1.0)
+        for k in range(n_sens):
+            if inputs[k] > smax:
+                smax = inputs[k]
+        network_step(gamma, act, tau_inv, theta, w, ws, inputs, clamp_mask, clamp_val)
+        cl = wheel_command(act[0], cmd_max)
+        cr = wheel_command(act[1], cmd_max)
+        if flags[F_MOTOR_NOISE]:
+            p = cond[C_MOTOR_NOISE_P]
+            cl = motor_noise(cl, p, cmd_max, rng)
+            cr = motor_noise(cr, p, cmd_max, rng)
+        # Floreano-Mondada obstacle-avoidance term of this step (Eq. 5, SPEC section 5)
+        vbar = (abs(cl) + abs(cr)) / (2.0 * cmd_max)
+        dv = abs(cl - cr) / (2.0 * cmd_max)
+        fs[S_FSUM] += vbar * (1.0 - math.sqrt(dv)) * (1.0 - smax)
+        step = ist[I_STEP]
+        robot_step(cl, cr, fs, ist, rng, walls, grid, cell_start, cell_walls, junctions, goals,
+                   checkpoints, cond, flags, exits)
+        ist[I_STEP] = step + 1
+        if record:
+            for i in range(gamma.shape[0]):
+                tr_gamma[step, i] = gamma[i]
+                tr_act[step, i] = act[i]
+            for k in range(n_sens):
+                tr_inputs[step, k] = inputs[k]
+            tr_cmd[step, 0] = cl
+            tr_cmd[step, 1] = cr
+            tr_pose[step, 0] = fs[S_X]
+            tr_pose[step, 1] = fs[S_Y]
+            tr_pose[step, 2] = fs[S_H]
+        if ist[I_OUTCOME] == OUT_RUNNING and ist[I_STEP] >= max_steps:
+            ist[I_OUTCOME] = OUT_TIMEOUT
+    return ist[I_OUTCOME]
+
+
+@njit_parallel
+def run_batch(tau_inv, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val, seeds, sensors,
+              walls, grid, cell_start, cell_walls, junctions, goals, checkpoints, home, cond,
+              flags, max_steps, out_outcome, out_steps, out_pfirst, out_fsum, out_nexits, out_exits):
+    """Run K independent trials in parallel, trial k with genome ``genome_of[k]``.
+
+    tau_inv, theta: (G, N); w: (G, N, N); ws: (G, 5, 8); gamma0, clamp_val: (K, N);
+    clamp_mask: (N,); seeds: (K,) uint64. Outputs are per trial; out_exits is (K, E, 3).
+    """
+    n_trials = genome_of.shape[0]
+    n = gamma0.shape[1]
+    n_sens = sensors.shape[0]
+    for k in prange(n_trials):
+        g = genome_of[k]
+        gamma = np.empty(n)
+        act = np.empty(n)
+        inputs = np.empty(n_sens)
+        fs = np.empty(N_FSTATE)
+        ist = np.empty(N_ISTATE, dtype=np.int64)
+        rng = np.empty(1, dtype=np.uint64)
+        exits = np.zeros((out_exits.shape[1], 3), dtype=np.int64)
+        no_trace = np.empty((0, n))
+        no_trace_in = np.empty((0, n_sens))
+        no_trace_2 = np.empty((0, 2))
+        no_trace_3 = np.empty((0, 3))
+        trial_init(gamma0[k], theta[g], clamp_mask, clamp_val[k], home, seeds[k], gamma,
+                   act, fs, ist, rng)
+        trial_advance(tau_inv[g], theta[g], w[g], ws[g], clamp_mask, clamp_val[k], sensors,
+                      walls, grid, cell_start, cell_walls, junctions, goals, checkpoints, cond,
+                      flags, max_steps, max_steps + 1, gamma, act, inputs, fs, ist, rng, exits,
+                      no_trace, no_trace, no_trace_in, no_trace_2, no_trace_3)
+        out_outcome[k] = ist[I_OUTCOME]
+        out_steps[k] = ist[I_STEP]
+        out_pfirst[k] = ist[I_PFIRST]
+        out_fsum[k] = fs[S_FSUM]
+        out_nexits[k] = ist[I_NEXITS]
+        for e in range(out_exits.shape[1]):
+            for q in range(3):
+                out_exits[k, e, q] = exits[e, q]

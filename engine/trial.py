@@ -1,0 +1,403 @@
+"""Trials: the checked Python layer around the kernels.
+
+``run_trial`` runs one trial (optionally recording a full trace); ``run_trials`` runs many
+independent trials in parallel over numba threads; ``LiveTrial`` advances one trial a few steps
+at a time so that clamps and lesions can change between steps (the lab's live cuts).
+
+Options that every entry point shares: sensor and motor noise on/off, a seed, the TN initial
+states (a session 1-12 of the genome, or any pair), BN clamp values, lesions (cut upper level,
+cut lower level, or any weight mask) and the maze/robot ``Conditions``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numba
+import numpy as np
+
+from . import kernels as K
+from .conditions import Conditions
+from .constants import AXLE_MM, BODY_RADIUS_MM, MAX_STEPS, N_SESSIONS, sensor_table
+from .maze import build_maze, maze_arrays
+from .network import NetworkParams, Topology, topology
+
+
+class LesionError(ValueError):
+    """A clamp or lesion that the network's topology does not define."""
+
+
+OUTCOME_NAMES = {K.OUT_TIMEOUT: "timeout", K.OUT_COLLISION: "collision",
+                 K.OUT_CHECKPOINT: "checkpoint"}
+
+
+def condition_vector(cond: Conditions) -> np.ndarray:
+    v = np.empty(K.N_COND)
+    v[K.C_DT_S] = cond.dt_s
+    v[K.C_CMD_MAX] = cond.cmd_max
+    v[K.C_MM_S_PER_UNIT] = cond.mm_s_per_unit
+    v[K.C_SLIP] = cond.slip
+    v[K.C_SENSOR_NOISE] = cond.sensor_noise
+    v[K.C_MOTOR_NOISE_P] = cond.motor_noise_p
+    v[K.C_RANGE_MM] = cond.sensor_range_mm
+    v[K.C_HALF_WIDTH_MM] = cond.corridor_width_mm / 2.0
+    v[K.C_AXLE_MM] = AXLE_MM
+    v[K.C_RADIUS_MM] = BODY_RADIUS_MM
+    return v
+
+
+def flag_vector(sensor_noise: bool, motor_noise: bool, stop_at_checkpoint: bool = False):
+    f = np.zeros(K.N_FLAGS, dtype=np.int64)
+    f[K.F_SENSOR_NOISE] = bool(sensor_noise)
+    f[K.F_MOTOR_NOISE] = bool(motor_noise)
+    f[K.F_STOP_AT_CHECKPOINT] = bool(stop_at_checkpoint)
+    return f
+
+
+SENSORS = sensor_table()
+SENSORS.setflags(write=False)
+
+
+@lru_cache(maxsize=32)
+def kernel_maze(cond: Conditions) -> tuple:
+    """The maze arrays in the order the kernels take them (walls ... checkpoints)."""
+    m = maze_arrays(cond)
+    return (m.walls, m.grid, m.cell_start, m.cell_walls, m.junctions, m.goals, m.checkpoints)
+
+
+# --- lesions and clamps ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Lesion:
+    """Which weights are cut. ``cut_upper`` / ``cut_lower`` need a network with levels."""
+
+    cut_upper: bool = False
+    cut_lower: bool = False
+    neurons: tuple[int, ...] = ()  # every weight into and out of these neurons is zeroed
+    connections: tuple[tuple[int, int], ...] = ()  # (i, j): w_ij zeroed
+
+    @property
+    def any(self) -> bool:
+        return self.cut_upper or self.cut_lower or bool(self.neurons) or bool(self.connections)
+
+
+def lesion_masks(top: Topology, lesion: Lesion) -> tuple[np.ndarray, np.ndarray]:
+    """(N, N) weight and (5, 8) sensor-weight multipliers (1 kept, 0 cut) for ``lesion``."""
+    n = top.n_neurons
+    wm = np.ones((n, n))
+    sm = np.ones((5, 8))
+    if (lesion.cut_upper or lesion.cut_lower) and not top.has_levels:
+        raise LesionError(
+            f"the {top.kind} network has no levels: 'cut upper' and 'cut lower' are defined "
+            "only for the bottleneck network")
+    bn = list(top.bottleneck)
+    if lesion.cut_lower:
+        lower = list(top.lower)
+        wm[np.ix_(bn, lower)] = 0.0
+        wm[np.ix_(lower, bn)] = 0.0
+    if lesion.cut_upper:
+        upper = list(top.upper)
+        wm[np.ix_(bn, upper)] = 0.0
+        wm[np.ix_(upper, bn)] = 0.0
+    for i in lesion.neurons:
+        if not 0 <= i < n:
+            raise LesionError(f"neuron {i} does not exist (the {top.kind} network has {n})")
+        wm[i, :] = 0.0
+        wm[:, i] = 0.0
+        if i < 5:
+            sm[i, :] = 0.0
+    for i, j in lesion.connections:
+        if not (0 <= i < n and 0 <= j < n):
+            raise LesionError(f"connection ({i}, {j}) does not exist in the {top.kind} network")
+        wm[i, j] = 0.0
+    return wm, sm
+
+
+def clamp_arrays(top: Topology, bn_clamp) -> tuple[np.ndarray, np.ndarray]:
+    n = top.n_neurons
+    mask = np.zeros(n, dtype=np.bool_)
+    val = np.zeros(n)
+    if bn_clamp is not None:
+        if not top.has_levels:
+            raise LesionError(f"the {top.kind} network has no bottleneck neurons to clamp")
+        b = np.asarray(bn_clamp, dtype=np.float64)
+        if b.shape != (2,) or not np.all(np.isfinite(b)):
+            raise LesionError("a BN clamp is two finite numbers (gamma of BN1, BN2)")
+        for i, v in zip(top.bottleneck, b):
+            mask[i] = True
+            val[i] = v
+    return mask, val
+
+
+def initial_gamma(params: NetworkParams, session: int | None = None, tn0=None) -> np.ndarray:
+    """gamma(0): zero except the two TNs (a session's evolved pair, or ``tn0``)."""
+    top = params.topology
+    g = np.zeros(top.n_neurons)
+    if tn0 is not None:
+        pair = np.asarray(tn0, dtype=np.float64)
+        if pair.shape != (2,) or not np.all(np.isfinite(pair)):
+            raise ValueError("TN initial states are two finite numbers")
+    else:
+        s = 1 if session is None else int(session)
+        if not 1 <= s <= params.tn0.shape[0]:
+            raise ValueError(f"session must be 1-{params.tn0.shape[0]}, got {session}")
+        pair = params.tn0[s - 1]
+    g[list(top.task)] = pair
+    return g
+
+
+# --- results ---------------------------------------------------------------------------------
+
+@dataclass
+class Trace:
+    """Per-step record of one trial (SPEC section 7, paper Fig. 3)."""
+
+    gamma: np.ndarray  # (T, N)
+    act: np.ndarray  # (T, N)
+    inputs: np.ndarray  # (T, 8)
+    commands: np.ndarray  # (T, 2) noisy integer wheel commands
+    pose: np.ndarray  # (T, 3) x, y, heading after each step
+    events: list[dict] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"gamma": self.gamma.tolist(), "act": self.act.tolist(),
+                "inputs": self.inputs.tolist(), "commands": self.commands.tolist(),
+                "pose": self.pose.tolist(), "events": self.events}
+
+
+@dataclass
+class TrialResult:
+    outcome: int  # goal number 1.., 0 timeout, -1 collision, -2 stopped at P1/P2
+    steps: int
+    p_first: str  # "L" (P1), "R" (P2) or "" (neither reached)
+    exits: list[tuple[int, str, int]]  # (junction index, "L"/"R", step)
+    f_oa_sum: float  # sum of f_t over the trial's steps
+    sequence: str  # a goal's canonical turns; otherwise the raw exits ("LRL..")
+    trace: Trace | None = None
+
+    @property
+    def goal(self) -> int:
+        return self.outcome if self.outcome > 0 else 0
+
+    @property
+    def outcome_name(self) -> str:
+        return f"goal {self.outcome}" if self.outcome > 0 else OUTCOME_NAMES[self.outcome]
+
+    def to_dict(self, with_trace: bool = True) -> dict:
+        d = {"outcome": self.outcome, "outcome_name": self.outcome_name, "goal": self.goal,
+             "steps": self.steps, "p_first": self.p_first, "sequence": self.sequence,
+             "exits": [list(e) for e in self.exits], "f_oa_sum": self.f_oa_sum}
+        if with_trace and self.trace is not None:
+            d["trace"] = self.trace.to_dict()
+        return d
+
+
+def sequence_of(cond: Conditions, outcome: int, exits) -> str:
+    maze = build_maze(cond)
+    if outcome > 0:
+        return maze.goals[outcome - 1].sequence
+    return "".join(side for _, side, _ in exits)
+
+
+def _events(cond: Conditions, outcome: int, steps: int, p_first: str, exits, p_step) -> list:
+    ev = [{"step": s, "kind": "turn", "junction": j, "side": side} for j, side, s in exits]
+    if p_first:
+        ev.append({"step": p_step, "kind": "P1" if p_first == "L" else "P2"})
+    if outcome > 0:
+        ev.append({"step": steps - 1, "kind": "goal", "goal": outcome})
+    elif outcome == K.OUT_COLLISION:
+        ev.append({"step": steps - 1, "kind": "collision"})
+    elif outcome == K.OUT_TIMEOUT:
+        ev.append({"step": steps - 1, "kind": "timeout"})
+    return sorted(ev, key=lambda e: e["step"])
+
+
+def _check_max_steps(max_steps: int) -> int:
+    max_steps = int(max_steps)
+    if not 1 <= max_steps <= 1_000_000:
+        raise ValueError(f"max_steps must be 1-1000000, got {max_steps}")
+    return max_steps
+
+
+# --- one trial ---------------------------------------------------------------------------------
+
+class LiveTrial:
+    """One trial advanced a few steps at a time; clamps and lesions may change between calls.
+
+    The lab uses this to cut a level mid-corridor: a change takes effect at the next step.
+    """
+
+    def __init__(self, params: NetworkParams, conditions: Conditions | None = None, *,
+                 session: int | None = None, tn0=None, sensor_noise: bool = False,
+                 motor_noise: bool = False, seed: int = 0, bn_clamp=None,
+                 lesion: Lesion = Lesion(), stop_at_checkpoint: bool = False,
+                 max_steps: int = MAX_STEPS, record: bool = True):
+        self.params = params
+        self.cond = conditions or Conditions()
+        self.top = params.topology
+        self.max_steps = _check_max_steps(max_steps)
+        self.flags = flag_vector(sensor_noise, motor_noise, stop_at_checkpoint)
+        self._condv = condition_vector(self.cond)
+        self._maze = kernel_maze(self.cond)
+        self._tau_inv = 1.0 / params.tau
+        self.set_lesion(lesion)
+        self.set_clamp(bn_clamp)
+        n = self.top.n_neurons
+        self.gamma0 = initial_gamma(params, session, tn0)
+        self.gamma = np.empty(n)
+        self.act = np.empty(n)
+        self.inputs = np.zeros(8)
+        self.fs = np.empty(K.N_FSTATE)
+        self.ist = np.empty(K.N_ISTATE, dtype=np.int64)
+        self.rng = np.empty(1, dtype=np.uint64)
+        self.exits = np.zeros((K.MAX_EXITS, 3), dtype=np.int64)
+        t = self.max_steps if record else 0
+        self.tr_gamma = np.zeros((t, n))
+        self.tr_act = np.zeros((t, n))
+        self.tr_inputs = np.zeros((t, 8))
+        self.tr_cmd = np.zeros((t, 2))
+        self.tr_pose = np.zeros((t, 3))
+        self._p_step = -1
+        K.trial_init(self.gamma0, params.theta, self.clamp_mask, self.clamp_val,
+                     maze_arrays(self.cond).home, np.uint64(seed), self.gamma, self.act, self.fs,
+                     self.ist, self.rng)
+
+    def set_lesion(self, lesion: Lesion) -> None:
+        wm, sm = lesion_masks(self.top, lesion)
+        self.lesion = lesion
+        self._w = np.ascontiguousarray(self.params.w * wm)
+        self._ws = np.ascontiguousarray(self.params.ws * sm)
+
+    def set_clamp(self, bn_clamp) -> None:
+        self.clamp_mask, self.clamp_val = clamp_arrays(self.top, bn_clamp)
+        self.bn_clamp = None if bn_clamp is None else tuple(float(v) for v in bn_clamp)
+
+    @property
+    def done(self) -> bool:
+        return int(self.ist[K.I_OUTCOME]) != K.OUT_RUNNING
+
+    @property
+    def steps(self) -> int:
+        return int(self.ist[K.I_STEP])
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return float(self.fs[K.S_X]), float(self.fs[K.S_Y]), float(self.fs[K.S_H])
+
+    def advance(self, n_steps: int = 1) -> int:
+        had_p = int(self.ist[K.I_PFIRST])
+        K.trial_advance(self._tau_inv, self.params.theta, self._w, self._ws, self.clamp_mask,
+                        self.clamp_val, SENSORS, *self._maze, self._condv, self.flags,
+                        self.max_steps, int(n_steps), self.gamma, self.act, self.inputs, self.fs,
+                        self.ist, self.rng, self.exits, self.tr_gamma, self.tr_act,
+                        self.tr_inputs, self.tr_cmd, self.tr_pose)
+        if not had_p and self.ist[K.I_PFIRST]:
+            self._p_step = self.steps - 1  # exact when advancing one step at a time
+        return int(self.ist[K.I_OUTCOME])
+
+    def run(self) -> "TrialResult":
+        had_p = int(self.ist[K.I_PFIRST])
+        while not self.done:
+            if had_p:
+                self.advance(self.max_steps + 1)
+            else:
+                self.advance(1 if self.tr_gamma.shape[0] else self.max_steps + 1)
+                had_p = int(self.ist[K.I_PFIRST])
+        return self.result()
+
+    def exit_list(self) -> list[tuple[int, str, int]]:
+        n = int(self.ist[K.I_NEXITS])
+        return [(int(j), "LR"[int(s)], int(t)) for j, s, t in self.exits[:n]]
+
+    def result(self) -> TrialResult:
+        outcome = int(self.ist[K.I_OUTCOME])
+        steps = self.steps
+        exits = self.exit_list()
+        p = {0: "", 1: "L", 2: "R"}[int(self.ist[K.I_PFIRST])]
+        trace = None
+        if self.tr_gamma.shape[0]:
+            trace = Trace(self.tr_gamma[:steps].copy(), self.tr_act[:steps].copy(),
+                          self.tr_inputs[:steps].copy(), self.tr_cmd[:steps].copy(),
+                          self.tr_pose[:steps].copy(),
+                          _events(self.cond, outcome, steps, p, exits, self._p_step))
+        return TrialResult(outcome, steps, p, exits, float(self.fs[K.S_FSUM]),
+                           sequence_of(self.cond, outcome, exits), trace)
+
+
+def run_trial(params: NetworkParams, conditions: Conditions | None = None, *,
+              trace: bool = False, **options) -> TrialResult:
+    """Run one trial from home. ``options`` as for ``LiveTrial``."""
+    return LiveTrial(params, conditions, record=trace, **options).run()
+
+
+# --- many trials in parallel ----------------------------------------------------------------
+
+@dataclass
+class BatchResult:
+    outcome: np.ndarray  # (K,) int64
+    steps: np.ndarray
+    p_first: np.ndarray  # 0 none, 1 P1 (L), 2 P2 (R)
+    f_oa_sum: np.ndarray  # (K,)
+    n_exits: np.ndarray
+    exits: np.ndarray  # (K, MAX_EXITS, 3)
+
+    def sequence(self, k: int, cond: Conditions) -> str:
+        exits = [(int(j), "LR"[int(s)], int(t)) for j, s, t in self.exits[k, :self.n_exits[k]]]
+        return sequence_of(cond, int(self.outcome[k]), exits)
+
+
+def resolve_threads(threads: int | None) -> int:
+    if threads is None:
+        env = os.environ.get("CTRNN_LAB_THREADS")
+        threads = int(env) if env else numba.config.NUMBA_NUM_THREADS
+    threads = int(threads)
+    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"threads must be 1-{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    return threads
+
+
+def run_trials(tau, theta, w, ws, genome_of, gamma0, seeds, conditions: Conditions, *,
+               sensor_noise: bool, motor_noise: bool, clamp_mask=None, clamp_val=None,
+               stop_at_checkpoint: bool = False, max_steps: int = MAX_STEPS,
+               threads: int | None = None) -> BatchResult:
+    """K independent trials in parallel. tau, theta (G, N); w (G, N, N); ws (G, 5, 8);
+    genome_of (K,); gamma0 (K, N); seeds (K,) uint64."""
+    tau = np.ascontiguousarray(np.atleast_2d(tau), dtype=np.float64)
+    g, n = tau.shape
+    theta = np.ascontiguousarray(theta, dtype=np.float64).reshape(g, n)
+    w = np.ascontiguousarray(w, dtype=np.float64).reshape(g, n, n)
+    ws = np.ascontiguousarray(ws, dtype=np.float64).reshape(g, 5, 8)
+    genome_of = np.ascontiguousarray(genome_of, dtype=np.int64)
+    k = genome_of.shape[0]
+    if k and (genome_of.min() < 0 or genome_of.max() >= g):
+        raise ValueError("genome_of indexes outside the genomes given")
+    gamma0 = np.ascontiguousarray(gamma0, dtype=np.float64).reshape(k, n)
+    seeds = np.ascontiguousarray(seeds, dtype=np.uint64).reshape(k)
+    if clamp_mask is None:
+        clamp_mask = np.zeros(n, dtype=np.bool_)
+    clamp_mask = np.ascontiguousarray(clamp_mask, dtype=np.bool_)
+    clamp_val = np.zeros((k, n)) if clamp_val is None else np.ascontiguousarray(
+        np.broadcast_to(clamp_val, (k, n)), dtype=np.float64)
+    out = BatchResult(np.empty(k, np.int64), np.empty(k, np.int64), np.empty(k, np.int64),
+                      np.empty(k), np.empty(k, np.int64), np.zeros((k, K.MAX_EXITS, 3), np.int64))
+    maze = kernel_maze(conditions)
+    home = maze_arrays(conditions).home
+    threads = resolve_threads(threads)
+    prev = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    # Trials differ in length by 100x (an early crash vs a timeout): hand them out in small
+    # chunks so that two threads finish together.
+    prev_chunk = numba.get_parallel_chunksize()
+    numba.set_parallel_chunksize(4)
+    try:
+        K.run_batch(1.0 / tau, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val, seeds,
+                    SENSORS, *maze, home, condition_vector(conditions),
+                    flag_vector(sensor_noise, motor_noise, stop_at_checkpoint),
+                    _check_max_steps(max_steps), out.outcome, out.steps, out.p_first,
+                    out.f_oa_sum, out.n_exits, out.exits)
+    finally:
+        numba.set_parallel_chunksize(prev_chunk)
+        numba.set_num_threads(prev)
+    return out
