@@ -11,8 +11,15 @@ from app import commands
 from app.commands import CommandError
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line (plus a pointer to --help), exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ctrnn-lab",
         description="Evolved CTRNN robot controllers (Paine & Tani 2005): lab, evolution, analyses.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -1,0 +1,91 @@
+"""``ctrnn-lab evolve``: one resumable evolutionary run with a progress bar."""
+
+from __future__ import annotations
+
+import sys
+
+from app.commands import CommandError
+
+
+def add_condition_args(p) -> None:
+    p.add_argument("--set", dest="assignments", action="append", default=[],
+                   metavar="NAME=VALUE",
+                   help="a condition other than the spec's default (repeatable), e.g. "
+                        "--set slip=0.1 --set dt_ms=64")
+
+
+def parse_conditions(assignments):
+    from engine.conditions import ConditionError, Conditions
+    try:
+        return Conditions().with_overrides(assignments)
+    except ConditionError as e:
+        raise CommandError(str(e)) from None
+
+
+def positive_int(text: str) -> int:
+    import argparse
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    return v
+
+
+def non_negative_int(text: str) -> int:
+    import argparse
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {v}")
+    return v
+
+
+def register(sub) -> None:
+    p = sub.add_parser("evolve", help="evolve a controller with the paper's GA (resumable)")
+    p.add_argument("--net", required=True, choices=["bottleneck", "full"])
+    p.add_argument("--generations", type=positive_int, default=200)
+    p.add_argument("--seed", type=non_negative_int, default=1)
+    p.add_argument("--out", required=True, help="run folder (config, checkpoint, history, "
+                                                "best genomes, champion)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out from its last checkpoint")
+    p.add_argument("--threads", type=positive_int, default=None,
+                   help="numba threads (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_condition_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from tqdm import tqdm
+
+    from engine.evolution import EvolutionRun, RunConfig, RunError
+
+    cond = parse_conditions(args.assignments)
+    try:
+        config = RunConfig(args.net, args.generations, args.seed, cond)
+        er = EvolutionRun(config, args.out, resume=args.resume, threads=args.threads)
+    except (RunError, ValueError) as e:
+        raise CommandError(str(e)) from None
+    bar = tqdm(total=config.generations, initial=er.generation, desc=f"{args.net} seed {args.seed}",
+               unit="gen", file=sys.stderr, disable=args.quiet, dynamic_ncols=True)
+
+    def progress(rep):
+        bar.set_postfix_str(f"best F {rep.best_fitness:.2f} goals {rep.best_goals} "
+                            f"(pop max {rep.max_goals}) motor noise "
+                            f"{'on' if rep.motor_noise else 'off'} {rep.seconds:.2f} s/gen")
+        bar.update(1)
+
+    try:
+        result = er.run(progress)
+    finally:
+        bar.close()
+    print(f"champion: {er.dir / 'champion.json'}: re-evaluated {len(result['goals_reevaluated'])} "
+          f"times, mean goals {result['goals_reevaluated_mean']:.1f} "
+          f"(last generation {result['goals_last_generation']}, last-10 mean "
+          f"{result['goals_last10_mean']:.1f})")
+    return 0

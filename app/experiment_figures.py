@@ -1,0 +1,70 @@
+"""Plotly figures of a replication study (pure functions of ``runs.json`` / ``summary.json``)."""
+
+from __future__ import annotations
+
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from engine.network import topology
+
+COLOURS = {"bottleneck": "#1f77b4", "full": "#d62728"}
+LABELS = {"bottleneck": "bottleneck (11)", "full": "fully connected (9)"}
+
+
+def goals_per_run(summary: dict) -> go.Figure:
+    fig = go.Figure()
+    for kind, k in summary["kinds"].items():
+        fig.add_trace(go.Bar(x=k["seeds"], y=k["goals_reevaluated"]["values"], name=LABELS[kind],
+                             marker_color=COLOURS[kind]))
+    fig.update_layout(title=f"Goals per run (champion re-evaluated 10x), {summary['condition_label']}",
+                      xaxis_title="run seed", yaxis_title="goals reached (mean of 10)",
+                      barmode="group", yaxis_range=[0, 8])
+    return fig
+
+
+def fitness_curves(runs: list[dict]) -> go.Figure:
+    fig = make_subplots(rows=1, cols=2, subplot_titles=[LABELS["bottleneck"], LABELS["full"]],
+                        shared_yaxes=True)
+    for col, kind in enumerate(("bottleneck", "full"), start=1):
+        for r in (r for r in runs if r["kind"] == kind):
+            fig.add_trace(go.Scatter(y=r["best_fitness"], mode="lines", name=f"{kind} {r['seed']}",
+                                     line=dict(color=COLOURS[kind], width=1), opacity=0.6,
+                                     showlegend=False), row=1, col=col)
+    fig.update_layout(title="Best fitness per generation, every run")
+    fig.update_xaxes(title_text="generation")
+    fig.update_yaxes(title_text="best F = F_OA + F_goal", col=1)
+    return fig
+
+
+def tau_per_neuron(runs: list[dict]) -> go.Figure:
+    """Fig. 7 look: mean +- sd of tau per neuron across runs, one panel per network."""
+    import numpy as np
+
+    fig = make_subplots(rows=1, cols=2, subplot_titles=[LABELS["bottleneck"], LABELS["full"]],
+                        shared_yaxes=True)
+    for col, kind in enumerate(("bottleneck", "full"), start=1):
+        taus = np.array([r["tau"] for r in runs if r["kind"] == kind])
+        if taus.size == 0:
+            continue
+        top = topology(kind)
+        x = [f"{i + 1}: {top.neuron_label(i)}" for i in range(top.n_neurons)]
+        fig.add_trace(go.Scatter(x=x, y=taus.mean(0), error_y=dict(array=taus.std(0)),
+                                 mode="markers", marker=dict(symbol="square", size=10,
+                                                             color=COLOURS[kind]),
+                                 name=LABELS[kind]), row=1, col=col)
+        fig.add_trace(go.Scatter(x=x, y=np.median(taus, 0), mode="markers",
+                                 marker=dict(symbol="x", size=8, color="black"),
+                                 name="median", showlegend=col == 1), row=1, col=col)
+    fig.update_layout(title="Evolved time constants per neuron (paper Fig. 7): mean ± sd, x = median")
+    fig.update_yaxes(title_text="tau (steps)", range=[0, 72], col=1)
+    return fig
+
+
+def study_html(summary: dict, runs: list[dict]) -> str:
+    """One self-contained page (plotly.js inlined once) with the study's figures."""
+    figs = [goals_per_run(summary), fitness_curves(runs), tau_per_neuron(runs)]
+    parts = [figs[0].to_html(full_html=False, include_plotlyjs=True)]
+    parts += [f.to_html(full_html=False, include_plotlyjs=False) for f in figs[1:]]
+    return ("<!doctype html><html><head><meta charset='utf-8'><title>ctrnn-lab study: "
+            f"{summary['condition_label']}</title></head><body>" + "".join(parts) +
+            "</body></html>\n")

@@ -1,0 +1,274 @@
+"""One evolutionary run: the GA loop, motor-noise schedule, checkpoints, result (SPEC 5, 6).
+
+A run directory holds:
+
+- ``config.json``: network, generations, seed, conditions, model version;
+- ``checkpoint.json``: after every generation, written atomically (temporary file, fsync,
+  rename): the population to evaluate next, the motor-noise state and the history so far, with
+  a SHA-256 of its body. A run killed at any moment and resumed ends bit-identical to one never
+  interrupted, because every random stream is derived from (seed, generation, ...) and the
+  checkpoint holds everything else;
+- ``history.jsonl``: one row per generation (best / mean F, F_OA, F_goal, goals of the best,
+  the population's maximum goals, motor noise, seconds);
+- ``best/gen-NNNN.json``: the best genome of each generation;
+- ``champion.json``: the final champion with the run's result: the last generation's best
+  re-evaluated 10 times with fresh noise (noise as at the end of the run), its mean goals the
+  primary figure; also its single evaluation in the last generation and the mean of the best's
+  goals over the last 10 generations.
+
+Motor noise is on until the first generation whose best individual has F_goal >= 20, and off
+from the next generation on. Sensor noise stays on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .conditions import Conditions, ConditionError
+from .constants import GOAL_REWARD, MODEL_VERSION
+from .evaluate import evaluate_population
+from .ga import POPULATION, initial_population, next_population
+from .genome import bits_from_string, bits_to_string
+from .genome_file import Genome, atomic_write_text, save_genome
+from .network import NETWORK_KINDS
+from .seeds import TAG_REEVALUATION
+
+CHECKPOINT_FORMAT = "ctrnn-lab-checkpoint"
+CHECKPOINT_VERSION = 1
+REEVALUATIONS = 10
+LAST_GENERATIONS = 10
+
+
+class RunError(ValueError):
+    """A run that cannot start or resume; the message says why."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    network: str
+    generations: int
+    seed: int
+    conditions: Conditions = field(default_factory=Conditions)
+    population: int = POPULATION
+
+    def __post_init__(self):
+        if self.network not in NETWORK_KINDS:
+            raise RunError(f"unknown network kind {self.network!r}; choose one of "
+                           f"{', '.join(NETWORK_KINDS)}")
+        if int(self.generations) < 1:
+            raise RunError(f"generations must be at least 1, got {self.generations}")
+        if int(self.seed) < 0:
+            raise RunError(f"seed must be a non-negative integer, got {self.seed}")
+        if self.population < 4 or self.population % 4:
+            raise RunError("population must be a positive multiple of 4")
+
+    def to_dict(self) -> dict:
+        return {"network": self.network, "generations": int(self.generations),
+                "seed": int(self.seed), "population": int(self.population),
+                "conditions": self.conditions.to_dict(), "model_version": MODEL_VERSION}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "RunConfig":
+        if d.get("model_version") != MODEL_VERSION:
+            raise RunError(f"run was made with model version {d.get('model_version')!r}, "
+                           f"this lab is {MODEL_VERSION!r}")
+        try:
+            return cls(d["network"], int(d["generations"]), int(d["seed"]),
+                       Conditions.from_dict(d["conditions"]), int(d.get("population", POPULATION)))
+        except (KeyError, TypeError, ConditionError) as e:
+            raise RunError(f"bad run config: {e}") from None
+
+
+@dataclass
+class GenerationReport:
+    generation: int
+    best_fitness: float
+    mean_fitness: float
+    best_f_oa: float
+    best_f_goal: float
+    best_goals: int
+    max_goals: int
+    motor_noise: bool
+    seconds: float
+    steps: int
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _body_hash(body: dict) -> str:
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+class EvolutionRun:
+    """A resumable run in ``out_dir``. ``run()`` evolves to the end and writes the champion."""
+
+    def __init__(self, config: RunConfig, out_dir: str | Path, *, resume: bool = False,
+                 threads: int | None = None):
+        self.config = config
+        self.dir = Path(out_dir)
+        self.threads = threads
+        self._prepare(resume)
+
+    # --- set-up and checkpoints ---------------------------------------------------------
+    def _prepare(self, resume: bool) -> None:
+        cfg_path = self.dir / "config.json"
+        ck_path = self.dir / "checkpoint.json"
+        if self.dir.exists() and not self.dir.is_dir():
+            raise RunError(f"{self.dir} exists and is not a folder")
+        existing = cfg_path.exists() or ck_path.exists()
+        if existing and not resume:
+            raise RunError(f"{self.dir} already holds a run; use --resume to continue it or "
+                           "choose another --out")
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            (self.dir / "best").mkdir(exist_ok=True)
+        except OSError as e:
+            raise RunError(f"cannot write to {self.dir}: {e.strerror or e}") from None
+        probe = self.dir / ".write-test"
+        try:
+            probe.write_text("")
+            probe.unlink()
+        except OSError as e:
+            raise RunError(f"cannot write to {self.dir}: {e.strerror or e}") from None
+        if existing:
+            if cfg_path.exists():
+                try:
+                    saved = RunConfig.from_dict(json.loads(cfg_path.read_text()))
+                except (json.JSONDecodeError, OSError) as e:
+                    raise RunError(f"{cfg_path} is unreadable: {e}") from None
+                if saved.to_dict() != self.config.to_dict():
+                    diff = [k for k in self.config.to_dict()
+                            if self.config.to_dict()[k] != saved.to_dict().get(k)]
+                    raise RunError(f"{self.dir} holds a run with another config (differs in "
+                                   f"{', '.join(diff)}); resume it with the same settings")
+            if ck_path.exists():
+                self._load_checkpoint(ck_path)
+                return
+        atomic_write_text(cfg_path, json.dumps(self.config.to_dict(), indent=1) + "\n")
+        self.generation = 0
+        self.population = initial_population(self.config.network, self.config.seed,
+                                             self.config.population)
+        self.motor_noise = True
+        self.history: list[dict] = []
+
+    def _load_checkpoint(self, path: Path) -> None:
+        try:
+            d = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError, OSError) as e:
+            raise RunError(f"checkpoint {path} is corrupt ({e}); it was not changed. Remove "
+                           "the run folder to start over") from None
+        if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT:
+            raise RunError(f"{path} is not a ctrnn-lab checkpoint")
+        body = d.get("body")
+        if d.get("version") != CHECKPOINT_VERSION or not isinstance(body, dict):
+            raise RunError(f"checkpoint {path} has an unsupported version")
+        if d.get("sha256") != _body_hash(body):
+            raise RunError(f"checkpoint {path} is corrupt (checksum mismatch); it was not "
+                           "changed. Remove the run folder to start over")
+        if body.get("config") != self.config.to_dict():
+            raise RunError(f"checkpoint {path} belongs to another run config")
+        try:
+            self.generation = int(body["next_generation"])
+            self.motor_noise = bool(body["motor_noise"])
+            self.history = list(body["history"])
+            pop = [bits_from_string(s, self.config.network) for s in body["population"]]
+        except (KeyError, TypeError, ValueError) as e:
+            raise RunError(f"checkpoint {path} is corrupt ({e})") from None
+        if len(pop) != self.config.population or len(self.history) != self.generation:
+            raise RunError(f"checkpoint {path} is inconsistent (population or history size)")
+        self.population = np.array(pop, dtype=np.uint8)
+
+    def _write_checkpoint(self) -> None:
+        body = {"config": self.config.to_dict(), "next_generation": self.generation,
+                "motor_noise": self.motor_noise, "history": self.history,
+                "population": [bits_to_string(b) for b in self.population]}
+        d = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
+             "sha256": _body_hash(body), "body": body}
+        atomic_write_text(self.dir / "checkpoint.json", json.dumps(d) + "\n")
+        atomic_write_text(self.dir / "history.jsonl",
+                          "".join(json.dumps(h) + "\n" for h in self.history))
+
+    # --- the loop -------------------------------------------------------------------------
+    @property
+    def finished(self) -> bool:
+        return self.generation >= self.config.generations
+
+    def step(self) -> GenerationReport:
+        """Evaluate the current generation, record it, breed the next one, checkpoint."""
+        if self.finished:
+            raise RunError("the run has already evolved all its generations")
+        cfg = self.config
+        g = self.generation
+        t0 = time.perf_counter()
+        ev = evaluate_population(cfg.network, self.population, cfg.conditions, run_seed=cfg.seed,
+                                 generation=g, motor_noise=self.motor_noise, sensor_noise=True,
+                                 threads=self.threads)
+        best = int(np.argsort(-ev.fitness, kind="stable")[0])
+        seconds = time.perf_counter() - t0
+        rep = GenerationReport(g, float(ev.fitness[best]), float(ev.fitness.mean()),
+                               float(ev.f_oa[best]), float(ev.f_goal[best]),
+                               int(ev.goals_reached[best]), int(ev.goals_reached.max()),
+                               self.motor_noise, round(seconds, 4), ev.total_steps)
+        save_genome(Genome(cfg.network, self.population[best], cfg.conditions,
+                           {"source": "evolve", "seed": cfg.seed, "generation": g,
+                            "fitness": rep.best_fitness, "goals": rep.best_goals,
+                            "motor_noise": self.motor_noise}),
+                    self.dir / "best" / f"gen-{g:04d}.json")
+        self.history.append(rep.to_dict())
+        if self.motor_noise and ev.f_goal[best] >= 2 * GOAL_REWARD:
+            self.motor_noise = False  # off from the next generation on
+        self.population = next_population(self.population, ev.fitness, cfg.seed, g)
+        self.generation = g + 1
+        self._write_checkpoint()
+        return rep
+
+    def run(self, progress: Callable[[GenerationReport], None] | None = None) -> dict:
+        while not self.finished:
+            rep = self.step()
+            if progress is not None:
+                progress(rep)
+        return self.finish()
+
+    def finish(self) -> dict:
+        """Re-evaluate the last generation's best and write ``champion.json`` (idempotent)."""
+        champion_path = self.dir / "champion.json"
+        if champion_path.exists():
+            from .genome_file import load_genome
+            return load_genome(champion_path).result
+        cfg = self.config
+        last = cfg.generations - 1
+        from .genome_file import load_genome
+        best = load_genome(self.dir / "best" / f"gen-{last:04d}.json", cfg.network)
+        reps = np.repeat(best.bits[None, :], REEVALUATIONS, axis=0)
+        goals = []
+        for r in range(REEVALUATIONS):
+            ev = evaluate_population(cfg.network, reps[r:r + 1], cfg.conditions,
+                                     run_seed=cfg.seed, generation=r, seed_tag=TAG_REEVALUATION,
+                                     motor_noise=self.motor_noise, sensor_noise=True,
+                                     threads=self.threads)
+            goals.append(int(ev.goals_reached[0]))
+        tail = [h["best_goals"] for h in self.history[-LAST_GENERATIONS:]]
+        result = {
+            "goals_reevaluated_mean": float(np.mean(goals)),
+            "goals_reevaluated": goals,
+            "goals_last_generation": int(self.history[-1]["best_goals"]),
+            "goals_last10_mean": float(np.mean(tail)),
+            "fitness_last_generation": float(self.history[-1]["best_fitness"]),
+            "motor_noise_at_end": self.motor_noise,
+            "motor_noise_off_from": next((h["generation"] + 1 for h in self.history
+                                          if h["best_f_goal"] >= 2 * GOAL_REWARD), None),
+            "generations": cfg.generations,
+            "seconds": round(sum(h["seconds"] for h in self.history), 2),
+        }
+        origin = dict(best.origin)
+        origin.update({"source": "evolve", "seed": cfg.seed, "generation": last})
+        save_genome(Genome(cfg.network, best.bits, cfg.conditions, origin, result), champion_path)
+        return result
