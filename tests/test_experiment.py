@@ -1,0 +1,69 @@
+"""The paired study: local pool and Dask cluster agree; statistics; resumability."""
+
+import json
+
+import pytest
+
+from engine.conditions import Conditions
+from engine.experiment import run_experiment, summarise
+from engine.evolution import RunError
+
+
+def _runs(path):
+    runs = json.loads((path / "runs.json").read_text())
+    for r in runs:
+        r["result"] = {k: v for k, v in r["result"].items() if k != "seconds"}
+    return runs
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_gives_the_same_results_as_local(tmp_path):
+    from dask.distributed import LocalCluster
+
+    local = run_experiment(tmp_path / "local", runs=1, generations=2, workers=2)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        dask = run_experiment(tmp_path / "dask", runs=1, generations=2,
+                              scheduler=cluster.scheduler_address)
+    assert _runs(tmp_path / "local") == _runs(tmp_path / "dask")
+    def science(summary):
+        return {kind: {k: v for k, v in d.items() if k != "run_seconds_mean"}
+                for kind, d in summary["kinds"].items()}
+
+    assert science(local) == science(dask)
+    assert local["paired_t_test"] == dask["paired_t_test"]
+    assert (tmp_path / "dask" / "summary.md").exists()
+
+
+def test_finished_runs_are_not_redone_and_settings_must_match(tmp_path):
+    out = tmp_path / "s"
+    run_experiment(out, runs=1, generations=1, workers=1)
+    stamp = (out / "full-01" / "champion.json").stat().st_mtime_ns
+    run_experiment(out, runs=1, generations=1, workers=1)
+    assert (out / "full-01" / "champion.json").stat().st_mtime_ns == stamp
+    with pytest.raises(RunError, match="other settings"):
+        run_experiment(out, runs=1, generations=2, workers=1)
+
+
+def test_summary_statistics():
+    def run(kind, seed, goals, tau):
+        return {"kind": kind, "seed": seed, "tau": tau,
+                "result": {"goals_reevaluated_mean": goals, "goals_last_generation": int(goals),
+                           "goals_last10_mean": goals, "seconds": 1.0}}
+
+    tb = [1.0] * 2 + [10.0] * 3 + [41.0] * 2 + [30.0] * 2 + [52.0] * 2
+    tf = [1.0] * 2 + [20.0] * 5 + [50.0] * 2
+    runs = []
+    for seed, (gb, gf) in enumerate([(5, 2), (6, 3), (4, 2), (7, 1)], start=1):
+        runs += [run("bottleneck", seed, gb, tb), run("full", seed, gf, tf)]
+    s = summarise(runs, Conditions(), 200)
+    kb, kf = s["kinds"]["bottleneck"], s["kinds"]["full"]
+    assert kb["goals_reevaluated"]["mean"] == pytest.approx(5.5)
+    assert kf["goals_reevaluated"]["mean"] == pytest.approx(2.0)
+    assert kb["runs_ge5"] == 3 and kf["runs_ge5"] == 0
+    from scipy import stats
+    assert s["paired_t_test"]["goals_reevaluated"]["p"] == pytest.approx(
+        stats.ttest_rel([5, 6, 4, 7], [2, 3, 2, 1]).pvalue)
+    assert kb["median_tau"] == {"motor": 1.0, "lower": 10.0, "bottleneck": 41.0, "upper": 30.0,
+                                "task": 52.0}
+    assert kf["median_tau"]["hidden"] == 20.0
