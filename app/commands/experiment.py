@@ -20,8 +20,45 @@ def register(sub) -> None:
                    help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--workers", type=positive_int, default=None,
                    help="local processes (default: one per core; each run is single-threaded)")
+    p.add_argument("--ship", default=None, metavar="DIR",
+                   help="when done, copy every champion and the summary into DIR (e.g. "
+                        "genomes/replication/default) and refresh genomes/*-best.json")
     add_condition_args(p)
     p.set_defaults(func=run)
+
+
+def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
+    """Copy a finished study's champions and summary into ``dest``; then pick, over every
+    condition shipped beside it, the champion of each kind that reaches the most goals on
+    re-evaluation into ``genomes_dir/<kind>-best.json``."""
+    import shutil
+
+    from engine.genome_file import load_genome, save_genome
+
+    dest.mkdir(parents=True, exist_ok=True)
+    written = []
+    for champion in sorted(out.glob("*-*/champion.json")):
+        target = dest / f"{champion.parent.name}.json"
+        shutil.copyfile(champion, target)
+        written.append(target)
+    for name in ("summary.json", "summary.md", "figures.html"):
+        if (out / name).exists():
+            shutil.copyfile(out / name, dest / name)
+            written.append(dest / name)
+    genomes_dir = genomes_dir or dest.parent.parent
+    for kind in ("bottleneck", "full"):
+        best = None
+        for f in sorted(dest.parent.glob(f"*/{kind}-*.json")):
+            g = load_genome(f, kind)
+            key = (g.result.get("goals_reevaluated_mean", -1), -len(g.conditions.differences()))
+            if best is None or key > best[0]:
+                best = (key, f, g)
+        if best is not None:
+            g = best[2]
+            g.origin = dict(g.origin, shipped_from=str(best[1].relative_to(genomes_dir)))
+            save_genome(g, genomes_dir / f"{kind}-best.json")
+            written.append(genomes_dir / f"{kind}-best.json")
+    return written
 
 
 def write_outputs(out: Path, summary: dict) -> None:
@@ -59,4 +96,7 @@ def run(args) -> int:
     write_outputs(out, summary)
     print((out / "summary.md").read_text())
     print(f"wrote {out / 'summary.json'}, {out / 'summary.md'}, {out / 'figures.html'}")
+    if args.ship:
+        for path in ship(out, Path(args.ship)):
+            print(f"shipped {path}")
     return 0
