@@ -382,39 +382,48 @@ def trial_advance(tau_inv, theta, w, ws, clamp_mask, clamp_val, sensors, walls, 
 @njit_parallel
 def run_batch(tau_inv, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val, seeds, sensors,
               walls, grid, cell_start, cell_walls, junctions, goals, checkpoints, home, cond,
-              flags, max_steps, out_outcome, out_steps, out_pfirst, out_fsum, out_nexits, out_exits):
+              flags, max_steps, out_outcome, out_steps, out_pfirst, out_fsum, out_nexits, out_exits,
+              n_workers):
     """Run K independent trials in parallel, trial k with genome ``genome_of[k]``.
 
     tau_inv, theta: (G, N); w: (G, N, N); ws: (G, 5, 8); gamma0, clamp_val: (K, N);
     clamp_mask: (N,); seeds: (K,) uint64. Outputs are per trial; out_exits is (K, E, 3).
+    ``n_workers``: the number of threads the caller set (numba.set_num_threads).
     """
     n_trials = genome_of.shape[0]
     n = gamma0.shape[1]
     n_sens = sensors.shape[0]
-    for k in prange(n_trials):
-        g = genome_of[k]
-        gamma = np.empty(n)
-        act = np.empty(n)
-        inputs = np.empty(n_sens)
-        fs = np.empty(N_FSTATE)
-        ist = np.empty(N_ISTATE, dtype=np.int64)
-        rng = np.empty(1, dtype=np.uint64)
-        exits = np.zeros((out_exits.shape[1], 3), dtype=np.int64)
-        no_trace = np.empty((0, n))
-        no_trace_in = np.empty((0, n_sens))
-        no_trace_2 = np.empty((0, 2))
-        no_trace_3 = np.empty((0, 3))
-        trial_init(gamma0[k], theta[g], clamp_mask, clamp_val[k], home, seeds[k], gamma,
-                   act, fs, ist, rng)
-        trial_advance(tau_inv[g], theta[g], w[g], ws[g], clamp_mask, clamp_val[k], sensors,
-                      walls, grid, cell_start, cell_walls, junctions, goals, checkpoints, cond,
-                      flags, max_steps, max_steps + 1, gamma, act, inputs, fs, ist, rng, exits,
-                      no_trace, no_trace, no_trace_in, no_trace_2, no_trace_3)
-        out_outcome[k] = ist[I_OUTCOME]
-        out_steps[k] = ist[I_STEP]
-        out_pfirst[k] = ist[I_PFIRST]
-        out_fsum[k] = fs[S_FSUM]
-        out_nexits[k] = ist[I_NEXITS]
-        for e in range(out_exits.shape[1]):
-            for q in range(3):
-                out_exits[k, e, q] = exits[e, q]
+    # Worker q runs trials q, q + n_workers, q + 2 n_workers, ...: numba hands each thread one
+    # contiguous block of a prange (set_parallel_chunksize changes nothing with the omp and
+    # workqueue layers), and a population's trials come ordered by individual, whose trials
+    # are alike in length (an early crash vs a 2000-step timeout). Striding spreads every
+    # individual's trials over all threads. Each trial still depends on its seed only.
+    n_workers = max(1, min(n_workers, n_trials))
+    for q in prange(n_workers):
+        for k in range(q, n_trials, n_workers):
+            g = genome_of[k]
+            gamma = np.empty(n)
+            act = np.empty(n)
+            inputs = np.empty(n_sens)
+            fs = np.empty(N_FSTATE)
+            ist = np.empty(N_ISTATE, dtype=np.int64)
+            rng = np.empty(1, dtype=np.uint64)
+            exits = np.zeros((out_exits.shape[1], 3), dtype=np.int64)
+            no_trace = np.empty((0, n))
+            no_trace_in = np.empty((0, n_sens))
+            no_trace_2 = np.empty((0, 2))
+            no_trace_3 = np.empty((0, 3))
+            trial_init(gamma0[k], theta[g], clamp_mask, clamp_val[k], home, seeds[k], gamma,
+                       act, fs, ist, rng)
+            trial_advance(tau_inv[g], theta[g], w[g], ws[g], clamp_mask, clamp_val[k], sensors,
+                          walls, grid, cell_start, cell_walls, junctions, goals, checkpoints,
+                          cond, flags, max_steps, max_steps + 1, gamma, act, inputs, fs, ist, rng,
+                          exits, no_trace, no_trace, no_trace_in, no_trace_2, no_trace_3)
+            out_outcome[k] = ist[I_OUTCOME]
+            out_steps[k] = ist[I_STEP]
+            out_pfirst[k] = ist[I_PFIRST]
+            out_fsum[k] = fs[S_FSUM]
+            out_nexits[k] = ist[I_NEXITS]
+            for e in range(out_exits.shape[1]):
+                for r in range(3):
+                    out_exits[k, e, r] = exits[e, r]

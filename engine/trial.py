@@ -387,17 +387,14 @@ def run_trials(tau, theta, w, ws, genome_of, gamma0, seeds, conditions: Conditio
     threads = resolve_threads(threads)
     prev = numba.get_num_threads()
     numba.set_num_threads(threads)
-    # Trials differ in length by 100x (an early crash vs a timeout): hand them out in small
-    # chunks so that two threads finish together.
-    prev_chunk = numba.get_parallel_chunksize()
-    numba.set_parallel_chunksize(4)
+    # Trials differ in length by 100x (an early crash vs a timeout): run_batch strides them
+    # over the threads so that the threads finish together.
     try:
         K.run_batch(1.0 / tau, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val, seeds,
                     SENSORS, *maze, home, condition_vector(conditions),
                     flag_vector(sensor_noise, motor_noise, stop_at_checkpoint),
                     _check_max_steps(max_steps), out.outcome, out.steps, out.p_first,
-                    out.f_oa_sum, out.n_exits, out.exits)
+                    out.f_oa_sum, out.n_exits, out.exits, threads)
     finally:
-        numba.set_parallel_chunksize(prev_chunk)
         numba.set_num_threads(prev)
     return out
