@@ -221,3 +221,23 @@ def summary_markdown(s: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def comparison_markdown(summaries: list[dict]) -> str:
+    """Every condition side by side with the paper's figures (one row per condition)."""
+    head = ("| condition | runs x gens | bottleneck goals | full goals | paired p | "
+            ">= 5 goals (B / F) | median tau motor / BN / TN (B) | median tau motor / TN (F) |\n"
+            "|---|---|---|---|---|---|---|---|\n")
+    rows = ["| **paper** (Webots 4) | 20 x 200 | 5.1 | 2.3 | 0.015 | 14/20 / 6/20 | 1 / 41 / 52 |"
+            " |"]
+    for s in summaries:
+        kb, kf = s["kinds"]["bottleneck"], s["kinds"]["full"]
+        p = s["paired_t_test"]["goals_reevaluated"]["p"]
+        tb, tf = kb["median_tau"], kf["median_tau"]
+        rows.append(
+            f"| {s['condition_label']} | {s['runs']} x {s['generations']} | "
+            f"{_ms(kb['goals_reevaluated'])} | {_ms(kf['goals_reevaluated'])} | "
+            f"{'n/a' if p is None else f'{p:.3g}'} | {kb['runs_ge5']}/{s['runs']} / "
+            f"{kf['runs_ge5']}/{s['runs']} | {tb['motor']:.0f} / {tb['bottleneck']:.0f} / "
+            f"{tb['task']:.0f} | {tf['motor']:.0f} / {tf['task']:.0f} |")
+    return head + "\n".join(rows) + "\n"
