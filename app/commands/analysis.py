@@ -1,0 +1,251 @@
+"""``ctrnn-lab tn-map | bn-map | trace | report``: the analyses of paper section 3.2.
+
+Maps use the grid convention of ``engine.analysis``: x (TN1 or BN1) along the columns, y (TN2
+or BN2) along the rows, rows ordered by y ascending; the text output prints the highest y first
+so that it reads like the figure. Maps of more than ``PROGRESS_MIN_CELLS`` cells show a progress
+bar on stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+from app.commands import CommandError
+
+PROGRESS_MIN_CELLS = 2000
+NOISE_CHOICES = ("off", "sensor", "both")
+
+
+def register(sub) -> None:
+    tn = sub.add_parser("tn-map", help="goal and turn sequence per TN initial state (Fig. 6)")
+    tn.add_argument("genome")
+    _grid_args(tn)
+    tn.add_argument("--noise", choices=NOISE_CHOICES, default="off",
+                    help="sensor noise, sensor and motor noise, or none (default)")
+    tn.add_argument("--seed", type=int, default=0, help="noise seed (with --noise)")
+    tn.set_defaults(func=run_tn_map)
+
+    bn = sub.add_parser("bn-map", help="turn per clamped BN state, upper level cut (Fig. 4)")
+    bn.add_argument("genome")
+    _grid_args(bn)
+    bn.set_defaults(func=run_bn_map)
+
+    tr = sub.add_parser("trace", help="one trial's full trace (Fig. 3), optionally cut (Fig. 5)")
+    tr.add_argument("genome")
+    which = tr.add_mutually_exclusive_group()
+    which.add_argument("--session", type=int, metavar="K", help="evolved TN pair 1-12 (default 1)")
+    which.add_argument("--tn", type=float, nargs=2, metavar=("A", "B"),
+                       help="TN1 and TN2 initial gamma")
+    tr.add_argument("--cut-lower", action="store_true",
+                    help="zero the BN-lower weights; also compare with the intact trial")
+    tr.add_argument("--cut-upper", action="store_true", help="zero the BN-upper weights")
+    tr.add_argument("--noise", choices=NOISE_CHOICES, default="off")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--json", action="store_true", help="print one JSON object with the trace")
+    tr.set_defaults(func=run_trace)
+
+    rp = sub.add_parser("report", help="self-contained HTML report of all analyses and claims")
+    rp.add_argument("genomes", nargs="+", metavar="GENOME")
+    rp.add_argument("--out", required=True, help="HTML file to write")
+    rp.add_argument("--grid", type=int, default=21, help="TN map cells per side (default 21)")
+    rp.add_argument("--bn-grid", type=int, default=21, help="BN map cells per side (default 21)")
+    rp.add_argument("--threads", type=int, default=None)
+    rp.add_argument("--json", action="store_true", help="also print the claims as JSON")
+    rp.set_defaults(func=run_report)
+
+
+def _grid_args(p) -> None:
+    from engine.analysis import MAX_GRID
+    p.add_argument("--grid", type=int, default=21, help=f"cells per side, 1-{MAX_GRID} (default 21)")
+    p.add_argument("--window", type=float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"),
+                   default=[-10.0, 10.0, -10.0, 10.0], help="the plane's window (default +-10)")
+    p.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _load(path: str):
+    from engine.genome_file import GenomeFileError, load_genome
+    try:
+        return load_genome(path)
+    except GenomeFileError as e:
+        raise CommandError(str(e)) from None
+
+
+@contextmanager
+def _engine_errors():
+    """Engine argument errors (ValueError subclasses with their own message) -> one line."""
+    from engine.analysis import AnalysisError
+    from engine.trial import LesionError
+    try:
+        yield
+    except (AnalysisError, LesionError) as e:
+        raise CommandError(str(e)) from None
+    except ValueError as e:  # threads, session or TN pair out of range
+        raise CommandError(str(e)) from None
+
+
+@contextmanager
+def _progress(cells: int, quiet: bool, what: str):
+    if quiet or cells < PROGRESS_MIN_CELLS:
+        yield None
+        return
+    from tqdm import tqdm
+    bar = tqdm(total=cells, unit="trial", desc=what, file=sys.stderr, leave=False)
+
+    def update(done: int, total: int) -> None:
+        bar.update(done - bar.n)
+
+    try:
+        yield update
+    finally:
+        bar.close()
+
+
+def _noise(args) -> dict:
+    return {"sensor_noise": args.noise in ("sensor", "both"), "motor_noise": args.noise == "both",
+            "seed": args.seed}
+
+
+def _grid_cells(args) -> int:
+    from engine.analysis import check_grid
+    with _engine_errors():
+        return check_grid(args.grid) ** 2
+
+
+def run_tn_map(args) -> int:
+    from engine.analysis import tn_map
+    g = _load(args.genome)
+    cells = _grid_cells(args)
+    with _engine_errors(), _progress(cells, args.quiet, "TN map") as cb:
+        m = tn_map(g.params, args.grid, args.window, g.conditions, threads=args.threads,
+                   progress=cb, **_noise(args))
+    if args.json:
+        print(json.dumps(m.to_dict()))
+        return 0
+    print(f"{args.genome}: TN map {m.grid}x{m.grid} over TN1 {m.window[0]:g}..{m.window[1]:g}, "
+          f"TN2 {m.window[2]:g}..{m.window[3]:g} ({m.seconds:.2f} s)")
+    if m.grid <= 61:
+        print("rows: TN2 from high (top) to low; columns: TN1 low to high; "
+              "1-8 goal, x collision, . timeout")
+        for row in m.outcome[::-1]:
+            print("  " + "".join({-1: "x", 0: "."}.get(int(v), str(int(v))) for v in row))
+    seqs = m.goal_sequences()
+    counts = {gl: int((m.outcome == gl).sum()) for gl in m.goals_found}
+    print(f"goals found: {len(m.goals_found)}: " + ", ".join(
+        f"{gl} {seqs[gl]} ({counts[gl]} cells)" for gl in m.goals_found))
+    print(f"collision {int((m.outcome == -1).sum())} cells, timeout {int((m.outcome == 0).sum())}")
+    return 0
+
+
+def run_bn_map(args) -> int:
+    from engine.analysis import bn_clamp_map
+    g = _load(args.genome)
+    cells = _grid_cells(args)
+    with _engine_errors(), _progress(cells, args.quiet, "BN map") as cb:
+        m = bn_clamp_map(g.params, args.grid, args.window, g.conditions, threads=args.threads,
+                         progress=cb)
+    if args.json:
+        print(json.dumps(m.to_dict()))
+        return 0
+    print(f"{args.genome}: BN clamp map {m.grid}x{m.grid}, upper level cut, over BN1 "
+          f"{m.window[0]:g}..{m.window[1]:g}, BN2 {m.window[2]:g}..{m.window[3]:g} "
+          f"({m.seconds:.2f} s)")
+    if m.grid <= 61:
+        print("rows: BN2 from high (top) to low; columns: BN1 low to high; "
+              "L P1, R P2, C collision, - neither")
+        for row in m.labels()[::-1]:
+            print("  " + "".join(row))
+    c = m.counts()
+    print(f"L {c['L']}, R {c['R']}, collision {c['C']}, neither {c['-']} cells")
+    return 0
+
+
+def run_trace(args) -> int:
+    from engine.analysis import cut_lower_comparison, trace_trial
+    from engine.trial import Lesion
+    g = _load(args.genome)
+    p = g.params
+    top = p.topology
+    where = {"tn0": tuple(args.tn)} if args.tn else {"session": args.session or 1}
+    with _engine_errors():
+        result = trace_trial(p, g.conditions, lesion=Lesion(cut_upper=args.cut_upper,
+                                                             cut_lower=args.cut_lower),
+                             **where, **_noise(args))
+        comparison = (cut_lower_comparison(p, g.conditions, cut_upper=args.cut_upper, **where,
+                                           **_noise(args)) if args.cut_lower else None)
+    labels = [top.neuron_label(i) for i in range(top.n_neurons)]
+    if args.json:
+        d = {"genome": args.genome, "network": p.kind, **{k: list(v) if isinstance(v, tuple)
+                                                          else v for k, v in where.items()},
+             "cut_lower": args.cut_lower, "cut_upper": args.cut_upper, "noise": args.noise,
+             "neurons": labels, "tau": p.tau.tolist(), **result.to_dict()}
+        if comparison is not None:
+            d["comparison"] = comparison.to_dict(with_traces=False)
+        print(json.dumps(d))
+        return 0
+    start = (f"session {where['session']}" if "session" in where
+             else f"TN pair ({args.tn[0]:g}, {args.tn[1]:g})")
+    cuts = [n for n, on in (("lower", args.cut_lower), ("upper", args.cut_upper)) if on]
+    print(f"{args.genome}: {p.kind} network, {start}"
+          + (f", {' and '.join(cuts)} level cut" if cuts else "") + f", noise {args.noise}")
+    print(f"outcome: {result.outcome_name}"
+          + (f" {result.sequence}" if result.sequence else "") + f" after {result.steps} steps")
+    for e in result.trace.events:
+        detail = {"turn": lambda e: f"turn {e['side']} at junction {e['junction']}",
+                  "goal": lambda e: f"goal {e['goal']}"}.get(e["kind"], lambda e: e["kind"])(e)
+        print(f"  step {e['step']:5d}  {detail}")
+    show = list(top.task) + list(top.bottleneck) + list(top.motor)
+    print("\n  step  " + "  ".join(f"{labels[i]:>7}" for i in show) + "   (activity A)")
+    stride = max(1, result.steps // 20)
+    for s in list(range(0, result.steps, stride))[:21]:
+        print(f"  {s + 1:4d}  " + "  ".join(f"{result.trace.act[s, i]:7.3f}" for i in show))
+    if comparison is not None:
+        c = comparison
+        print(f"\ncut lower vs intact over the intact trial's {c.steps} steps:")
+        for lab, r, d in zip(c.labels, c.corr_gamma, c.rms_act):
+            print(f"  {lab:<4} correlation of gamma {r:+.3f}   RMS difference of A {d:.3f}")
+        print(f"  mean correlation of gamma {c.mean_corr_gamma:.3f}, RMS difference of A "
+              f"{c.rms_act_all:.3f}")
+    return 0
+
+
+def run_report(args) -> int:
+    from app.report import _jsonable, build_report, claims_json
+    from engine.analysis import check_grid
+    from engine.genome_file import atomic_write_text
+    genomes = [_load(path) for path in args.genomes]
+    out = Path(args.out)
+    if not out.parent.exists():
+        raise CommandError(f"folder {out.parent} does not exist")
+    with _engine_errors():
+        cells = check_grid(args.grid) ** 2
+        check_grid(args.bn_grid)
+        with _progress(cells * len(genomes), False, "report") as cb:
+            base = [-cells]
+
+            def progress(k: int, total: int) -> None:  # one TN map per genome, in order
+                if k == 0:
+                    base[0] += cells
+                if cb:
+                    cb(base[0] + k, cells * len(genomes))
+
+            rep = build_report(genomes, tn_grid=args.grid, bn_grid=args.bn_grid,
+                               threads=args.threads, progress=progress)
+    try:
+        atomic_write_text(out, rep.html)
+    except OSError as e:
+        raise CommandError(f"cannot write {out}: {e}") from None
+    if args.json:
+        print(json.dumps(claims_json(rep), default=_jsonable))
+        return 0
+    print(f"wrote {out} ({len(rep.html) / 1e6:.1f} MB, {rep.seconds:.1f} s)")
+    for name, cl in rep.claims.items():
+        print(f"\n{name or 'across genomes'}:")
+        for c in cl:
+            word = {True: "holds", False: "DOES NOT HOLD", None: "not testable"}[c.holds]
+            print(f"  [{word}] {c.section}: {c.key}: {c.measured}")
+    return 0
