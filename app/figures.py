@@ -315,7 +315,7 @@ def time_constants_figure(tc: dict, title: str = "Time constants per neuron") ->
                                                "<extra></extra>"), 1, col)
         fig.update_xaxes(tickmode="array", tickvals=nodes,
                          ticktext=[f"{i}<br>{lab}" for i, lab in zip(nodes, d["labels"])],
-                         title_text="node", row=1, col=col)
+                         title_text="node", tickangle=0, tickfont=dict(size=9), row=1, col=col)
         fig.update_yaxes(title_text="tau (steps)", range=[0, 72], row=1, col=col)
     fig.update_layout(**_LAYOUT, height=460, title=title, showlegend=False)
     return fig

@@ -328,13 +328,17 @@ def population_claims(genomes: list[NetworkParams]) -> tuple[dict, list[Claim]]:
             "network; paired t-test, p << 0.02).",
             "paired two-tailed t-test over genomes of mean TN tau vs mean motor tau: p < 0.02, "
             "TN larger", ok, meas, t))
+        role_means = {r: v["mean"] for r, v in d["by_role"].items()}
+        top_role = max(role_means, key=role_means.get)
         claims.append(Claim(
             f"tn_largest_{kind}", "3.2.3, Fig. 7",
             f"TNs tend to have the largest time constants of the network ({kind}).",
-            "the largest tau belongs to a TN in at least half of the genomes",
-            bool(d["tn_largest"] >= 0.5),
-            f"largest tau is a TN's in {100 * d['tn_largest']:.0f}% of {len(d['tau'])} "
-            f"{kind} genome(s)", {"fraction": d["tn_largest"]}))
+            "of the neuron roles, the TNs have the largest mean tau over the genomes",
+            top_role == "TN",
+            "mean tau per role: " + ", ".join(f"{r} {v:.1f}" for r, v in role_means.items())
+            + f"; the single largest tau is a TN's in {100 * d['tn_largest']:.0f}% of "
+            f"{len(d['tau'])} {kind} genome(s)",
+            {"role_means": role_means, "fraction_largest_is_tn": d["tn_largest"]}))
     f = tc.get("full")
     if f is not None:
         tau = np.array(f["tau"])

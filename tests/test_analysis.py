@@ -299,17 +299,24 @@ def test_population_claims_need_enough_genomes():
     _, claims = population_claims(one)
     k = {c.key: c for c in claims}
     assert k["tn_slower_than_motor_bottleneck"].holds is None
-    ps = []
-    for s in range(4):
-        q = random_params(seed=s)
-        tau = q.tau.copy()
-        tau[[0, 1]] = 1.0 + s
-        tau[[9, 10]] = 60.0 + s * 0.5
-        ps.append(replace(q, tau=tau))
-    tc, claims = population_claims(ps)
+    def genomes(tn_tau):
+        ps = []
+        for s in range(4):
+            q = random_params(seed=s)
+            tau = np.full(11, 10.0)
+            tau[[0, 1]] = 1.0 + s
+            tau[[9, 10]] = tn_tau + s * 0.5
+            ps.append(replace(q, tau=tau))
+        return ps
+
+    tc, claims = population_claims(genomes(60.0))
     k = {c.key: c for c in claims}
     assert k["tn_slower_than_motor_bottleneck"].holds is True
-    assert k["tn_largest_bottleneck"].holds == (tc["bottleneck"]["tn_largest"] >= 0.5)
+    assert k["tn_largest_bottleneck"].holds is True and k["tau_order"].holds is True
+    _, claims = population_claims(genomes(5.0))
+    k = {c.key: c for c in claims}
+    assert k["tn_largest_bottleneck"].holds is False and k["tau_order"].holds is False
+    assert "TN 5.8" in k["tn_largest_bottleneck"].measured
 
 
 # --- layering and CLI ------------------------------------------------------------------------
