@@ -341,3 +341,31 @@ def test_trial_without_jit_gives_the_identical_result(root):
     compiled = run(False)
     assert interpreted == compiled
     assert len(compiled["trial"]["trace"]["pose"]) == compiled["trial"]["steps"] > 0
+
+
+# --- the benchmark command ---------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_bench_quick_writes_every_figure(root, tmp_path):
+    out = tmp_path / "bench.json"
+    res = subprocess.run([sys.executable, "-m", "app.cli", "bench", "--quick", "--json",
+                          str(out)], cwd=root, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "steps/s, 1 thread" in res.stdout
+    report = json.loads(out.read_text())
+    keys = ("steps_per_s_1_thread", "steps_per_s_all_threads", "thread_speedup",
+            "generation_s", "python_reference_steps_per_s", "pymunk_reference_steps_per_s",
+            "speedup_vs_python", "speedup_vs_pymunk", "compile_s", "cache_load_s")
+    for key in keys + ("threads",):
+        assert key in report, key
+    for key in keys:
+        assert isinstance(report[key], float) and report[key] > 0, key
+    random = report["workloads"]["random"]
+    for key in keys[:-2]:
+        assert random[key] == report[key]
+    # the interpreted engine ran the very same trials to the very same results
+    assert random["python_reference_jit_disabled"] is True
+    assert random["python_reference_identical"] == 1.0
+    assert random["trials"] == 8 * 24
+    if (root / "genomes" / "bottleneck-best.json").exists():
+        assert report["workloads"]["champion"]["steps_per_s_1_thread"] > 0

@@ -1,0 +1,87 @@
+"""``ctrnn-lab bench``: how fast the engine runs trials, against its two references.
+
+The measuring lives in ``engine.bench``; this command picks the workloads, prints the table and
+writes the JSON report.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from app.commands import CommandError
+
+DEFAULT_CHAMPION = "genomes/bottleneck-best.json"
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "bench", help="steps/s on 1 and all threads, vs the python and pymunk references",
+        description="Evaluate a fixed-seed random population (and the shipped champion's, if "
+                    "there is one) as in evolution, time it on 1 and all threads, run the same "
+                    "trials through the interpreted engine and the pymunk reference, and time "
+                    "compiling and loading the kernels in fresh processes.")
+    p.add_argument("--quick", action="store_true",
+                   help="a smoke run: 8 genomes, one repeat, ~1 s per reference")
+    p.add_argument("--json", dest="json_file", metavar="FILE",
+                   help="also write the report as one JSON object")
+    p.add_argument("--genomes", type=int, default=None,
+                   help="population size (default 80; --quick 8)")
+    p.add_argument("--repeats", type=int, default=None,
+                   help="timed evaluations per thread count, the best counts (default 3)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="the 'all threads' figure uses this many (default: every numba thread)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random population")
+    p.add_argument("--champion", default=None, metavar="GENOME.json",
+                   help=f"champion genome for the second workload (default {DEFAULT_CHAMPION} "
+                        "when it exists)")
+    p.add_argument("--python-seconds", type=float, default=None,
+                   help="time budget of the NUMBA_DISABLE_JIT reference (default 10 s)")
+    p.add_argument("--pymunk-seconds", type=float, default=None,
+                   help="time budget of the pymunk reference (default 8 s)")
+    p.add_argument("--no-startup", action="store_true",
+                   help="skip the compile / cache-load measurement in fresh processes")
+    p.set_defaults(func=run)
+
+
+def _champion_path(arg: str | None) -> str | None:
+    if arg is not None:
+        if not Path(arg).exists():
+            raise CommandError(f"{arg} does not exist")
+        return arg
+    for base in (Path.cwd(), Path(__file__).resolve().parents[2]):
+        cand = base / DEFAULT_CHAMPION
+        if cand.exists():
+            return str(cand)
+    return None
+
+
+def run(args) -> int:
+    import numba
+
+    from engine.bench import format_table, run_benchmark
+    from engine.genome_file import GenomeFileError
+
+    for name in ("genomes", "repeats"):
+        v = getattr(args, name)
+        if v is not None and v < 1:
+            raise CommandError(f"--{name} must be at least 1")
+    if args.threads is not None and not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
+        raise CommandError(f"--threads must be 1-{numba.config.NUMBA_NUM_THREADS}")
+    out = Path(args.json_file) if args.json_file else None
+    if out is not None and not out.parent.exists():
+        raise CommandError(f"folder {out.parent} does not exist")
+    try:
+        report = run_benchmark(
+            quick=args.quick, size=args.genomes, repeats=args.repeats, seed=args.seed,
+            threads=args.threads, champion=_champion_path(args.champion),
+            python_budget_s=args.python_seconds, pymunk_budget_s=args.pymunk_seconds,
+            startup=not args.no_startup, progress=lambda m: print(m, file=sys.stderr))
+    except GenomeFileError as e:
+        raise CommandError(str(e)) from None
+    print(format_table(report))
+    if out is not None:
+        out.write_text(json.dumps(report, indent=1) + "\n")
+        print(f"wrote {out}", file=sys.stderr)
+    return 0

@@ -1,0 +1,390 @@
+"""Benchmarks of the trial engine, measured on one workload in one run (``ctrnn-lab bench``).
+
+A workload is a population evaluated as in evolution: P genomes x 12 sessions x 2 trials,
+motor and sensor noise on, trial seeds from (run seed, generation, individual, session, trial).
+Two workloads: a fixed-seed random population (many early crashes, many timeouts) and, when a
+shipped champion exists, P copies of it (long goal-reaching trials, each with its own noise).
+
+Figures per workload:
+
+- ``steps_per_s_1_thread``, ``steps_per_s_all_threads``: control steps per second of
+  ``evaluate_population`` on 1 thread and on all numba threads (best of ``repeats`` runs,
+  alternated so both see the same machine); ``thread_speedup`` is their ratio and
+  ``generation_s`` the all-threads time of one evaluation. ``cpu_per_wall_all_threads`` is the
+  process CPU time over wall time of that run: below the thread count, other processes had the
+  cores. ``thread_balance`` is total steps / (threads x the most steps one thread ran) under
+  ``run_batch``'s strided trial assignment: the speedup load balance alone allows (and
+  ``contiguous_balance`` the same for one contiguous block per thread, numba's own schedule).
+- ``python_reference_steps_per_s``: the same trials (a shuffled prefix of them) through the
+  same code with NUMBA_DISABLE_JIT=1, in a subprocess, for about ``python_budget_s``; its
+  outcomes must equal the engine's (``python_reference_identical``).
+- ``pymunk_reference_steps_per_s``: ``engine.reference`` (pymunk + numpy) on a shuffled prefix
+  of the trials; ``pymunk_reference_agree`` is the share with the engine's outcome and steps.
+- ``speedup_vs_python`` / ``speedup_vs_pymunk``: the 1-thread engine over each reference (all
+  three run on one thread).
+
+And per run: ``compile_s``, the time from the first import to the end of the first evaluation
+and first stepped trial in a fresh process with an empty ``NUMBA_CACHE_DIR``; ``cache_load_s``,
+the same in a second fresh process with that cache (numba's own import and start-up included).
+
+This module imports pymunk (through ``engine.reference``) only when the pymunk figure is asked
+for; nothing in ``engine`` imports it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from .conditions import Conditions
+from .constants import N_SESSIONS, N_TRIALS
+from .evaluate import evaluate_population
+from .genome import decode, random_population
+from .seeds import TAG_TRIAL, derive_seeds
+
+TARGETS = {
+    "steps_per_s_1_thread": ">= 2000000",
+    "thread_speedup": ">= 1.8 on 2 threads",
+    "speedup_vs_python": ">= 300",
+    "speedup_vs_pymunk": ">= 50",
+    "compile_s": "<= 20",
+    "cache_load_s": "<= 1",
+}
+
+
+@dataclass
+class Workload:
+    name: str
+    kind: str
+    bits: np.ndarray  # (P, n_bits)
+    conditions: Conditions = field(default_factory=Conditions)
+    run_seed: int = 0
+    generation: int = 0
+    motor_noise: bool = True
+    sensor_noise: bool = True
+
+    @property
+    def n_trials(self) -> int:
+        return self.bits.shape[0] * N_SESSIONS * N_TRIALS
+
+    def trial(self, k: int) -> tuple[int, int, int, int]:
+        """(individual, session 0-11, trial 0-1, seed) of flat trial index k."""
+        p, rest = divmod(int(k), N_SESSIONS * N_TRIALS)
+        m, t = divmod(rest, N_TRIALS)
+        seed = int(derive_seeds(TAG_TRIAL, self.run_seed, self.generation, p, m, t))
+        return p, m, t, seed
+
+    def evaluate(self, threads: int):
+        return evaluate_population(self.kind, self.bits, self.conditions,
+                                   run_seed=self.run_seed, generation=self.generation,
+                                   motor_noise=self.motor_noise, sensor_noise=self.sensor_noise,
+                                   threads=threads)
+
+
+def random_workload(size: int = 80, seed: int = 0, kind: str = "bottleneck") -> Workload:
+    bits = random_population(kind, size, np.random.default_rng(seed))
+    return Workload("random", kind, bits, run_seed=seed)
+
+
+def champion_workload(path, size: int = 80) -> Workload | None:
+    """``size`` copies of a shipped genome (each copy gets its own trial noise)."""
+    from .genome_file import load_genome
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    g = load_genome(path)
+    return Workload(f"champion ({path.name})", g.network, np.repeat(g.bits[None, :], size, 0),
+                    g.conditions)
+
+
+def trial_order(n_trials: int, seed: int = 0) -> np.ndarray:
+    """A fixed shuffle of the trials, so that a reference's prefix is a fair sample."""
+    return np.random.default_rng(seed).permutation(n_trials)
+
+
+def stride_balance(steps: np.ndarray, threads: int, contiguous: bool = False) -> float:
+    """Total steps / (threads x the largest per-thread total) for a split of the trials."""
+    steps = np.asarray(steps).ravel()
+    if threads <= 1 or steps.sum() == 0:
+        return 1.0
+    if contiguous:
+        per = [b.sum() for b in np.array_split(steps, threads)]
+    else:
+        per = [steps[q::threads].sum() for q in range(threads)]
+    return float(steps.sum() / (threads * max(per)))
+
+
+def measure_evaluation(w: Workload, threads_all: int, repeats: int) -> dict:
+    """Best-of-``repeats`` wall time of one evaluation on 1 thread and on ``threads_all``."""
+    w.evaluate(1)  # compile / load, and warm the caches
+    runs = {1: [], threads_all: []}
+    ev = None
+    for _ in range(repeats):
+        for t in runs:
+            c0, t0 = time.process_time(), time.perf_counter()
+            ev = w.evaluate(t)
+            runs[t].append((time.perf_counter() - t0, time.process_time() - c0))
+    steps = ev.total_steps
+    best1 = min(runs[1])
+    best_all = min(runs[threads_all])
+    return {
+        "trials": w.n_trials, "steps": steps, "mean_trial_steps": steps / w.n_trials,
+        "steps_per_s_1_thread": steps / best1[0],
+        "steps_per_s_all_threads": steps / best_all[0],
+        "threads": threads_all,
+        "thread_speedup": best1[0] / best_all[0],
+        "generation_s": best_all[0],
+        "cpu_per_wall_all_threads": best_all[1] / best_all[0],
+        "thread_balance": stride_balance(ev.trial_steps, threads_all),
+        "contiguous_balance": stride_balance(ev.trial_steps, threads_all, contiguous=True),
+        "wall_s_1_thread_runs": [r[0] for r in runs[1]],
+        "wall_s_all_threads_runs": [r[0] for r in runs[threads_all]],
+    }, ev
+
+
+def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray) -> dict:
+    """engine.reference on trials in ``order`` until ``budget_s`` has passed (at least one)."""
+    try:
+        from .reference import ReferenceWorld, reference_trial
+    except ImportError as e:  # pymunk is a test / bench dependency
+        return {"pymunk_reference_steps_per_s": None, "pymunk_error": str(e)}
+    world = ReferenceWorld(w.conditions)
+    params = {}
+    steps = trials = agree = 0
+    elapsed = 0.0
+    for k in order:
+        p, m, t, seed = w.trial(k)
+        if p not in params:
+            params[p] = decode(w.kind, w.bits[p])
+        t0 = time.perf_counter()
+        r = reference_trial(params[p], w.conditions, session=m + 1, seed=seed, world=world,
+                            sensor_noise=w.sensor_noise, motor_noise=w.motor_noise)
+        elapsed += time.perf_counter() - t0
+        steps += r.steps
+        trials += 1
+        agree += (r.outcome, r.steps) == (int(ev.trial_goals[p, m, t]),
+                                          int(ev.trial_steps[p, m, t]))
+        if elapsed >= budget_s:
+            break
+    return {"pymunk_reference_steps_per_s": steps / elapsed, "pymunk_reference_trials": trials,
+            "pymunk_reference_steps": steps, "pymunk_reference_agree": agree / trials}
+
+
+def _python_worker(spec_path: str) -> None:
+    """Run in a NUMBA_DISABLE_JIT=1 process: trials one at a time until the budget is spent."""
+    from .trial import run_trials
+
+    np.seterr(over="ignore")  # splitmix64 wraps around in uint64 on purpose
+    spec = json.loads(Path(spec_path).read_text())
+    bits = np.load(spec["bits"])
+    w = Workload("", spec["kind"], bits, Conditions.from_dict(spec["conditions"]),
+                 spec["run_seed"], spec["generation"], spec["motor_noise"], spec["sensor_noise"])
+    out = {"jit_disabled": bool(numba.config.DISABLE_JIT), "trials": [], "outcome": [],
+           "steps": [], "seconds": 0.0}
+    for k in spec["order"]:
+        p, m, t, seed = w.trial(k)
+        params = decode(w.kind, bits[p])
+        gamma0 = np.zeros((1, params.topology.n_neurons))
+        gamma0[0, list(params.topology.task)] = params.tn0[m]
+        t0 = time.perf_counter()
+        res = run_trials(params.tau, params.theta, params.w, params.ws, np.zeros(1, np.int64),
+                         gamma0, np.array([seed], np.uint64), w.conditions,
+                         sensor_noise=w.sensor_noise, motor_noise=w.motor_noise, threads=1)
+        out["seconds"] += time.perf_counter() - t0
+        out["trials"].append(int(k))
+        out["outcome"].append(int(res.outcome[0]))
+        out["steps"].append(int(res.steps[0]))
+        if out["seconds"] >= spec["budget_s"]:
+            break
+    print(json.dumps(out))
+
+
+def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray) -> dict:
+    """The same trials through the same code, interpreted (NUMBA_DISABLE_JIT=1)."""
+    import subprocess
+
+    with tempfile.TemporaryDirectory(prefix="ctrnn-bench-") as tmp:
+        np.save(Path(tmp) / "bits.npy", w.bits)
+        spec = {"kind": w.kind, "bits": str(Path(tmp) / "bits.npy"),
+                "conditions": w.conditions.to_dict(), "run_seed": w.run_seed,
+                "generation": w.generation, "motor_noise": w.motor_noise,
+                "sensor_noise": w.sensor_noise, "order": [int(k) for k in order[:5000]],
+                "budget_s": budget_s}
+        (Path(tmp) / "spec.json").write_text(json.dumps(spec))
+        env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+        res = subprocess.run([sys.executable, "-m", "engine.bench", "--python-worker",
+                              str(Path(tmp) / "spec.json")], env=env, capture_output=True,
+                             text=True, cwd=_repo_root(), timeout=budget_s * 20 + 120)
+    if res.returncode != 0:
+        raise RuntimeError(f"python reference worker failed:\n{res.stderr[-3000:]}")
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    same = 0
+    for k, o, s in zip(out["trials"], out["outcome"], out["steps"]):
+        p, m, t, _ = w.trial(k)
+        same += (o, s) == (int(ev.trial_goals[p, m, t]), int(ev.trial_steps[p, m, t]))
+    n = len(out["trials"])
+    steps = sum(out["steps"])
+    return {"python_reference_steps_per_s": steps / out["seconds"],
+            "python_reference_trials": n, "python_reference_steps": steps,
+            "python_reference_identical": same / n, "python_reference_jit_disabled":
+            out["jit_disabled"]}
+
+
+_STARTUP = r"""
+import time
+t0 = time.perf_counter()
+import json
+import numpy as np
+from engine.evaluate import evaluate_population
+from engine.genome import decode, random_population
+from engine.trial import run_trial
+t1 = time.perf_counter()
+bits = random_population("bottleneck", 2, np.random.default_rng(0))
+evaluate_population("bottleneck", bits, max_steps=100)
+t2 = time.perf_counter()
+run_trial(decode("bottleneck", bits[0]), max_steps=100, sensor_noise=True, motor_noise=True)
+t3 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "first_evaluation_s": t2 - t1,
+                  "first_live_trial_s": t3 - t2, "total_s": t3 - t0}))
+"""
+
+
+def measure_startup() -> dict:
+    """compile_s (empty numba cache) and cache_load_s (that cache, now filled), fresh processes."""
+    import subprocess
+
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="ctrnn-numba-cache-") as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        env.pop("NUMBA_DISABLE_JIT", None)
+        for name in ("compile", "cache_load"):
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-c", _STARTUP], env=env, cwd=_repo_root(),
+                                 capture_output=True, text=True, timeout=900)
+            wall = time.perf_counter() - t0
+            if res.returncode != 0:
+                raise RuntimeError(f"start-up worker failed:\n{res.stderr[-3000:]}")
+            d = json.loads(res.stdout.strip().splitlines()[-1])
+            out[f"{name}_s"] = d["total_s"]
+            out[f"{name}_detail"] = {**d, "process_wall_s": wall}
+    return out
+
+
+def _repo_root() -> str:
+    return str(Path(__file__).resolve().parent.parent)
+
+
+def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int | None = None,
+                  seed: int = 0, threads: int | None = None, champion: str | None = None,
+                  python_budget_s: float | None = None, pymunk_budget_s: float | None = None,
+                  startup: bool = True, progress=None) -> dict:
+    """All figures of the module docstring, as one JSON-ready dict."""
+    say = progress or (lambda msg: None)
+    size = size or (8 if quick else 80)
+    repeats = repeats or (1 if quick else 3)
+    python_budget_s = python_budget_s or (1.0 if quick else 10.0)
+    pymunk_budget_s = pymunk_budget_s or (1.0 if quick else 8.0)
+    threads = threads or numba.config.NUMBA_NUM_THREADS
+    workloads = [random_workload(size, seed)]
+    if champion:
+        cw = champion_workload(champion, max(2, size // 2) if quick else size)
+        if cw is not None:
+            workloads.append(cw)
+    report = {"quick": quick, "threads": threads, "population": size, "repeats": repeats,
+              "machine": {"cpus": os.cpu_count(), "numba_threads": numba.config.NUMBA_NUM_THREADS,
+                          "load_avg_start": list(os.getloadavg())},
+              "targets": TARGETS, "workloads": {}}
+    for w in workloads:
+        order = trial_order(w.n_trials, seed)
+        say(f"{w.name}: evaluating {w.bits.shape[0]} genomes x 24 trials on 1 and {threads} "
+            f"threads, best of {repeats}")
+        fig, ev = measure_evaluation(w, threads, repeats)
+        report.setdefault("threading_layer", numba.threading_layer())
+        say(f"{w.name}: python reference (NUMBA_DISABLE_JIT=1) for ~{python_budget_s:g} s")
+        fig.update(measure_python(w, ev, python_budget_s, order))
+        say(f"{w.name}: pymunk reference for ~{pymunk_budget_s:g} s")
+        fig.update(measure_pymunk(w, ev, pymunk_budget_s, order))
+        one = fig["steps_per_s_1_thread"]
+        fig["speedup_vs_python"] = one / fig["python_reference_steps_per_s"]
+        ref = fig.get("pymunk_reference_steps_per_s")
+        fig["speedup_vs_pymunk"] = one / ref if ref else None
+        report["workloads"]["random" if w.name == "random" else "champion"] = {
+            "name": w.name, **fig}
+    if startup:
+        say("compile and cache load in fresh processes")
+        report.update(measure_startup())
+    report["machine"]["load_avg_end"] = list(os.getloadavg())
+    main = report["workloads"]["random"]
+    for key in ("steps_per_s_1_thread", "steps_per_s_all_threads", "thread_speedup",
+                "thread_balance", "generation_s", "python_reference_steps_per_s",
+                "pymunk_reference_steps_per_s", "speedup_vs_python", "speedup_vs_pymunk"):
+        report[key] = main[key]
+    return report
+
+
+def format_table(report: dict) -> str:
+    """The report as a plain-text table, one column per workload."""
+    names = list(report["workloads"])
+    rows = [
+        ("trials", "trials", "{:.0f}"), ("steps", "steps", "{:.0f}"),
+        ("mean steps per trial", "mean_trial_steps", "{:.0f}"),
+        ("steps/s, 1 thread", "steps_per_s_1_thread", "{:,.0f}"),
+        (f"steps/s, {report['threads']} threads", "steps_per_s_all_threads", "{:,.0f}"),
+        ("thread speedup", "thread_speedup", "{:.2f}x"),
+        ("  load-balance bound (strided)", "thread_balance", "{:.3f}"),
+        ("  load-balance bound (contiguous)", "contiguous_balance", "{:.3f}"),
+        ("  CPU / wall, all threads", "cpu_per_wall_all_threads", "{:.2f}"),
+        ("one generation (s)", "generation_s", "{:.3f}"),
+        ("python reference steps/s", "python_reference_steps_per_s", "{:,.0f}"),
+        ("  trials run / identical", ("python_reference_trials", "python_reference_identical"),
+         "{:.0f} / {:.0%}"),
+        ("pymunk reference steps/s", "pymunk_reference_steps_per_s", "{:,.0f}"),
+        ("  trials run / agree", ("pymunk_reference_trials", "pymunk_reference_agree"),
+         "{:.0f} / {:.0%}"),
+        ("speedup vs python", "speedup_vs_python", "{:,.0f}x"),
+        ("speedup vs pymunk", "speedup_vs_pymunk", "{:,.0f}x"),
+    ]
+    width = 36
+    col = 20
+    lines = ["".ljust(width) + "".join(n.ljust(col) for n in names)]
+    for label, key, fmt in rows:
+        cells = []
+        for n in names:
+            d = report["workloads"][n]
+            try:
+                vals = [d[k] for k in key] if isinstance(key, tuple) else [d[key]]
+                cells.append(fmt.format(*vals) if None not in vals else "n/a")
+            except KeyError:
+                cells.append("n/a")
+        lines.append(label.ljust(width) + "".join(c.ljust(col) for c in cells))
+    if "compile_s" in report:
+        lines.append("")
+        lines.append("compile, empty numba cache (s)".ljust(width) + f"{report['compile_s']:.2f}")
+        lines.append("load from cache + first trial (s)".ljust(width)
+                     + f"{report['cache_load_s']:.2f}")
+    m = report["machine"]
+    lines.append("")
+    lines.extend(f"{n}: {report['workloads'][n]['name']}" for n in names if n != "random")
+    lines.append(f"{m['cpus']} CPUs, {m['numba_threads']} numba threads "
+                 f"({report.get('threading_layer', '?')} layer); load average "
+                 f"{m['load_avg_start'][0]:.2f} at start, {m['load_avg_end'][0]:.2f} at end")
+    lines.append("targets: " + "; ".join(f"{k} {v}" for k, v in TARGETS.items()))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--python-worker":
+        _python_worker(sys.argv[2])
+    else:
+        print("usage: python -m engine.bench --python-worker SPEC.json (use `ctrnn-lab bench`)",
+              file=sys.stderr)
+        sys.exit(2)
