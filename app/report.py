@@ -39,6 +39,8 @@ th { background: #f3f3f3; }
 td.holds { background: #e3f4e3; } td.fails { background: #f9dede; } td.untested { background: #eee; }
 .note { color: #555; font-size: .9em; } .fig { margin: 1em 0; }
 code { background: #f3f3f3; padding: 0 .2em; }
+.wide { overflow-x: auto; } table.summary th { writing-mode: vertical-rl; transform: rotate(180deg); }
+table.summary th:nth-child(-n+4) { writing-mode: horizontal-tb; transform: none; }
 """
 
 VERDICT = {True: ("holds", "holds"), False: ("does not hold", "fails"),
@@ -178,16 +180,17 @@ def build_report(genomes: list[Genome], *, tn_grid: int = 21, bn_grid: int = 21,
             f"re-measured on {len(genomes)} genome(s). Model {_e(MODEL_VERSION)}. Every "
             "trial runs with noise off (reproducible). A claim is judged by the criterion "
             "given next to it; one that does not hold is reported as such.</p>"]
-    body.append("<h2>Summary</h2><table class='summary'><tr><th>genome</th><th>network</th>"
+    body.append("<h2>Summary</h2><div class='wide'><table class='summary'><tr><th>genome</th><th>network</th>"
                 "<th>origin</th><th>conditions</th>" + "".join(
                     f"<th>{_e(c.key)}</th>" for c in claims[names[0]]) + "</tr>")
     for k, (g, name) in enumerate(zip(genomes, names)):
-        origin = ", ".join(f"{a}={b}" for a, b in g.origin.items()) or "-"
+        origin = ", ".join(f"{a}={b:.4g}" if isinstance(b, float) else f"{a}={b}"
+                           for a, b in g.origin.items()) or "-"
         cells = "".join(f"<td class='{VERDICT[c.holds][1]}'>{VERDICT[c.holds][0]}</td>"
                         for c in claims[name])
         body.append(f"<tr><td><a href='#g{k + 1}'>{_e(name)}</a></td><td>{_e(g.network)}</td>"
                     f"<td>{_e(origin)}</td><td>{_e(g.conditions.label())}</td>{cells}</tr>")
-    body.append("</table>")
+    body.append("</table></div>")
     for k, (an, name) in enumerate(zip(analyses, names)):
         body.append(_genome_section(an, claims[name], figs, f"g{k + 1}"))
     body.append("<h2>Time constants across genomes (Fig. 7, sections 3.2.3-3.2.4)</h2>")
