@@ -368,6 +368,13 @@ def test_cli_trace(root, champion):
     assert d["tn0"] == [-3, 4] and "mean_corr_gamma" in d["comparison"]
     r = cli(root, "trace", CHAMPION, "--session", "3", "--cut-lower")
     assert r.returncode == 0 and "mean correlation of gamma" in r.stdout
+    r = cli(root, "trace", CHAMPION, "--session", "4", "--zero-neuron", "9", "--zero-weight",
+            "0", "1", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    one = run_trial(champion.params, champion.conditions, session=4,
+                    lesion=Lesion(neurons=(9,), connections=((0, 1),)))
+    assert (d["outcome"], d["steps"]) == (one.outcome, one.steps)
 
 
 @pytest.mark.parametrize("args, message", [
@@ -377,6 +384,7 @@ def test_cli_trace(root, champion):
     (["bn-map", CHAMPION, "--window", "0", "1", "3", "3"], "empty window"),
     (["trace", CHAMPION, "--session", "13"], "session must be 1-12"),
     (["tn-map", "no-such-genome.json"], "cannot read"),
+    (["trace", CHAMPION, "--zero-neuron", "11"], "does not exist"),
 ])
 def test_cli_errors_are_one_line(root, champion, args, message):
     r = cli(root, *args)

@@ -42,6 +42,10 @@ def register(sub) -> None:
     tr.add_argument("--cut-lower", action="store_true",
                     help="zero the BN-lower weights; also compare with the intact trial")
     tr.add_argument("--cut-upper", action="store_true", help="zero the BN-upper weights")
+    tr.add_argument("--zero-neuron", type=int, action="append", default=[], metavar="I",
+                    help="zero every weight into and out of neuron I (0-based; repeatable)")
+    tr.add_argument("--zero-weight", type=int, nargs=2, action="append", default=[],
+                    metavar=("I", "J"), help="zero w_IJ, from neuron J into I (repeatable)")
     tr.add_argument("--noise", choices=NOISE_CHOICES, default="off")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--json", action="store_true", help="print one JSON object with the trace")
@@ -172,16 +176,19 @@ def run_trace(args) -> int:
     top = p.topology
     where = {"tn0": tuple(args.tn)} if args.tn else {"session": args.session or 1}
     with _engine_errors():
-        result = trace_trial(p, g.conditions, lesion=Lesion(cut_upper=args.cut_upper,
-                                                             cut_lower=args.cut_lower),
-                             **where, **_noise(args))
+        lesion = Lesion(cut_upper=args.cut_upper, cut_lower=args.cut_lower,
+                        neurons=tuple(args.zero_neuron),
+                        connections=tuple(tuple(c) for c in args.zero_weight))
+        result = trace_trial(p, g.conditions, lesion=lesion, **where, **_noise(args))
         comparison = (cut_lower_comparison(p, g.conditions, cut_upper=args.cut_upper, **where,
                                            **_noise(args)) if args.cut_lower else None)
     labels = [top.neuron_label(i) for i in range(top.n_neurons)]
     if args.json:
         d = {"genome": args.genome, "network": p.kind, **{k: list(v) if isinstance(v, tuple)
                                                           else v for k, v in where.items()},
-             "cut_lower": args.cut_lower, "cut_upper": args.cut_upper, "noise": args.noise,
+             "cut_lower": args.cut_lower, "cut_upper": args.cut_upper,
+             "zero_neurons": args.zero_neuron, "zero_weights": args.zero_weight,
+             "noise": args.noise,
              "neurons": labels, "tau": p.tau.tolist(), **result.to_dict()}
         if comparison is not None:
             d["comparison"] = comparison.to_dict(with_traces=False)
@@ -190,8 +197,11 @@ def run_trace(args) -> int:
     start = (f"session {where['session']}" if "session" in where
              else f"TN pair ({args.tn[0]:g}, {args.tn[1]:g})")
     cuts = [n for n, on in (("lower", args.cut_lower), ("upper", args.cut_upper)) if on]
+    zeroed = [labels[i] if 0 <= i < len(labels) else str(i) for i in args.zero_neuron]
+    zeroed += [f"w{i},{j}" for i, j in args.zero_weight]
     print(f"{args.genome}: {p.kind} network, {start}"
-          + (f", {' and '.join(cuts)} level cut" if cuts else "") + f", noise {args.noise}")
+          + (f", {' and '.join(cuts)} level cut" if cuts else "")
+          + (f", zeroed {', '.join(zeroed)}" if zeroed else "") + f", noise {args.noise}")
     print(f"outcome: {result.outcome_name}"
           + (f" {result.sequence}" if result.sequence else "") + f" after {result.steps} steps")
     for e in result.trace.events:
@@ -205,6 +215,8 @@ def run_trace(args) -> int:
         print(f"  {s + 1:4d}  " + "  ".join(f"{result.trace.act[s, i]:7.3f}" for i in show))
     if comparison is not None:
         c = comparison
+        if args.zero_neuron or args.zero_weight:
+            print("\n(the comparison cuts the level(s) only, not the zeroed neurons / weights)")
         print(f"\ncut lower vs intact over the intact trial's {c.steps} steps:")
         for lab, r, d in zip(c.labels, c.corr_gamma, c.rms_act):
             print(f"  {lab:<4} correlation of gamma {r:+.3f}   RMS difference of A {d:.3f}")
