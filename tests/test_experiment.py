@@ -67,3 +67,26 @@ def test_summary_statistics():
     assert kb["median_tau"] == {"motor": 1.0, "lower": 10.0, "bottleneck": 41.0, "upper": 30.0,
                                 "task": 52.0}
     assert kf["median_tau"]["hidden"] == 20.0
+
+
+def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
+    from app.commands.experiment import ship
+    from engine.genome_file import load_genome
+
+    out = tmp_path / "work"
+    run_experiment(out, runs=1, generations=1, workers=1)
+    genomes = tmp_path / "genomes"
+    dest = genomes / "replication" / "default"
+    ship(out, dest)
+    for kind in ("bottleneck", "full"):
+        best = load_genome(genomes / f"{kind}-best.json", kind)
+        champion = load_genome(dest / f"{kind}-01" / "champion.json", kind)
+        assert (best.bits == champion.bits).all()
+        assert best.origin["shipped_from"] == f"replication/default/{kind}-01"
+    stamp = (dest / "full-01" / "champion.json").stat().st_mtime_ns
+    # the shipped folder is itself a finished study: nothing is recomputed
+    again = run_experiment(dest, runs=1, generations=1, workers=1)
+    assert (dest / "full-01" / "champion.json").stat().st_mtime_ns == stamp
+    assert not (dest / "full-01" / "best").exists()
+    assert again["kinds"]["full"]["goals_reevaluated"] == json.loads(
+        (out / "summary.json").read_text())["kinds"]["full"]["goals_reevaluated"]

@@ -28,45 +28,48 @@ def register(sub) -> None:
 
 
 def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
-    """Copy a finished study's champions and summary into ``dest``; then pick, over every
-    condition shipped beside it, the champion of each kind that reaches the most goals on
-    re-evaluation into ``genomes_dir/<kind>-best.json``."""
+    """Copy a finished study into ``dest`` in the study layout (per run: config, history,
+    champion; plus the experiment config, runs, summary and figures), so that
+    ``ctrnn-lab experiment --out DEST`` with the same settings finds every run finished.
+    Then pick, over every study shipped beside ``dest``, the champion of each kind that reaches
+    the most goals on re-evaluation into ``genomes_dir/<kind>-best.json``."""
     import shutil
 
+    written = []
+    if out.resolve() != dest.resolve():
+        dest.mkdir(parents=True, exist_ok=True)
+        for champion in sorted(out.glob("*-*/champion.json")):
+            run_dir = dest / champion.parent.name
+            run_dir.mkdir(exist_ok=True)
+            for name in ("config.json", "history.jsonl", "champion.json"):
+                shutil.copyfile(champion.parent / name, run_dir / name)
+                written.append(run_dir / name)
+        for name in ("experiment.json", "runs.json", "summary.json", "summary.md",
+                     "figures.html"):
+            if (out / name).exists():
+                shutil.copyfile(out / name, dest / name)
+                written.append(dest / name)
+    return written + refresh_best(dest.parent, genomes_dir or dest.parent.parent)
+
+
+def refresh_best(studies: Path, genomes_dir: Path) -> list[Path]:
     from engine.genome_file import load_genome, save_genome
 
-    dest.mkdir(parents=True, exist_ok=True)
     written = []
-    for champion in sorted(out.glob("*-*/champion.json")):
-        target = dest / f"{champion.parent.name}.json"
-        shutil.copyfile(champion, target)
-        written.append(target)
-    for name in ("summary.json", "summary.md", "figures.html"):
-        if (out / name).exists():
-            shutil.copyfile(out / name, dest / name)
-            written.append(dest / name)
-    genomes_dir = genomes_dir or dest.parent.parent
     for kind in ("bottleneck", "full"):
         best = None
-        for f in sorted(dest.parent.glob(f"*/{kind}-*.json")):
+        for f in sorted(studies.glob(f"*/{kind}-*/champion.json")):
             g = load_genome(f, kind)
+            # most goals on re-evaluation; ties to the study closest to the defaults
             key = (g.result.get("goals_reevaluated_mean", -1), -len(g.conditions.differences()))
             if best is None or key > best[0]:
                 best = (key, f, g)
         if best is not None:
             g = best[2]
-            g.origin = dict(g.origin, shipped_from=str(best[1].relative_to(genomes_dir)))
+            g.origin = dict(g.origin, shipped_from=str(best[1].parent.relative_to(genomes_dir)))
             save_genome(g, genomes_dir / f"{kind}-best.json")
             written.append(genomes_dir / f"{kind}-best.json")
     return written
-
-
-def write_outputs(out: Path, summary: dict) -> None:
-    from app.experiment_figures import study_html
-    from engine.genome_file import atomic_write_text
-
-    runs = json.loads((out / "runs.json").read_text())
-    atomic_write_text(out / "figures.html", study_html(summary, runs))
 
 
 def run(args) -> int:
