@@ -116,27 +116,34 @@ def _noise_seeds(n: int, seed: int, noisy: bool) -> np.ndarray:
 
 def _chunked(params: NetworkParams, w, ws, gamma0, seeds, cond, *, sensor_noise, motor_noise,
              clamp_mask=None, clamp_val=None, stop_at_checkpoint=False, max_steps=MAX_STEPS,
-             threads=None, progress: Progress | None = None):
-    """run_trials over all rows of gamma0, CHUNK_TRIALS at a time; outputs concatenated."""
+             threads=None, progress: Progress | None = None, sequences: bool = False) -> dict:
+    """run_trials over all rows of gamma0, CHUNK_TRIALS at a time: outcome, steps, p_first
+    (and the turn sequences) concatenated. The raw exit lists are dropped chunk by chunk: at
+    64 exits x 3 int64 per trial they would take 1.5 GB for a 1001 x 1001 map."""
     k = gamma0.shape[0]
-    parts = []
+    if k == 0:
+        raise AnalysisError("no trials to run")
+    out = {"outcome": [], "steps": [], "p_first": [], "sequence": []}
     if progress:
         progress(0, k)
     for lo in range(0, k, CHUNK_TRIALS):
         hi = min(lo + CHUNK_TRIALS, k)
         cv = None if clamp_val is None else clamp_val[lo:hi]
-        parts.append(run_trials(params.tau, params.theta, w, ws, np.zeros(hi - lo, np.int64),
-                                gamma0[lo:hi], seeds[lo:hi], cond, sensor_noise=sensor_noise,
-                                motor_noise=motor_noise, clamp_mask=clamp_mask, clamp_val=cv,
-                                stop_at_checkpoint=stop_at_checkpoint, max_steps=max_steps,
-                                threads=threads))
+        res = run_trials(params.tau, params.theta, w, ws, np.zeros(hi - lo, np.int64),
+                         gamma0[lo:hi], seeds[lo:hi], cond, sensor_noise=sensor_noise,
+                         motor_noise=motor_noise, clamp_mask=clamp_mask, clamp_val=cv,
+                         stop_at_checkpoint=stop_at_checkpoint, max_steps=max_steps,
+                         threads=threads)
+        out["outcome"].append(res.outcome)
+        out["steps"].append(res.steps)
+        out["p_first"].append(res.p_first)
+        if sequences:
+            out["sequence"] += _sequences(cond, res.outcome, res.n_exits, res.exits)
         if progress:
             progress(hi, k)
-    if not parts:
-        raise AnalysisError("no trials to run")
-    cat = {name: np.concatenate([getattr(p, name) for p in parts])
-           for name in ("outcome", "steps", "p_first", "f_oa_sum", "n_exits", "exits")}
-    return cat
+    for key in ("outcome", "steps", "p_first"):
+        out[key] = np.concatenate(out[key])
+    return out
 
 
 def _sequences(cond: Conditions, outcome, n_exits, exits) -> list[str]:
@@ -298,9 +305,8 @@ def tn_points(params: NetworkParams, points, conditions: Conditions | None = Non
     res = _chunked(params, params.w, params.ws, g0,
                    _noise_seeds(k, seed, sensor_noise or motor_noise), cond,
                    sensor_noise=sensor_noise, motor_noise=motor_noise, max_steps=max_steps,
-                   threads=threads, progress=progress)
-    return PointOutcomes(pts, res["outcome"], res["steps"],
-                         _sequences(cond, res["outcome"], res["n_exits"], res["exits"]))
+                   threads=threads, progress=progress, sequences=True)
+    return PointOutcomes(pts, res["outcome"], res["steps"], res["sequence"])
 
 
 @dataclass
