@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import prange
 
-from ._jit import njit, njit_parallel
+from ._jit import njit, njit_leaf, njit_parallel
 
 # conditions vector (engine.trial.condition_vector)
 C_DT_S, C_CMD_MAX, C_MM_S_PER_UNIT, C_SLIP, C_SENSOR_NOISE, C_MOTOR_NOISE_P, C_RANGE_MM, \
@@ -73,7 +73,7 @@ def splitmix64(z):
     return z ^ (z >> _S31)
 
 
-@njit
+@njit_leaf
 def rng_uniform(rng):
     """Next uniform double in [0, 1) from the splitmix64 stream in ``rng[0]``."""
     s = rng[0] + _GOLDEN
@@ -97,7 +97,7 @@ def sigmoid(x):
 
 # --- geometry --------------------------------------------------------------------------------
 
-@njit
+@njit_leaf
 def cell_range(x, y, grid, cell_start):
     """(lo, hi, use_list): the culling-grid entries for position (x, y), or all walls."""
     ci = int(math.floor((x - grid[0]) / grid[2]))
@@ -110,7 +110,7 @@ def cell_range(x, y, grid, cell_start):
     return cell_start[c], cell_start[c + 1], True
 
 
-@njit
+@njit_leaf
 def ray_distance(ox, oy, dx, dy, max_d, walls, cell_walls, lo, hi, use_list):
     """Distance along the unit ray (dx, dy) from (ox, oy) to the first wall, at most max_d."""
     best = max_d
@@ -138,7 +138,7 @@ def ray_distance(ox, oy, dx, dy, max_d, walls, cell_walls, lo, hi, use_list):
     return best
 
 
-@njit
+@njit_leaf
 def sense(x, y, c, s, sensors, range_mm, walls, grid, cell_start, cell_walls, out):
     """Noise-free IR readings of a robot at (x, y) with heading cos c, sin s into ``out``."""
     lo, hi, use_list = cell_range(x, y, grid, cell_start)
@@ -155,7 +155,7 @@ def sense(x, y, c, s, sensors, range_mm, walls, grid, cell_start, cell_walls, ou
         out[k] = 1.0 - d / range_mm
 
 
-@njit
+@njit_leaf
 def collides(x, y, radius, walls, grid, cell_start, cell_walls):
     """True when the body disc at (x, y) is closer than ``radius`` to a wall."""
     lo, hi, use_list = cell_range(x, y, grid, cell_start)
@@ -170,14 +170,14 @@ def collides(x, y, radius, walls, grid, cell_start, cell_walls):
     return False
 
 
-@njit
+@njit_leaf
 def in_rect(x, y, r):
     return x >= r[0] and x <= r[1] and y >= r[2] and y <= r[3]
 
 
 # --- network ---------------------------------------------------------------------------------
 
-@njit
+@njit_leaf
 def network_step(gamma, act, tau_inv, theta, w, ws, inputs, clamp_mask, clamp_val):
     """One forward-Euler step of Eq. 1, in place.
 
@@ -207,7 +207,7 @@ def wheel_command(a, cmd_max):
     return round_half_even((2.0 * a - 1.0) * cmd_max)
 
 
-@njit
+@njit_leaf
 def motor_noise(cmd, p, cmd_max, rng):
     if rng_uniform(rng) < p:
         cmd += 1.0 if rng_uniform(rng) < 0.5 else -1.0
@@ -216,7 +216,7 @@ def motor_noise(cmd, p, cmd_max, rng):
 
 # --- one step of the robot -------------------------------------------------------------------
 
-@njit
+@njit_leaf
 def robot_step(cmd_l, cmd_r, fs, ist, rng, walls, grid, cell_start, cell_walls, junctions,
                goals, checkpoints, cond, flags, exits):
     """Move by one control step with integer commands; then collision, goal, turns, P1 / P2.

@@ -369,3 +369,37 @@ def test_bench_quick_writes_every_figure(root, tmp_path):
     assert random["trials"] == 8 * 24
     if (root / "genomes" / "bottleneck-best.json").exists():
         assert report["workloads"]["champion"]["steps_per_s_1_thread"] > 0
+
+
+_REFCOUNT_SCRIPT = r"""
+import json, re
+import numpy as np
+from engine import kernels as K
+from engine.trial import SENSORS, condition_vector, flag_vector, kernel_maze
+from engine.conditions import Conditions
+m = kernel_maze(Conditions())
+fs = np.zeros(K.N_FSTATE); fs[K.S_Y] = 100.0; fs[K.S_SIN] = 1.0
+ist = np.zeros(K.N_ISTATE, np.int64); ist[K.I_JUNCTION] = -1
+rng = np.zeros(1, np.uint64)
+K.robot_step(5.0, 6.0, fs, ist, rng, *m, condition_vector(Conditions()), flag_vector(1, 1),
+             np.zeros((K.MAX_EXITS, 3), np.int64))
+K.sense(0.0, 100.0, 0.0, 1.0, SENSORS, 50.0, *m[:4], np.zeros(8))
+K.motor_noise(3.0, 0.2, 10.0, rng)
+out = {}
+for f in (K.robot_step, K.sense, K.motor_noise):
+    ir = "".join(f.inspect_llvm().values())
+    out[f.__name__] = len(re.findall(r"call void @NRT_(incref|decref)", ir))
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.slow
+def test_per_step_kernels_do_no_reference_counting(root, tmp_path):
+    # a fresh cache: numba does not show the code of functions it loaded from its cache
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    env.pop("NUMBA_DISABLE_JIT", None)
+    res = subprocess.run([sys.executable, "-c", _REFCOUNT_SCRIPT], cwd=root, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    counts = json.loads(res.stdout.strip().splitlines()[-1])
+    assert counts == {"robot_step": 0, "sense": 0, "motor_noise": 0}
