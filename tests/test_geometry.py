@@ -172,3 +172,17 @@ def test_reference_follows_a_goal_reaching_champion(root):
         r = reference_trial(g.params, g.conditions, session=session, world=world)
         same += (a.outcome, a.steps, a.exits) == (r.outcome, r.steps, r.exits)
     assert same >= 5
+
+
+def test_pymunk_stays_out_of_the_engine(root):
+    """pymunk is a test / benchmark dependency: only engine.reference imports it."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import sys, json, engine, engine.trial, engine.evaluate, engine.genome_file, "
+            "engine.bench; a = 'pymunk' in sys.modules; import engine.reference; "
+            "print(json.dumps([a, 'pymunk' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                         check=True, timeout=300)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == [False, True]
