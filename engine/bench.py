@@ -15,6 +15,9 @@ Figures per workload:
   cores. ``thread_balance`` is total steps / (threads x the most steps one thread ran) under
   ``run_batch``'s strided trial assignment: the speedup load balance alone allows (and
   ``contiguous_balance`` the same for one contiguous block per thread, numba's own schedule).
+  ``process_speedup``: as many single-thread processes as threads, started together, their
+  summed rate over the 1-thread rate: what the cores allow at all (hyperthreads or busy cores
+  give less than the thread count), the ceiling for ``thread_speedup``.
 - ``python_reference_steps_per_s``: the same trials (a shuffled prefix of them) through the
   same code with NUMBA_DISABLE_JIT=1, in a subprocess, for about ``python_budget_s``; its
   outcomes must equal the engine's (``python_reference_identical``).
@@ -184,10 +187,8 @@ def _python_worker(spec_path: str) -> None:
     from .trial import run_trials
 
     np.seterr(over="ignore")  # splitmix64 wraps around in uint64 on purpose
-    spec = json.loads(Path(spec_path).read_text())
-    bits = np.load(spec["bits"])
-    w = Workload("", spec["kind"], bits, Conditions.from_dict(spec["conditions"]),
-                 spec["run_seed"], spec["generation"], spec["motor_noise"], spec["sensor_noise"])
+    spec, w = _read_spec(spec_path)
+    bits = w.bits
     out = {"jit_disabled": bool(numba.config.DISABLE_JIT), "trials": [], "outcome": [],
            "steps": [], "seconds": 0.0}
     for k in spec["order"]:
@@ -208,22 +209,34 @@ def _python_worker(spec_path: str) -> None:
     print(json.dumps(out))
 
 
+def _write_spec(w: Workload, tmp: str, **extra) -> str:
+    np.save(Path(tmp) / "bits.npy", w.bits)
+    spec = {"kind": w.kind, "bits": str(Path(tmp) / "bits.npy"),
+            "conditions": w.conditions.to_dict(), "run_seed": w.run_seed,
+            "generation": w.generation, "motor_noise": w.motor_noise,
+            "sensor_noise": w.sensor_noise, **extra}
+    path = Path(tmp) / "spec.json"
+    path.write_text(json.dumps(spec))
+    return str(path)
+
+
+def _read_spec(spec_path: str) -> tuple[dict, Workload]:
+    spec = json.loads(Path(spec_path).read_text())
+    w = Workload("", spec["kind"], np.load(spec["bits"]), Conditions.from_dict(spec["conditions"]),
+                 spec["run_seed"], spec["generation"], spec["motor_noise"], spec["sensor_noise"])
+    return spec, w
+
+
 def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray) -> dict:
     """The same trials through the same code, interpreted (NUMBA_DISABLE_JIT=1)."""
     import subprocess
 
     with tempfile.TemporaryDirectory(prefix="ctrnn-bench-") as tmp:
-        np.save(Path(tmp) / "bits.npy", w.bits)
-        spec = {"kind": w.kind, "bits": str(Path(tmp) / "bits.npy"),
-                "conditions": w.conditions.to_dict(), "run_seed": w.run_seed,
-                "generation": w.generation, "motor_noise": w.motor_noise,
-                "sensor_noise": w.sensor_noise, "order": [int(k) for k in order[:5000]],
-                "budget_s": budget_s}
-        (Path(tmp) / "spec.json").write_text(json.dumps(spec))
+        spec = _write_spec(w, tmp, order=[int(k) for k in order[:5000]], budget_s=budget_s)
         env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-        res = subprocess.run([sys.executable, "-m", "engine.bench", "--python-worker",
-                              str(Path(tmp) / "spec.json")], env=env, capture_output=True,
-                             text=True, cwd=_repo_root(), timeout=budget_s * 20 + 120)
+        res = subprocess.run([sys.executable, "-m", "engine.bench", "--python-worker", spec],
+                             env=env, capture_output=True, text=True, cwd=_repo_root(),
+                             timeout=budget_s * 20 + 120)
     if res.returncode != 0:
         raise RuntimeError(f"python reference worker failed:\n{res.stderr[-3000:]}")
     out = json.loads(res.stdout.strip().splitlines()[-1])
@@ -237,6 +250,47 @@ def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray) -> dict:
             "python_reference_trials": n, "python_reference_steps": steps,
             "python_reference_identical": same / n, "python_reference_jit_disabled":
             out["jit_disabled"]}
+
+
+def _process_worker(spec_path: str) -> None:
+    """One of several processes started together: 1-thread evaluations for a fixed time."""
+    spec, w = _read_spec(spec_path)
+    w.evaluate(1)  # load the kernels before the common start
+    while time.time() < spec["start_at"]:
+        time.sleep(0.001)
+    t0 = time.perf_counter()
+    steps = 0
+    while time.perf_counter() - t0 < spec["duration_s"]:
+        steps += w.evaluate(1).total_steps
+    print(json.dumps({"steps": steps, "seconds": time.perf_counter() - t0}))
+
+
+def measure_processes(w: Workload, n_procs: int, duration_s: float) -> dict:
+    """``n_procs`` single-thread processes at once: can the machine run that many in parallel?
+
+    The summed rate over the 1-thread rate of one process is what the cores allow (two real
+    cores: ~2; two hyperthreads of one core, or cores busy with other work: less), the ceiling
+    for ``thread_speedup``.
+    """
+    import subprocess
+
+    with tempfile.TemporaryDirectory(prefix="ctrnn-bench-") as tmp:
+        spec = _write_spec(w, tmp, start_at=time.time() + 3.0 + 0.5 * n_procs,
+                           duration_s=duration_s)
+        env = dict(os.environ, CTRNN_LAB_THREADS="1")
+        env.pop("NUMBA_DISABLE_JIT", None)
+        procs = [subprocess.Popen([sys.executable, "-m", "engine.bench", "--process-worker",
+                                   spec], env=env, cwd=_repo_root(), stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True) for _ in range(n_procs)]
+        outs = [p.communicate(timeout=duration_s * 10 + 300) for p in procs]
+    rates = []
+    for p, (out, err) in zip(procs, outs):
+        if p.returncode != 0:
+            raise RuntimeError(f"process worker failed:\n{err[-3000:]}")
+        d = json.loads(out.strip().splitlines()[-1])
+        rates.append(d["steps"] / d["seconds"])
+    return {"processes": n_procs, "process_steps_per_s": rates,
+            "processes_steps_per_s_total": float(sum(rates))}
 
 
 _STARTUP = r"""
@@ -293,6 +347,7 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
     repeats = repeats or (1 if quick else 3)
     python_budget_s = python_budget_s or (1.0 if quick else 10.0)
     pymunk_budget_s = pymunk_budget_s or (1.0 if quick else 8.0)
+    process_s = 1.0 if quick else 5.0
     threads = threads or numba.config.NUMBA_NUM_THREADS
     workloads = [random_workload(size, seed)]
     if champion:
@@ -313,6 +368,11 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
         fig.update(measure_python(w, ev, python_budget_s, order))
         say(f"{w.name}: pymunk reference for ~{pymunk_budget_s:g} s")
         fig.update(measure_pymunk(w, ev, pymunk_budget_s, order))
+        if w.name == "random" and threads > 1:
+            say(f"{w.name}: {threads} single-thread processes at once for ~{process_s:g} s")
+            fig.update(measure_processes(w, threads, process_s))
+            fig["process_speedup"] = (fig["processes_steps_per_s_total"]
+                                      / fig["steps_per_s_1_thread"])
         one = fig["steps_per_s_1_thread"]
         fig["speedup_vs_python"] = one / fig["python_reference_steps_per_s"]
         ref = fig.get("pymunk_reference_steps_per_s")
@@ -343,6 +403,7 @@ def format_table(report: dict) -> str:
         ("  load-balance bound (strided)", "thread_balance", "{:.3f}"),
         ("  load-balance bound (contiguous)", "contiguous_balance", "{:.3f}"),
         ("  CPU / wall, all threads", "cpu_per_wall_all_threads", "{:.2f}"),
+        ("  same in separate processes", "process_speedup", "{:.2f}x"),
         ("one generation (s)", "generation_s", "{:.3f}"),
         ("python reference steps/s", "python_reference_steps_per_s", "{:,.0f}"),
         ("  trials run / identical", ("python_reference_trials", "python_reference_identical"),
@@ -382,9 +443,10 @@ def format_table(report: dict) -> str:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 3 and sys.argv[1] == "--python-worker":
-        _python_worker(sys.argv[2])
+    workers = {"--python-worker": _python_worker, "--process-worker": _process_worker}
+    if len(sys.argv) == 3 and sys.argv[1] in workers:
+        workers[sys.argv[1]](sys.argv[2])
     else:
-        print("usage: python -m engine.bench --python-worker SPEC.json (use `ctrnn-lab bench`)",
-              file=sys.stderr)
+        print("usage: python -m engine.bench --python-worker|--process-worker SPEC.json "
+              "(this is ctrnn-lab bench's helper)", file=sys.stderr)
         sys.exit(2)
