@@ -157,8 +157,39 @@ def test_reference_trials_match_the_engine(noise):
 
 
 @pytest.mark.slow
+def test_reference_trials_with_clamps_lesions_slip_and_depth_4():
+    from engine.trial import Lesion
+
+    rng = np.random.default_rng(12)
+    cases = []
+    for i, (params, session, seed) in enumerate(_trials(12, seed=9)):
+        if params.kind == "bottleneck":
+            cases.append((params, Conditions(), dict(bn_clamp=tuple(rng.uniform(-10, 10, 2)),
+                                                     stop_at_checkpoint=True)))
+            cases.append((params, Conditions(), dict(lesion=Lesion(cut_upper=True))))
+        cases.append((params, Conditions(slip=0.1), dict(lesion=Lesion(connections=((0, 1),)))))
+        cases.append((params, Conditions(depth=4), {}))
+    same = 0
+    worlds = {}
+    outcomes = []
+    for i, (params, cond, options) in enumerate(cases):
+        world = worlds.setdefault(cond, ReferenceWorld(cond))
+        kw = dict(session=1 + i % 12, sensor_noise=True, motor_noise=True, seed=50 + i,
+                  **options)
+        a = run_trial(params, cond, **kw)
+        outcomes.append(a.outcome)
+        r = reference_trial(params, cond, world=world, **kw)
+        same += (a.outcome, a.steps, a.exits, a.p_first) == (r.outcome, r.steps, r.exits,
+                                                              r.p_first)
+        assert r.f_oa_sum == pytest.approx(a.f_oa_sum, abs=1e-6) or r.steps != a.steps
+    assert same >= 0.9 * len(cases)
+    assert outcomes.count(-1) > 5 and outcomes.count(0) > 5  # crashes and timeouts both
+
+
+@pytest.mark.slow
 def test_reference_follows_a_goal_reaching_champion(root):
-    """Long wall-following trials (shipped champion, if any): same goals, same steps."""
+    """Long wall-following trials of the shipped champion (if any): same goals and steps;
+    and trials stopped at P1 / P2, free or with clamped BNs."""
     from engine.genome_file import load_genome
 
     path = root / "genomes" / "bottleneck-best.json"
@@ -166,12 +197,21 @@ def test_reference_follows_a_goal_reaching_champion(root):
         pytest.skip("no shipped bottleneck champion")
     g = load_genome(path)
     world = ReferenceWorld(g.conditions)
+    runs = [dict(session=s) for s in range(1, 13, 2)]
+    # stopped at P1 / P2 (the BN clamp map's trials), free and with the BNs clamped
+    runs += [dict(session=s, stop_at_checkpoint=True) for s in range(2, 13, 3)]
+    runs += [dict(session=1, stop_at_checkpoint=True, bn_clamp=c)
+             for c in ((-10.0, -10.0), (10.0, 10.0), (-10.0, 10.0), (10.0, -10.0))]
     same = 0
-    for session in range(1, 13, 2):
-        a = run_trial(g.params, g.conditions, session=session)
-        r = reference_trial(g.params, g.conditions, session=session, world=world)
-        same += (a.outcome, a.steps, a.exits) == (r.outcome, r.steps, r.exits)
-    assert same >= 5
+    outcomes = []
+    for kw in runs:
+        a = run_trial(g.params, g.conditions, **kw)
+        r = reference_trial(g.params, g.conditions, world=world, **kw)
+        same += (a.outcome, a.steps, a.exits, a.p_first) == (r.outcome, r.steps, r.exits,
+                                                              r.p_first)
+        outcomes.append(a.outcome)
+    assert same >= len(runs) - 1
+    assert -2 in outcomes  # the checkpoint stop is exercised
 
 
 def test_pymunk_stays_out_of_the_engine(root):
