@@ -1,0 +1,101 @@
+"""``ctrnn-lab serve``: the lab in the browser (FastAPI + a viser 3-D scene + a worker process).
+
+The HTTP server (uvicorn) listens on 127.0.0.1:PORT; the viser scene on its own port (if that
+one is taken, viser takes the next free one, which the page reads back from ``/api/scene``).
+Ctrl-C or SIGTERM shuts the servers and the worker down in order.
+"""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+from app.commands import CommandError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("serve", help="the lab: watch the robot, click the maps, cut a level live")
+    p.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
+    p.add_argument("--viser-port", type=int, default=8080,
+                   help="port of the 3-D scene (default 8080; the next free one if taken)")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--genome", metavar="PATH_OR_NAME",
+                   help="genome to open with: a genome file, or a name in the genome folder "
+                        "(default: bottleneck-best, else the folder's first usable genome)")
+    p.add_argument("--genome-dir", metavar="DIR",
+                   help="folder of selectable genomes (default: the project's genomes/)")
+    p.add_argument("--worker-threads", type=int, metavar="N",
+                   help="numba threads of the worker process (default: cores - 1)")
+    p.set_defaults(func=run_serve)
+
+
+def _check_port(value: int, what: str) -> None:
+    if not 0 <= value <= 65535:
+        raise CommandError(f"{what} must be 0-65535, got {value}")
+
+
+def run_serve(args) -> int:
+    import uvicorn
+
+    from app.server import DEFAULT_GENOME, DEFAULT_GENOME_DIR, LabConfig, create_app
+    from engine.genome_file import GenomeFileError, load_genome
+
+    _check_port(args.port, "--port")
+    _check_port(args.viser_port, "--viser-port")
+    genome_dir = Path(args.genome_dir) if args.genome_dir else DEFAULT_GENOME_DIR
+    if args.genome_dir and not genome_dir.is_dir():
+        raise CommandError(f"--genome-dir {genome_dir} is not a folder")
+    genome, extra = DEFAULT_GENOME, ()
+    if args.genome:
+        path = Path(args.genome)
+        if path.suffix == ".json" or path.exists():
+            try:
+                load_genome(path)
+            except GenomeFileError as e:
+                raise CommandError(str(e)) from None
+            genome, extra = path.stem, (path.resolve(),)
+        else:
+            genome = args.genome
+            if not (genome_dir / f"{genome}.json").is_file():
+                raise CommandError(f"no genome {genome!r} in {genome_dir} (give a file path or "
+                                   "a name from that folder)")
+    config = LabConfig(genome_dir=genome_dir, genome=genome, extra_genomes=extra,
+                       host=args.host, viser_port=args.viser_port,
+                       worker_threads=args.worker_threads)
+    app = create_app(config)
+
+    class Server(uvicorn.Server):
+        async def startup(self, sockets=None):
+            await super().startup(sockets)
+            if self.started:
+                lab = app.state.lab
+                port = self.servers[0].sockets[0].getsockname()[1] if self.servers else args.port
+                name = lab.genome_name or f"none (no genome file in {genome_dir})"
+                print(f"ctrnn-lab: the lab is at http://{args.host}:{port}/  "
+                      f"(3-D scene on port {app.state.viser.get_port()}, genome {name}; "
+                      "Ctrl-C stops)", flush=True)
+
+    server = Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
+                                   timeout_graceful_shutdown=2))
+    # uvicorn shuts down gracefully on SIGINT / SIGTERM, then raises the signal again under the
+    # handlers it found: make those a plain exit, so Python's own clean-up still runs (the
+    # default SIGTERM action would kill the process before it).
+    previous = signal.signal(signal.SIGTERM, _stop_requested)
+    try:
+        server.run()
+    except (KeyboardInterrupt, _StopRequested):
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if not server.started:
+        return 1
+    print("ctrnn-lab: stopped", flush=True)
+    return 0
+
+
+class _StopRequested(Exception):
+    pass
+
+
+def _stop_requested(signum, frame):
+    raise _StopRequested()

@@ -1,0 +1,260 @@
+"""The 3-D scene of the lab: the maze and the robot in a viser server.
+
+``LabScene`` owns every viser handle. ``build(maze)`` draws the maze (walls as blocks on the
+wall side of each boundary segment, corridors, goals 1-8 with their regions, the first-turn
+checkpoints P1 / P2, home); ``update(frame)`` moves the robot (body, heading, the 8 IR rays
+shaded by reading) and extends its trail, all inside one ``server.atomic()`` block so the
+browser applies a frame at once. Scene node names are paths (``/maze/walls``, ``/robot/body``).
+
+Units: the engine works in mm; the scene in metres (viser's camera defaults suit a 2 m maze).
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+import time
+
+import numpy as np
+from plotly.colors import convert_colors_to_same_type
+
+from app.figures import GOAL_COLOURS
+from engine.constants import BODY_RADIUS_MM, SENSOR_POSES
+from engine.maze import MazeSpec
+
+MM = 1e-3
+WALL_HEIGHT_MM = 60.0
+WALL_THICKNESS_MM = 24.0
+BODY_HEIGHT_MM = 30.0
+RAY_Z_MM = 22.0
+TRAIL_CHUNK = 64  # trail points per scene node; only the newest node changes per frame
+
+
+def _rgb255(colour: str) -> tuple[int, int, int]:
+    (rgb,), _ = convert_colors_to_same_type(colour, colortype="tuple")
+    return tuple(int(round(255 * v)) for v in rgb)
+
+
+def goal_colour(number: int) -> tuple[int, int, int]:
+    """Goal g's colour: the TN map's (app.figures), so a region in the maze and its cells in
+    the map look alike."""
+    return _rgb255(GOAL_COLOURS[(number - 1) % len(GOAL_COLOURS)])
+
+RAY_IDLE = np.array([150, 150, 150], dtype=np.float64)
+RAY_HOT = np.array([255, 30, 0], dtype=np.float64)
+
+
+def _box_mesh(boxes: list[tuple[float, float, float, float, float, float]]):
+    """One triangle mesh of axis-aligned boxes (x0, x1, y0, y1, z0, z1)."""
+    corner = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                       [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]])
+    quads = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (2, 3, 7, 6), (1, 2, 6, 5), (0, 4, 7, 3)]
+    tris = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    verts, faces = [], []
+    for k, (x0, x1, y0, y1, z0, z1) in enumerate(boxes):
+        lo = np.array([x0, y0, z0])
+        hi = np.array([x1, y1, z1])
+        verts.append(lo + corner * (hi - lo))
+        faces.append(tris + 8 * k)
+    return np.concatenate(verts), np.concatenate(faces)
+
+
+def wall_blocks(maze: MazeSpec, thickness_mm: float = WALL_THICKNESS_MM):
+    """(x0, x1, y0, y1) of a block behind each wall segment, on the side that is not free.
+
+    A block is stretched past a segment's end only where that corner is wall too, so the
+    blocks close the maze's outer corners without reaching into a corridor.
+    """
+    eps = 1.0
+    out = []
+    for x0, y0, x1, y1 in maze.walls:
+        horizontal = y0 == y1
+        mx, my = (x0 + x1) / 2, (y0 + y1) / 2
+        if horizontal:
+            side = -1.0 if maze.is_free(mx, my + eps) else 1.0
+            lo, hi = x0, x1
+            if not maze.is_free(x0 - eps, y0 + side * eps):
+                lo -= thickness_mm
+            if not maze.is_free(x1 + eps, y0 + side * eps):
+                hi += thickness_mm
+            ys = sorted((y0, y0 + side * thickness_mm))
+            out.append((lo, hi, ys[0], ys[1]))
+        else:
+            side = -1.0 if maze.is_free(mx + eps, my) else 1.0
+            lo, hi = y0, y1
+            if not maze.is_free(x0 + side * eps, y0 - eps):
+                lo -= thickness_mm
+            if not maze.is_free(x0 + side * eps, y1 + eps):
+                hi += thickness_mm
+            xs = sorted((x0, x0 + side * thickness_mm))
+            out.append((xs[0], xs[1], lo, hi))
+    return out
+
+
+def heading_wxyz(heading_rad: float) -> tuple[float, float, float, float]:
+    return (math.cos(heading_rad / 2), 0.0, 0.0, math.sin(heading_rad / 2))
+
+
+def ray_segments(readings: np.ndarray, range_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Robot-frame line segments (8, 2, 3) in metres from each sensor to where it sees, and
+    their colours (8, 2, 3) uint8 from grey (nothing within range) to red (touching)."""
+    pts = np.zeros((len(SENSOR_POSES), 2, 3))
+    for k, (fwd, left, deg) in enumerate(SENSOR_POSES):
+        a = math.radians(deg)
+        r = float(readings[k])
+        length = range_mm * (1.0 - r) if r > 0 else range_mm
+        pts[k, 0] = (fwd * MM, left * MM, RAY_Z_MM * MM)
+        pts[k, 1] = ((fwd + length * math.cos(a)) * MM, (left + length * math.sin(a)) * MM,
+                     RAY_Z_MM * MM)
+    w = np.clip(readings, 0.0, 1.0)[:, None]
+    col = RAY_IDLE[None, :] * (1 - w) + RAY_HOT[None, :] * w
+    colors = np.repeat(col[:, None, :], 2, axis=1).astype(np.uint8)
+    return pts.astype(np.float32), colors
+
+
+class LabScene:
+    """Owns the viser server's scene handles; ``update(frame)`` draws one frame."""
+
+    def __init__(self, server, sensor_range_mm: float = 50.0):
+        self.server = server
+        self.sensor_range_mm = sensor_range_mm
+        self._lock = threading.Lock()  # update() may be called from the replay loop and HTTP
+        self._maze_key = None
+        self._trail: list = []
+        self._trail_trial = None
+        self._trail_points = 0
+        self._times: collections.deque = collections.deque(maxlen=600)
+        self.frames = 0
+        self.last_frame = None
+        server.scene.set_up_direction("+z")
+        # No shadows and no environment map: a browser without a GPU renders in software,
+        # where they cost seconds at start-up (the page freezes) and every frame after.
+        server.scene.configure_default_lights(cast_shadow=False)
+        server.scene.configure_environment_map(hdri=None)
+        server.gui.configure_theme(show_logo=False, show_share_button=False)
+        server.gui.main_panel.minimize()
+        self._robot = server.scene.add_frame("/robot", show_axes=False)
+        self._body = server.scene.add_cylinder(
+            "/robot/body", radius=BODY_RADIUS_MM * MM, height=BODY_HEIGHT_MM * MM,
+            color=(60, 60, 70), position=(0.0, 0.0, BODY_HEIGHT_MM / 2 * MM))
+        # the heading: a bright block at the front of the body
+        self._nose = server.scene.add_box(
+            "/robot/heading", color=(250, 200, 40),
+            dimensions=(14 * MM, 22 * MM, 6 * MM),
+            position=((BODY_RADIUS_MM - 10) * MM, 0.0, (BODY_HEIGHT_MM + 3) * MM))
+        pts, cols = ray_segments(np.zeros(len(SENSOR_POSES)), sensor_range_mm)
+        self._rays = server.scene.add_line_segments("/robot/rays", pts, cols, thickness=3.0,
+                                                    thickness_units="screen")
+
+    # --- the maze ----------------------------------------------------------------------------
+    def build(self, maze: MazeSpec) -> None:
+        """Draw ``maze`` (again only if it changed) and aim the camera at all of it."""
+        key = (maze.conditions.corridor_width_mm, maze.conditions.segment_lengths_mm,
+               maze.conditions.depth)
+        if key == self._maze_key:
+            return
+        self._maze_key = key
+        s = self.server.scene
+        x0, x1, y0, y1 = maze.bounds()
+        pad = 80.0
+        with self.server.atomic():
+            s.add_box("/maze/floor", color=(46, 52, 64),
+                      dimensions=((x1 - x0 + 2 * pad) * MM, (y1 - y0 + 2 * pad) * MM, 4 * MM),
+                      position=((x0 + x1) / 2 * MM, (y0 + y1) / 2 * MM, -4 * MM))
+            for i, (cx0, cx1, cy0, cy1) in enumerate(maze.corridors):
+                s.add_box(f"/maze/corridors/c{i:02d}", color=(236, 239, 244),
+                          dimensions=((cx1 - cx0) * MM, (cy1 - cy0) * MM, 1 * MM),
+                          position=((cx0 + cx1) / 2 * MM, (cy0 + cy1) / 2 * MM, -1 * MM),
+                          cast_shadow=False)
+            boxes = [(bx0 * MM, bx1 * MM, by0 * MM, by1 * MM, 0.0, WALL_HEIGHT_MM * MM)
+                     for bx0, bx1, by0, by1 in wall_blocks(maze)]
+            verts, faces = _box_mesh(boxes)
+            s.add_mesh_simple("/maze/walls", verts, faces, color=(94, 129, 172),
+                              flat_shading=True)
+            for g in maze.goals:
+                gx0, gx1, gy0, gy1 = g.region
+                s.add_box(f"/maze/goals/g{g.number}/region", color=goal_colour(g.number),
+                          opacity=0.8,
+                          dimensions=((gx1 - gx0) * MM, (gy1 - gy0) * MM, 2 * MM),
+                          position=((gx0 + gx1) / 2 * MM, (gy0 + gy1) / 2 * MM, 0.5 * MM),
+                          cast_shadow=False)
+                s.add_label(f"/maze/goals/g{g.number}/label", f"{g.number} {g.sequence}",
+                            position=(g.centre[0] * MM, g.centre[1] * MM, 0.09),
+                            anchor="center-center", font_screen_scale=1.3)
+            for name, side, (px0, px1, py0, py1) in zip(("P1", "P2"), "LR", maze.checkpoints):
+                s.add_box(f"/maze/checkpoints/{name}/region", color=(235, 203, 139), opacity=0.4,
+                          dimensions=((px1 - px0) * MM, (py1 - py0) * MM, 2 * MM),
+                          position=((px0 + px1) / 2 * MM, (py0 + py1) / 2 * MM, 0.5 * MM),
+                          cast_shadow=False)
+                s.add_label(f"/maze/checkpoints/{name}/label", f"{name} ({side})",
+                            position=((px0 + px1) / 2 * MM, (py0 + py1) / 2 * MM, 0.09),
+                            anchor="center-center")
+            hx, hy, _ = maze.home
+            s.add_label("/maze/home", "home", position=(hx * MM, (hy - 60) * MM, 0.05),
+                        anchor="center-center")
+        cx, cy = (x0 + x1) / 2 * MM, (y0 + y1) / 2 * MM
+        span = max(x1 - x0, y1 - y0) * MM
+        cam = self.server.initial_camera
+        cam.look_at = (cx, cy, 0.0)
+        cam.position = (cx, cy - 0.30 * span, 0.54 * span)
+        cam.up = (0.0, 0.0, 1.0)
+
+    # --- frames ------------------------------------------------------------------------------
+    def update(self, frame) -> None:
+        """Show ``frame`` (an ``app.state.Frame``): robot pose, rays and trail, atomically."""
+        with self._lock:
+            x, y, h = frame.pose
+            pts, cols = ray_segments(frame.readings, self.sensor_range_mm)
+            with self.server.atomic():
+                self._robot.position = (x * MM, y * MM, 0.0)
+                self._robot.wxyz = heading_wxyz(h)
+                self._rays.points = pts
+                self._rays.colors = cols
+                self._update_trail(frame.trial_id, frame.path)
+            # send now rather than at the end of viser's 1/60 s window: one websocket message
+            # per frame, and the first frame of a trial leaves without waiting
+            self.server.flush()
+            self.frames += 1
+            self._times.append(time.monotonic())
+            self.last_frame = frame
+
+    def _update_trail(self, trial_id: int, path: np.ndarray) -> None:
+        s = self.server.scene
+        if trial_id != self._trail_trial or len(path) < self._trail_points:
+            for handle in self._trail:
+                handle.remove()
+            self._trail = []
+            self._trail_trial = trial_id
+        self._trail_points = len(path)
+        n_seg = len(path) - 1
+        if n_seg < 1:
+            return
+        pts3 = np.zeros((len(path), 3), dtype=np.float32)
+        pts3[:, :2] = path * MM
+        pts3[:, 2] = 1.5 * MM
+        n_chunks = (n_seg + TRAIL_CHUNK - 1) // TRAIL_CHUNK
+        first = max(0, len(self._trail) - 1)  # the last drawn chunk may have grown
+        for c in range(first, n_chunks):
+            a, b = c * TRAIL_CHUNK, min((c + 1) * TRAIL_CHUNK, n_seg)
+            seg = np.stack([pts3[a:b], pts3[a + 1:b + 1]], axis=1)
+            if c < len(self._trail):
+                self._trail[c].points = seg
+            else:
+                self._trail.append(s.add_line_segments(
+                    f"/trail/t{c:03d}", seg, (191, 97, 106), thickness=2.5,
+                    thickness_units="screen"))
+
+    def stats(self) -> dict:
+        """Frames pushed, and the rate over the last second (frames / s)."""
+        with self._lock:
+            now = time.monotonic()
+            recent = [t for t in self._times if now - t <= 1.0]
+            clients = len(self.server.get_clients())
+            last = self.last_frame
+            return {"frames": self.frames, "fps_last_second": len(recent), "clients": clients,
+                    "port": self.server.get_port(),
+                    "last_frame": None if last is None else {
+                        "trial_id": last.trial_id, "step": last.step,
+                        "pose": {"x_mm": last.pose[0], "y_mm": last.pose[1],
+                                 "heading_rad": last.pose[2]}}}

@@ -1,0 +1,669 @@
+"""The lab's state: one lock-protected object that every request and the replay loop share.
+
+``Lab`` holds the loaded genome, the controls (speed, noise, TN sliders, BN clamp, the two level
+cuts), the running ``engine.trial.LiveTrial`` and the results of finished trials and maps. Every
+method takes the lock, so several browser tabs (or scripts) can drive the same lab without
+corrupting it; the browser only reads and asks, it never holds the only copy of anything.
+
+Time: a trial advances in the server, paced by the wall clock. At speed s the trial stands at
+``position = anchor_step + (now - anchor_time) * s / dt`` control steps (1x = one 32 ms step per
+32 ms). The trial is computed up to ``ceil(position)`` and the scene shows the pose interpolated
+between the two steps around ``position``, so the robot glides at any speed. "As fast as
+possible" (speed ``None``) computes for a few milliseconds per frame and shows the newest step.
+
+Errors a user can fix raise ``LabError`` with the HTTP status it maps to and a message that says
+what is wrong; the server turns them into 4xx answers.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from engine import kernels as K
+from engine.constants import MAX_STEPS, N_SESSIONS, TN0_RANGE
+from engine.genome_file import Genome, GenomeFileError, load_genome
+from engine.maze import maze_arrays
+from engine.trial import SENSORS, LiveTrial, Lesion, LesionError, lesion_masks
+
+#: BN clamp values (gamma of BN1, BN2): the window of the paper's Fig. 4 and SPEC section 7.
+BN_CLAMP_RANGE = (-10.0, 10.0)
+SPEED_RANGE = (0.25, 32.0)  # times real time; None means "as fast as possible"
+MAX_STEP_REQUEST = 2000  # steps one "step" request may ask for
+FAST_BUDGET_S = 0.004  # compute time per frame at "as fast as possible"
+HISTORY = 50  # finished trials kept
+
+
+class LabError(Exception):
+    """A request the lab cannot honour; ``status`` is the HTTP status it maps to."""
+
+    status = 422
+
+    def __init__(self, message: str):
+        super().__init__(message)
+        self.message = message
+
+
+class NotFound(LabError):
+    status = 404
+
+
+class Conflict(LabError):
+    status = 409
+
+
+# --- genome files --------------------------------------------------------------------------
+
+class GenomeLibrary:
+    """The genome files (*.json) of one folder, plus any extra files named on the command line;
+    loaded on demand and cached by mtime. A genome's name is its file name without .json."""
+
+    def __init__(self, folder: str | Path, extra: tuple = ()):
+        self.folder = Path(folder)
+        self.extra = {Path(p).stem: Path(p) for p in extra}
+        self._cache: dict[str, tuple[float, Genome | GenomeFileError]] = {}
+
+    def paths(self) -> dict[str, Path]:
+        found = {}
+        if self.folder.is_dir():
+            found = {p.stem: p for p in self.folder.glob("*.json") if p.is_file()}
+        found.update(self.extra)
+        return dict(sorted(found.items()))
+
+    def names(self) -> list[str]:
+        return list(self.paths())
+
+    def _load(self, name: str) -> Genome | GenomeFileError:
+        path = self.paths().get(name)
+        try:
+            mtime = path.stat().st_mtime
+        except (OSError, AttributeError):
+            raise NotFound(self._unknown(name)) from None
+        hit = self._cache.get(name)
+        if hit and hit[0] == mtime:
+            return hit[1]
+        try:
+            g: Genome | GenomeFileError = load_genome(path)
+        except GenomeFileError as e:
+            g = e
+        self._cache[name] = (mtime, g)
+        return g
+
+    def _unknown(self, name: str) -> str:
+        names = self.names()
+        known = ", ".join(names) if names else "none"
+        return f"no genome named {name!r} in {self.folder} (available: {known})"
+
+    def get(self, name: str) -> Genome:
+        g = self._load(name)
+        if isinstance(g, GenomeFileError):
+            raise LabError(f"genome {name!r} cannot be used: {g}")
+        return g
+
+    def listing(self) -> list[dict]:
+        out = []
+        for name in self.names():
+            try:
+                g = self._load(name)
+            except NotFound:
+                continue
+            if isinstance(g, GenomeFileError):
+                out.append({"name": name, "usable": False, "error": str(g)})
+            else:
+                out.append({"name": name, "usable": True, "network": g.network,
+                            "has_levels": g.params.topology.has_levels,
+                            "conditions": g.conditions.label(), "origin": g.origin})
+        return out
+
+
+# --- what the scene draws --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Frame:
+    """What the 3-D scene shows at one moment of a trial (units: mm, rad)."""
+
+    trial_id: int
+    step: float  # displayed position in control steps (fractional between steps)
+    pose: tuple[float, float, float]  # x_mm, y_mm, heading_rad
+    readings: np.ndarray  # (8,) noise-free IR readings at ``pose``, in [0, 1]
+    path: np.ndarray  # (k, 2) robot centre from home to ``pose``, mm
+    done: bool
+    outcome: str
+    version: int = 0  # the lab's version this frame shows
+    playing: bool = False
+
+
+def _check_pair(name: str, value, lo: float, hi: float) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise LabError(f"{name} must be two numbers, got {value!r}") from None
+    for label, v in (("first", a), ("second", b)):
+        if not math.isfinite(v) or not lo <= v <= hi:
+            raise LabError(f"{name}: the {label} value {v:g} is outside [{lo:g}, {hi:g}]")
+    return a, b
+
+
+def check_tn0(value) -> tuple[float, float]:
+    return _check_pair("TN initial states", value, *TN0_RANGE)
+
+
+def check_bn(value) -> tuple[float, float]:
+    return _check_pair("BN clamp", value, *BN_CLAMP_RANGE)
+
+
+def check_speed(value) -> float | None:
+    """A speed in times real time; "max" (or None) is as fast as possible (None)."""
+    if value is None or value == "max":
+        return None
+    try:
+        s = float(value)
+    except (TypeError, ValueError):
+        raise LabError(f"speed must be a number or 'max' (as fast as possible), got "
+                       f"{value!r}") from None
+    if not math.isfinite(s) or not SPEED_RANGE[0] <= s <= SPEED_RANGE[1]:
+        raise LabError(f"speed {value!r} is outside [{SPEED_RANGE[0]:g}, {SPEED_RANGE[1]:g}] "
+                       "times real time ('max': as fast as possible)")
+    return s
+
+
+@dataclass
+class TrialSetup:
+    """Everything a trial starts from; kept so that reset replays it exactly."""
+
+    tn0: tuple[float, float]
+    session: int | None = None
+    bn_clamp: tuple[float, float] | None = None
+    cut_upper: bool = False
+    cut_lower: bool = False
+    sensor_noise: bool = False
+    motor_noise: bool = False
+    seed: int = 0
+    stop_at_checkpoint: bool = False
+    origin: str = "controls"  # controls, session, tn-map, bn-map, reset
+
+    def to_dict(self) -> dict:
+        return {"tn0": list(self.tn0), "session": self.session,
+                "bn_clamp": None if self.bn_clamp is None else list(self.bn_clamp),
+                "cut_upper": self.cut_upper, "cut_lower": self.cut_lower,
+                "sensor_noise": self.sensor_noise, "motor_noise": self.motor_noise,
+                "seed": self.seed, "stop_at_checkpoint": self.stop_at_checkpoint,
+                "origin": self.origin}
+
+
+@dataclass
+class Controls:
+    """The lab's controls, as the sliders and toggles show them."""
+
+    speed: float | None = 1.0
+    sensor_noise: bool = False
+    motor_noise: bool = False
+    seed: int = 0
+    session: int | None = 1
+    tn0: tuple[float, float] = (0.0, 0.0)
+    bn_clamp: tuple[float, float] | None = None
+    cut_upper: bool = False
+    cut_lower: bool = False
+
+
+@dataclass
+class _Run:
+    """The current trial and its clock."""
+
+    id: int
+    setup: TrialSetup
+    trial: LiveTrial
+    playing: bool = False
+    position: float = 0.0  # displayed position, control steps
+    anchor_time: float = 0.0
+    anchor_position: float = 0.0
+    p_step: int = -1
+    events: list = field(default_factory=list)  # cuts and clamps applied mid-trial
+    result: dict | None = None  # once done
+
+
+class Lab:
+    """The one lab state object. All methods are thread-safe."""
+
+    def __init__(self, genome_dir: str | Path, genome: str | None = None, *,
+                 extra_genomes: tuple = (), clock=time.monotonic):
+        self.lock = threading.RLock()
+        self.changed = threading.Event()  # set on every change (wakes the replay loop)
+        self.library = GenomeLibrary(genome_dir, extra_genomes)
+        self.clock = clock
+        self.version = 0
+        self.controls = Controls()
+        self.genome: Genome | None = None
+        self.genome_name = ""
+        self.run: _Run | None = None
+        self._next_id = 1
+        self.history: list[dict] = []
+        self.maps: dict[str, dict] = {}  # kind -> latest finished map of the current genome
+        self._maze = None
+        # ``genome`` is a preference: where that file is absent (the shipped champion not
+        # there yet, a test folder) the first usable genome of the folder loads instead.
+        if genome is not None and genome in self.library.names():
+            self.select_genome(genome)
+        else:
+            for item in self.library.listing():
+                if item["usable"]:
+                    self.select_genome(item["name"])
+                    break
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _touch(self, wake: bool = True) -> None:
+        self.version += 1
+        if wake:  # the replay loop's own ticks must not wake it (it would spin)
+            self.changed.set()
+
+    def _need_genome(self) -> Genome:
+        if self.genome is None:
+            raise Conflict(f"no genome is loaded: put a genome file in {self.library.folder} "
+                           "and select it")
+        return self.genome
+
+    @property
+    def has_levels(self) -> bool:
+        return self.genome is not None and self.genome.params.topology.has_levels
+
+    def lesion_unavailable(self) -> str | None:
+        """Why level cuts and BN clamps cannot be used on this genome (None: they can)."""
+        if self.genome is None:
+            return "no genome is loaded"
+        try:
+            lesion_masks(self.genome.params.topology, Lesion(cut_upper=True))
+        except LesionError as e:
+            return str(e)
+        return None
+
+    def _check_levels(self, what: str) -> None:
+        reason = self.lesion_unavailable()
+        if reason is not None:
+            raise Conflict(f"{what} is not available for genome {self.genome_name!r}: {reason}")
+
+    def warm_up(self) -> None:
+        """Load the compiled kernels (numba's cache) now, so the first click is fast."""
+        with self.lock:
+            if self.genome is not None:
+                t = LiveTrial(self.genome.params, self.genome.conditions, max_steps=2)
+                t.advance(1)
+                self.readings(t.pose)
+
+    # --- genome ----------------------------------------------------------------------------
+    def select_genome(self, name: str) -> None:
+        genome = self.library.get(name)  # outside the lock: file I/O
+        params = genome.params
+        with self.lock:
+            self.genome = genome
+            self.genome_name = name
+            self.maps = {}
+            c = self.controls
+            c.session = 1
+            c.tn0 = tuple(float(v) for v in params.tn0[0])
+            if not params.topology.has_levels:
+                c.bn_clamp, c.cut_upper, c.cut_lower = None, False, False
+            self._maze = maze_arrays(genome.conditions)
+            self._new_run(self._setup_from_controls("session", session=1), play=False)
+
+    # --- controls --------------------------------------------------------------------------
+    def update_controls(self, *, speed=..., sensor_noise=None, motor_noise=None, seed=None,
+                        tn0=None) -> None:
+        """Change settings; speed applies at once, the others from the next trial."""
+        with self.lock:
+            if speed is not ...:
+                speed = check_speed(speed)
+                self._reanchor()
+                self.controls.speed = speed
+            if sensor_noise is not None:
+                self.controls.sensor_noise = bool(sensor_noise)
+            if motor_noise is not None:
+                self.controls.motor_noise = bool(motor_noise)
+            if seed is not None:
+                if not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
+                    raise LabError(f"seed must be an integer in [0, 2^63), got {seed!r}")
+                self.controls.seed = seed
+            if tn0 is not None:
+                self.controls.tn0 = check_tn0(tn0)
+                self.controls.session = None
+            self._touch()
+
+    def set_lesion(self, *, cut_upper: bool | None = None, cut_lower: bool | None = None) -> None:
+        """Cut or restore a level; the running trial uses it from its next step."""
+        with self.lock:
+            self._need_genome()
+            if cut_upper or cut_lower:
+                self._check_levels("cutting a level")
+            c = self.controls
+            if cut_upper is not None:
+                c.cut_upper = bool(cut_upper)
+            if cut_lower is not None:
+                c.cut_lower = bool(cut_lower)
+            run = self.run
+            if run is not None and not run.trial.done:
+                lesion = Lesion(cut_upper=c.cut_upper, cut_lower=c.cut_lower)
+                if lesion != run.trial.lesion:
+                    run.trial.set_lesion(lesion)
+                    run.events.append({"step": run.trial.steps, "kind": "lesion",
+                                       "cut_upper": c.cut_upper, "cut_lower": c.cut_lower})
+            self._touch()
+
+    def set_clamp(self, bn) -> None:
+        """Hold the BNs at ``bn`` (None releases them) from the running trial's next step."""
+        with self.lock:
+            self._need_genome()
+            value = None
+            if bn is not None:
+                self._check_levels("clamping the BNs")
+                value = check_bn(bn)
+            self.controls.bn_clamp = value
+            run = self.run
+            if run is not None and not run.trial.done and run.trial.bn_clamp != value:
+                run.trial.set_clamp(value)
+                run.events.append({"step": run.trial.steps, "kind": "clamp",
+                                   "bn": None if value is None else list(value)})
+            self._touch()
+
+    # --- trials ----------------------------------------------------------------------------
+    def _setup_from_controls(self, origin: str, *, session=None, tn0=None, bn_clamp=...,
+                             cut_upper=None, cut_lower=None,
+                             stop_at_checkpoint=False) -> TrialSetup:
+        g = self._need_genome()
+        c = self.controls
+        n_sessions = g.params.tn0.shape[0]
+        if session is not None:
+            if isinstance(session, bool) or not isinstance(session, int) \
+                    or not 1 <= session <= n_sessions:
+                raise LabError(f"session must be an integer 1-{n_sessions}, got {session!r}")
+            pair = tuple(float(v) for v in g.params.tn0[session - 1])
+        elif tn0 is not None:
+            pair = check_tn0(tn0)
+        else:
+            pair, session = c.tn0, c.session
+        if bn_clamp is ...:
+            clamp = c.bn_clamp
+        else:
+            clamp = None if bn_clamp is None else check_bn(bn_clamp)
+        up = c.cut_upper if cut_upper is None else bool(cut_upper)
+        low = c.cut_lower if cut_lower is None else bool(cut_lower)
+        if clamp is not None:
+            self._check_levels("clamping the BNs")
+        if up or low:
+            self._check_levels("cutting a level")
+        return TrialSetup(pair, session, clamp, up, low, c.sensor_noise, c.motor_noise, c.seed,
+                          bool(stop_at_checkpoint), origin)
+
+    def _new_run(self, setup: TrialSetup, play: bool) -> _Run:
+        g = self._need_genome()
+        try:
+            trial = LiveTrial(g.params, g.conditions, tn0=setup.tn0,
+                              sensor_noise=setup.sensor_noise, motor_noise=setup.motor_noise,
+                              seed=setup.seed, bn_clamp=setup.bn_clamp,
+                              lesion=Lesion(cut_upper=setup.cut_upper, cut_lower=setup.cut_lower),
+                              stop_at_checkpoint=setup.stop_at_checkpoint, max_steps=MAX_STEPS)
+        except LesionError as e:
+            raise Conflict(str(e)) from None
+        except ValueError as e:
+            raise LabError(str(e)) from None
+        run = _Run(self._next_id, setup, trial, playing=play,
+                   anchor_time=self.clock(), anchor_position=0.0)
+        self._next_id += 1
+        self.run = run
+        c = self.controls
+        c.tn0, c.session = setup.tn0, setup.session
+        c.bn_clamp, c.cut_upper, c.cut_lower = setup.bn_clamp, setup.cut_upper, setup.cut_lower
+        self._touch()
+        return run
+
+    def start_trial(self, *, session=None, tn0=None, bn_clamp=..., cut_upper=None,
+                    cut_lower=None, stop_at_checkpoint=False, play=True,
+                    origin="controls") -> int:
+        """A new trial from home (it replaces the current one); returns its id."""
+        with self.lock:
+            setup = self._setup_from_controls(origin, session=session, tn0=tn0,
+                                              bn_clamp=bn_clamp, cut_upper=cut_upper,
+                                              cut_lower=cut_lower,
+                                              stop_at_checkpoint=stop_at_checkpoint)
+            return self._new_run(setup, play).id
+
+    def reset(self) -> int:
+        """The current trial again from home, paused at step 0."""
+        with self.lock:
+            run = self._need_run()
+            setup = TrialSetup(**{**run.setup.__dict__})
+            return self._new_run(setup, play=False).id
+
+    def _need_run(self) -> _Run:
+        self._need_genome()
+        if self.run is None:
+            raise Conflict("no trial is loaded")
+        return self.run
+
+    def play(self) -> None:
+        with self.lock:
+            run = self._need_run()
+            if run.result is not None:
+                raise Conflict(f"trial {run.id} has ended ({run.result['outcome_name']}); "
+                               "reset or start another")
+            run.playing = True
+            run.anchor_time, run.anchor_position = self.clock(), run.position
+            self._touch()
+
+    def pause(self) -> None:
+        with self.lock:
+            run = self._need_run()
+            self._reanchor()
+            run.playing = False
+            self._touch()
+
+    def step(self, n: int = 1) -> None:
+        """Pause and advance ``n`` control steps."""
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_STEP_REQUEST:
+            raise LabError(f"steps must be an integer 1-{MAX_STEP_REQUEST}, got {n!r}")
+        with self.lock:
+            run = self._need_run()
+            if run.result is not None:
+                raise Conflict(f"trial {run.id} has ended ({run.result['outcome_name']}); "
+                               "reset or start another")
+            run.playing = False
+            base = math.ceil(run.position - 1e-9)
+            self._advance_to(run, base + n)
+            run.position = float(min(base + n, run.trial.steps))
+            self._finish_if_done(run)
+            self._touch()
+
+    def _reanchor(self) -> None:
+        run = self.run
+        if run is not None and run.playing:
+            run.position = self._position_now(run, self.clock())
+            run.anchor_time, run.anchor_position = self.clock(), run.position
+
+    def _position_now(self, run: _Run, now: float) -> float:
+        speed = self.controls.speed
+        if speed is None:
+            return float(run.trial.steps)
+        dt = self.genome.conditions.dt_s
+        return run.anchor_position + max(0.0, now - run.anchor_time) * speed / dt
+
+    # --- the replay loop's tick -------------------------------------------------------------
+    def _advance_to(self, run: _Run, target: int) -> None:
+        t = run.trial
+        while not t.done and t.steps < target:
+            had_p = int(t.ist[K.I_PFIRST])
+            t.advance(1)  # one step at a time: the P1/P2 step stays exact
+            if not had_p and t.ist[K.I_PFIRST]:
+                run.p_step = t.steps - 1
+
+    def _finish_if_done(self, run: _Run) -> None:
+        if run.trial.done and run.position >= run.trial.steps and run.result is None:
+            run.playing = False
+            res = run.trial.result()
+            d = res.to_dict(with_trace=False)
+            d.update(trial_id=run.id, setup=run.setup.to_dict(),
+                     p_step=run.p_step if res.p_first else None,
+                     live_events=list(run.events))
+            run.result = d
+            self.history.append(d)
+            del self.history[:-HISTORY]
+
+    def tick(self) -> Frame | None:
+        """Advance the playing trial to the clock; the frame to show (None: nothing changed)."""
+        with self.lock:
+            run = self.run
+            if run is None or self.genome is None:
+                return None
+            if run.playing:
+                now = self.clock()
+                if self.controls.speed is None:
+                    deadline = time.perf_counter() + FAST_BUDGET_S
+                    t = run.trial
+                    while not t.done and time.perf_counter() < deadline:
+                        self._advance_to(run, t.steps + 50)
+                    run.position = float(t.steps)
+                else:
+                    pos = min(self._position_now(run, now), float(MAX_STEPS))
+                    self._advance_to(run, math.ceil(pos - 1e-9))
+                    run.position = min(pos, float(run.trial.steps))
+                self._finish_if_done(run)
+                self._touch(wake=False)
+            return self.frame()
+
+    def frame(self) -> Frame:
+        with self.lock:
+            run = self._need_run()
+            t = run.trial
+            pos = run.position
+            lo = int(math.floor(pos + 1e-9))
+            frac = pos - lo
+            poses = t.tr_pose[:t.steps]
+            start = self._maze.home
+
+            def pose_at(k: int) -> np.ndarray:
+                return start if k <= 0 else poses[min(k, t.steps) - 1]
+
+            a = pose_at(lo)
+            if frac > 1e-9 and lo + 1 <= t.steps:
+                b = pose_at(lo + 1)
+                dh = (b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi
+                pose = (a[0] + (b[0] - a[0]) * frac, a[1] + (b[1] - a[1]) * frac,
+                        a[2] + dh * frac)
+            else:
+                pose = (float(a[0]), float(a[1]), float(a[2]))
+            n_path = min(lo, t.steps)
+            path = np.empty((n_path + 2, 2))
+            path[0] = start[:2]
+            path[1:n_path + 1] = poses[:n_path, :2]
+            path[n_path + 1] = pose[:2]
+            readings = self.readings(pose)
+            outcome = run.result["outcome_name"] if run.result else "running"
+            return Frame(run.id, pos, tuple(float(v) for v in pose), readings, path,
+                         run.result is not None, outcome, self.version, run.playing)
+
+    def readings(self, pose) -> np.ndarray:
+        """Noise-free IR readings of a robot at ``pose`` (what its rays touch)."""
+        m = self._maze
+        out = np.zeros(8)
+        x, y, h = pose
+        K.sense(float(x), float(y), math.cos(h), math.sin(h), SENSORS,
+                float(self.genome.conditions.sensor_range_mm), m.walls, m.grid, m.cell_start,
+                m.cell_walls, out)
+        return out
+
+    # --- reading -----------------------------------------------------------------------------
+    def trial_status(self) -> dict:
+        with self.lock:
+            run = self._need_run()
+            t = run.trial
+            x, y, h = t.pose
+            shown = self.frame().pose
+            status = "done" if run.result else ("playing" if run.playing else "paused")
+            d = {"id": run.id, "status": status, "step": t.steps, "position": run.position,
+                 "pose": {"x_mm": x, "y_mm": y, "heading_rad": h},
+                 "shown_pose": {"x_mm": shown[0], "y_mm": shown[1], "heading_rad": shown[2]},
+                 "setup": run.setup.to_dict(),
+                 "lesion": {"cut_upper": t.lesion.cut_upper, "cut_lower": t.lesion.cut_lower},
+                 "bn_clamp": None if t.bn_clamp is None else list(t.bn_clamp),
+                 "exits": [list(e) for e in t.exit_list()],
+                 "p_first": {0: "", 1: "L", 2: "R"}[int(t.ist[K.I_PFIRST])],
+                 "live_events": list(run.events), "result": run.result}
+            return d
+
+    def snapshot(self) -> dict:
+        with self.lock:
+            g = self.genome
+            c = self.controls
+            genome = None
+            if g is not None:
+                p = g.params
+                top = p.topology
+                genome = {"name": self.genome_name, "network": g.network,
+                          "has_levels": top.has_levels, "conditions": g.conditions.to_dict(),
+                          "dt_ms": g.conditions.dt_ms, "origin": g.origin, "result": g.result,
+                          "sessions": [{"session": i + 1, "tn0": [float(v) for v in p.tn0[i]]}
+                                       for i in range(p.tn0.shape[0])],
+                          "neurons": [{"index": i, "label": top.neuron_label(i),
+                                       "role": top.roles[i], "tau": float(p.tau[i])}
+                                      for i in range(top.n_neurons)]}
+            return {
+                "version": self.version,
+                "genome": genome,
+                "genome_dir": str(self.library.folder),
+                "lesion_unavailable": self.lesion_unavailable(),
+                "controls": {"speed": "max" if c.speed is None else c.speed,
+                             "sensor_noise": c.sensor_noise, "motor_noise": c.motor_noise, "seed": c.seed,
+                             "session": c.session, "tn0": list(c.tn0),
+                             "bn_clamp": None if c.bn_clamp is None else list(c.bn_clamp),
+                             "cut_upper": c.cut_upper, "cut_lower": c.cut_lower},
+                "limits": {"tn0": list(TN0_RANGE), "bn_clamp": list(BN_CLAMP_RANGE),
+                           "speed": list(SPEED_RANGE), "sessions": N_SESSIONS,
+                           "max_steps": MAX_STEPS, "max_step_request": MAX_STEP_REQUEST},
+                "trial": self.trial_status() if self.run is not None else None,
+                "history": list(self.history[-10:]),
+                "maps": {k: {key: v[key] for key in ("job", "grid", "genome")}
+                         for k, v in self.maps.items()},
+            }
+
+    def trace(self, since: int = 0, trial_id: int | None = None) -> dict:
+        """Per-step record of the current trial from step ``since`` up to the shown step."""
+        with self.lock:
+            run = self._need_run()
+            if trial_id is not None and trial_id != run.id:
+                raise NotFound(f"trial {trial_id} is not the current trial ({run.id}); "
+                               "only the current trial's trace is kept")
+            if isinstance(since, bool) or not isinstance(since, int) or since < 0:
+                raise LabError(f"since must be a step number >= 0, got {since!r}")
+            t = run.trial
+            upto = min(int(math.floor(run.position + 1e-9)), t.steps)
+            lo = min(since, upto)
+            top = t.top
+            events = [{"step": s, "kind": "turn", "junction": j, "side": side}
+                      for j, side, s in t.exit_list() if s < upto]
+            if run.p_step >= 0 and run.p_step < upto:
+                p = int(t.ist[K.I_PFIRST])
+                events.append({"step": run.p_step, "kind": "P1" if p == 1 else "P2"})
+            events += [e for e in run.events if e["step"] <= upto]
+            if run.result is not None and upto >= t.steps:
+                events.append({"step": t.steps - 1, "kind": "end",
+                               "outcome": run.result["outcome_name"]})
+            return {"trial_id": run.id, "since": lo, "upto": upto, "done": run.result is not None,
+                    "neurons": [{"index": i, "label": top.neuron_label(i), "role": top.roles[i]}
+                                for i in range(top.n_neurons)],
+                    "act": t.tr_act[lo:upto].tolist(), "gamma": t.tr_gamma[lo:upto].tolist(),
+                    "inputs": t.tr_inputs[lo:upto].tolist(),
+                    "commands": t.tr_cmd[lo:upto].tolist(),
+                    "pose": t.tr_pose[lo:upto].tolist(),
+                    "events": sorted(events, key=lambda e: e["step"])}
+
+    # --- maps --------------------------------------------------------------------------------
+    def store_map(self, kind: str, genome_name: str, entry: dict) -> bool:
+        """Keep a finished map if it belongs to the current genome."""
+        with self.lock:
+            if genome_name != self.genome_name:
+                return False
+            self.maps[kind] = entry
+            self._touch()
+            return True

@@ -1,0 +1,98 @@
+"""Start ``ctrnn-lab serve`` as a subprocess on free ports (for the serve and browser tests)."""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def make_genomes(folder: Path) -> Path:
+    """A genome folder for tests: two random genomes (one per network kind), a broken file."""
+    from engine.genome import random_population
+    from engine.genome_file import Genome, save_genome
+
+    rng = np.random.default_rng(3)
+    save_genome(Genome("bottleneck", random_population("bottleneck", 1, rng)[0]),
+                folder / "rand-b.json")
+    save_genome(Genome("full", random_population("full", 1, rng)[0]), folder / "rand-f.json")
+    (folder / "broken.json").write_text('{"format": "ctrnn-lab-genome", "format_version": 1')
+    return folder
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def port_open(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.2)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def serve_command() -> list[str]:
+    exe = shutil.which("ctrnn-lab")
+    return [exe] if exe else [sys.executable, "-m", "app.cli"]
+
+
+class LabServer:
+    """``ctrnn-lab serve`` in a subprocess; ``url``, ``viser_port`` once started."""
+
+    def __init__(self, genome_dir, *, port=None, viser_port=None, genome=None, log=None):
+        self.port = port or free_port()
+        self.requested_viser_port = viser_port or free_port()
+        args = [*serve_command(), "serve", "--port", str(self.port),
+                "--viser-port", str(self.requested_viser_port), "--genome-dir", str(genome_dir),
+                "--worker-threads", "1"]
+        if genome:
+            args += ["--genome", str(genome)]
+        self.log_path = log
+        self._log = open(log, "w") if log else subprocess.DEVNULL
+        self.proc = subprocess.Popen(args, cwd=ROOT, stdout=self._log, stderr=subprocess.STDOUT)
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.viser_port = None
+
+    def wait_ready(self, timeout: float = 60.0) -> "LabServer":
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"ctrnn-lab serve exited with {self.proc.returncode}: "
+                                   f"{self.log_text()}")
+            if port_open(self.port):
+                try:
+                    scene = httpx.get(f"{self.url}/api/scene", timeout=2).json()
+                    # an HTTP request, not a bare connect (viser logs those as bad handshakes)
+                    if httpx.get(f"http://127.0.0.1:{scene['port']}/", timeout=2).is_success:
+                        self.viser_port = scene["port"]
+                        return self
+                except httpx.HTTPError:
+                    pass
+            time.sleep(0.1)
+        raise TimeoutError(f"ctrnn-lab serve did not come up in {timeout} s: {self.log_text()}")
+
+    def log_text(self) -> str:
+        if self.log_path and Path(self.log_path).exists():
+            return Path(self.log_path).read_text()[-3000:]
+        return ""
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        if self._log is not subprocess.DEVNULL:
+            self._log.close()
+        return self.proc.returncode

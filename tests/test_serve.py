@@ -1,0 +1,118 @@
+"""``ctrnn-lab serve`` as a user runs it: a subprocess on free ports, stopped by a signal."""
+
+import signal
+import socket
+import statistics
+import time
+
+import httpx
+import psutil
+import pytest
+
+from lab_server import LabServer, make_genomes, port_open
+
+
+@pytest.fixture(scope="module")
+def genome_dir(tmp_path_factory):
+    return make_genomes(tmp_path_factory.mktemp("serve-genomes"))
+
+
+def _gone(pids, timeout=5.0) -> list[int]:
+    """The pids still running (not zombies) after waiting up to ``timeout`` seconds."""
+    t0 = time.monotonic()
+    while True:
+        alive = []
+        for pid in pids:
+            try:
+                if psutil.Process(pid).status() != psutil.STATUS_ZOMBIE:
+                    alive.append(pid)
+            except psutil.NoSuchProcess:
+                pass
+        if not alive or time.monotonic() - t0 > timeout:
+            return alive
+        time.sleep(0.1)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_serve_answers_then_stops_with_no_process_left(genome_dir, tmp_path, sig):
+    lab = LabServer(genome_dir, log=tmp_path / "serve.log").wait_ready()
+    try:
+        state = httpx.get(f"{lab.url}/api/state", timeout=5).json()
+        assert state["genome"]["name"] == "rand-b"
+        assert httpx.get(f"{lab.url}/", timeout=5).status_code == 200
+        assert httpx.get(f"http://127.0.0.1:{lab.viser_port}/", timeout=5).is_success
+        children = psutil.Process(lab.proc.pid).children(recursive=True)
+        assert any("worker" in " ".join(c.cmdline()) or "multiprocessing" in
+                   " ".join(c.cmdline()) for c in children), [c.cmdline() for c in children]
+        pids = [c.pid for c in children]
+        t0 = time.monotonic()
+        lab.proc.send_signal(sig)
+        rc = lab.proc.wait(10)
+        took = time.monotonic() - t0
+    finally:
+        lab.stop()
+    assert took < 5.0, f"shutdown took {took:.1f} s"
+    assert rc == 0, lab.log_text()
+    assert _gone(pids) == []
+    assert not port_open(lab.port) and not port_open(lab.viser_port)
+    assert "the lab is at http://127.0.0.1:" in lab.log_text()
+
+
+def test_a_taken_viser_port_moves_to_the_next_free_one(genome_dir, tmp_path):
+    with socket.socket() as blocker:
+        blocker.bind(("127.0.0.1", 0))
+        blocker.listen()
+        taken = blocker.getsockname()[1]
+        lab = LabServer(genome_dir, viser_port=taken, log=tmp_path / "serve.log")
+        try:
+            lab.wait_ready()
+            scene = httpx.get(f"{lab.url}/api/scene", timeout=5).json()
+            assert scene["port"] != taken
+            assert httpx.get(f"http://127.0.0.1:{scene['port']}/", timeout=5).is_success
+            assert f"3-D scene on port {scene['port']}" in lab.log_text()
+        finally:
+            assert lab.stop() == 0
+
+
+def test_bad_arguments_are_one_line_errors(genome_dir, tmp_path):
+    import subprocess
+
+    from lab_server import ROOT, serve_command
+
+    for args, words in ((["--genome", str(genome_dir / "broken.json")], "not valid JSON"),
+                        (["--genome", "no-such"], "no genome 'no-such'"),
+                        (["--genome-dir", str(tmp_path / "nowhere")], "is not a folder"),
+                        (["--port", "70000"], "--port must be 0-65535")):
+        r = subprocess.run([*serve_command(), "serve", "--genome-dir", str(genome_dir), *args],
+                           cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2, (args, r.stdout, r.stderr)
+        assert words in r.stderr, (args, r.stderr)
+
+
+def test_api_median_latency_while_a_101_grid_map_computes(genome_dir, tmp_path):
+    """Issue figure: API median latency <= 20 ms while the worker computes a 101 x 101 map."""
+    lab = LabServer(genome_dir, log=tmp_path / "serve.log").wait_ready()
+    try:
+        with httpx.Client(base_url=lab.url, timeout=10) as c:
+            c.post("/api/controls", json={"speed": 1})
+            c.post("/api/trial", json={"session": 1, "play": True})  # the replay loop runs too
+            job = c.post("/api/maps/tn", json={"grid": 101}).json()
+            t0 = time.monotonic()
+            while c.get(f"/api/jobs/{job['id']}").json()["status"] != "running":
+                assert time.monotonic() - t0 < 30
+                time.sleep(0.02)
+            times = []
+            for k in range(60):
+                path = ("/api/state", "/api/trial", "/api/scene")[k % 3]
+                t = time.perf_counter()
+                assert c.get(path).status_code == 200
+                times.append(time.perf_counter() - t)
+                time.sleep(0.01)
+            status = c.get(f"/api/jobs/{job['id']}").json()
+            median = statistics.median(times)
+            print(f"API median latency while a 101x101 map computes: {1000 * median:.1f} ms "
+                  f"(max {1000 * max(times):.1f} ms; map {status['done']}/{status['total']})")
+            assert status["status"] == "running", status  # measured while the map ran
+            assert median <= 0.020
+    finally:
+        lab.stop()
