@@ -177,6 +177,8 @@ async function loadMap(kind) {
   try { entry = await api("GET", `/api/maps/${kind}/figure`); } catch (e) { return; }
   shownMaps[kind] = entry.job;
   const fig = entry.figure;
+  // hover and clicks always mean the cell under the cursor, never a marker drawn over it
+  for (const t of fig.data) if (t.type !== "heatmap") t.hoverinfo = "skip";
   const title = fig.layout.title && fig.layout.title.text ? fig.layout.title.text : "";
   const layout = Object.assign({}, fig.layout, {
     height: undefined, width: undefined, autosize: true,

@@ -1,0 +1,359 @@
+"""The lab page in a real headless Chromium (Debian's, never a downloaded one).
+
+``ctrnn-lab serve`` runs as a subprocess on free ports. The page must load with no console
+error and no request leaving 127.0.0.1; the viser scene must connect; clicking the maps must
+replay trials in the server (checked through the API, the lab's own record). The issue's
+figures (click-to-first-frame latency, scene frames per second at 1x) are measured here from
+the browser's side: the viser websocket frames Chromium receives. The last test writes the
+README's screenshots into docs/.
+"""
+
+import shutil
+import time
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import httpx
+import pytest
+
+from lab_server import ROOT, LabServer, make_genomes
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+SHIPPED = ROOT / "genomes" / "bottleneck-best.json"
+# the longest gap between 20 timer ticks of 25 ms (ms)
+SETTLED_JS = """() => new Promise(done => { let last = performance.now(), worst = 0, n = 0;
+  const tick = () => { const now = performance.now(); worst = Math.max(worst, now - last);
+    last = now; if (++n < 20) setTimeout(tick, 25); else done(worst); };
+  setTimeout(tick, 25); })"""
+
+
+@pytest.fixture(scope="module")
+def genome_dir(tmp_path_factory):
+    d = make_genomes(tmp_path_factory.mktemp("browser-genomes"))
+    if SHIPPED.exists():  # the shipped champion shows the paper's behaviour best
+        shutil.copy(SHIPPED, d / SHIPPED.name)
+    return d
+
+
+@pytest.fixture(scope="module")
+def server(genome_dir, tmp_path_factory):
+    genome = "bottleneck-best" if (genome_dir / "bottleneck-best.json").exists() else "rand-b"
+    lab = LabServer(genome_dir, genome=genome,
+                    log=tmp_path_factory.mktemp("log") / "serve.log").wait_ready()
+    lab.genome = genome
+    yield lab
+    assert lab.stop() == 0, lab.log_text()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing (the browser tests use Debian's chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+class Page:
+    """A page of the lab with its console, errors, requests and viser websocket frames."""
+
+    def __init__(self, browser, server):
+        self.server = server
+        self.api = httpx.Client(base_url=server.url, timeout=10)
+        self.api.post("/api/genome", json={"name": server.genome})  # a fresh paused trial
+        self.api.post("/api/controls", json={"speed": 1, "sensor_noise": False,
+                                             "motor_noise": False})
+        self.page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        self.console, self.errors, self.requests, self.ws_frames = [], [], [], []
+        self.page.on("console", lambda m: self.console.append((m.type, m.text)))
+        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
+        self.page.on("request", lambda r: self.requests.append(r.url))
+        self.page.on("websocket", self._websocket)
+
+    def _websocket(self, ws):
+        if f":{self.server.viser_port}" in ws.url:
+            ws.on("framereceived", lambda _payload: self.ws_frames.append(time.perf_counter()))
+
+    def open(self):
+        self.page.goto(self.server.url + "/")
+        self.page.wait_for_function("document.getElementById('scene-status')"
+                                    ".textContent.includes('viewer')", timeout=30000)
+        self.wait_settled()
+        return self
+
+    def wait_settled(self, timeout: float = 60.0) -> None:
+        """Wait until the page answers timers on time: without a GPU, Chromium renders the
+        scene in software and its first frames (shader compiles) hold the page for seconds;
+        a measurement taken then would time the software renderer, not the lab."""
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            worst_gap_ms = self.page.evaluate(SETTLED_JS)
+            if worst_gap_ms < 150:
+                return
+        raise AssertionError("the page stays busy")
+
+    def state(self):
+        return self.api.get("/api/state").json()
+
+    def trial(self):
+        return self.api.get("/api/trial").json()
+
+    def pump(self, seconds: float) -> None:
+        """Let time pass while Playwright delivers events (a plain sleep would hold them back
+        and stamp them all late)."""
+        self.page.wait_for_timeout(1000 * seconds)
+
+    def wait(self, predicate, timeout=20.0, what="condition"):
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            v = predicate()
+            if v:
+                return v
+            self.pump(0.005)
+        raise AssertionError(f"timed out waiting for {what}")
+
+    def compute_map(self, kind, grid):
+        self.page.fill(f"#{kind}-grid", str(grid))
+        before = (self.state()["maps"].get(kind) or {}).get("job")
+        self.page.click(f"#{kind}-compute")
+        self.wait(lambda: (self.state()["maps"].get(kind) or {}).get("job") not in (None, before),
+                  timeout=120, what=f"the {kind} map")
+        self.page.wait_for_function(
+            f"(() => {{ const g = document.getElementById('{kind}-map');"
+            f" return g.data && g.data.length && g.data[0].type === 'heatmap'; }})()",
+            timeout=20000)
+        return self.api.get(f"/api/maps/{kind}").json()["map"]
+
+    def cell_xy(self, kind, x, y):
+        """Page pixel of map point (x, y), from plotly's own axis transforms."""
+        return self.page.evaluate(
+            """([id, x, y]) => { const gd = document.getElementById(id);
+                 const xa = gd._fullLayout.xaxis, ya = gd._fullLayout.yaxis;
+                 const r = gd.getBoundingClientRect();
+                 return [r.left + xa._offset + xa.l2p(x), r.top + ya._offset + ya.l2p(y)]; }""",
+            [f"{kind}-map", x, y])
+
+    def hover_cell(self, kind, x, y):
+        """Move the mouse onto a map cell; plotly reports a click on the point it last hovered,
+        so a click is preceded by a hover, as a hand does."""
+        px, py = self.cell_xy(kind, x, y)
+        self.page.mouse.move(px, py)
+        self.page.wait_for_function(
+            f"(() => {{ const h = document.getElementById('{kind}-map')._hoverdata;"
+            f" return h && h.length && Math.abs(h[0].x - {x}) < 1e-6"
+            f" && Math.abs(h[0].y - {y}) < 1e-6; }})()", timeout=5000)
+        return px, py
+
+    def click_cell(self, kind, x, y):
+        self.page.mouse.click(*self.hover_cell(kind, x, y))
+
+    def close(self):
+        self.page.close()
+        self.api.close()
+
+    def assert_clean(self):
+        assert not self.errors, self.errors
+        errors = [text for kind, text in self.console if kind == "error"]
+        assert not errors, errors
+        hosts = {urlsplit(u).hostname for u in self.requests
+                 if not u.startswith(("data:", "blob:"))}
+        assert hosts == {"127.0.0.1"}, hosts
+
+
+@pytest.fixture
+def lab(browser, server):
+    p = Page(browser, server)
+    yield p
+    p.close()
+
+
+def _finished(page):
+    t = page.trial()
+    return t if t["status"] == "done" else None
+
+
+def test_page_loads_clean_and_the_scene_connects(lab):
+    lab.open()
+    assert lab.state()["scene"]["clients"] >= 1
+    frame = lab.page.frame_locator("#scene")
+    frame.locator("canvas").first.wait_for(timeout=20000)
+    assert lab.page.locator("#genome option").count() >= 3
+    assert "network" in lab.page.text_content("#genome-info")
+    lab.pump(0.5)
+    lab.assert_clean()
+
+
+def _click_and_time(lab, x, y):
+    """Click TN map point (x, y); seconds from the click to the first scene frame the browser
+    receives, and the new trial."""
+    lab.api.post("/api/pause")
+    before = lab.trial()["id"]
+    lab.pump(0.3)  # paused: no scene frames now
+    px, py = lab.hover_cell("tn", x, y)
+    lab.ws_frames.clear()
+    t_click = time.perf_counter()
+    lab.page.mouse.click(px, py)
+    t = lab.wait(lambda: (t := lab.trial())["id"] != before and t, what="a new trial")
+    lab.wait(lambda: lab.ws_frames, timeout=5, what="a scene frame")
+    return lab.ws_frames[0] - t_click, t_click, t
+
+
+def test_a_tn_map_click_drives_the_robot_and_fills_the_trace(lab):
+    lab.open()
+    m = lab.compute_map("tn", 11)
+    # cells that reach a goal if there are any (the robot drives furthest)
+    cells = sorted(((r, c) for r in range(m["grid"]) for c in range(m["grid"])),
+                   key=lambda rc: (m["outcome"][rc[0]][rc[1]] > 0, m["steps"][rc[0]][rc[1]]),
+                   reverse=True)
+    latencies = []
+    for r, c in cells[1:3]:
+        latencies.append(_click_and_time(lab, m["x"][c], m["y"][r])[0])
+    r, c = cells[0]
+    x, y = m["x"][c], m["y"][r]
+    latency, t_click, t = _click_and_time(lab, x, y)
+    latencies.append(latency)
+    assert t["setup"]["origin"] == "tn-map"
+    assert t["setup"]["tn0"] == pytest.approx([x, y])
+    # the robot moves: its pose, read back from the server, changes while it plays
+    p0 = lab.trial()["pose"]
+    lab.pump(2.2)
+    t1 = lab.trial()
+    assert t1["pose"] != p0 and t1["step"] > 0
+    frames = [f for f in lab.ws_frames if t_click + 0.2 <= f <= t_click + 2.2]
+    fps = len(frames) / 2.0
+    # the activity panel fills with the trace as it happens
+    n = lab.page.evaluate("document.getElementById('activity').data[0].x.length")
+    assert n > 0
+    lab.page.wait_for_function("document.getElementById('activity').data[0].x.length > " + str(n),
+                               timeout=5000)
+    print("\nclick on a TN cell -> first scene frame: "
+          + ", ".join(f"{1000 * v:.0f}" for v in latencies) + " ms; "
+          f"scene frames/s received during a 1x replay: {fps:.0f} "
+          f"(server pushed {lab.state()['scene']['fps_last_second']} in the last second)")
+    assert sorted(latencies)[1] <= 0.300  # the median of three clicks
+    assert t1["status"] == "playing" and fps >= 30
+    lab.assert_clean()
+
+
+def test_cut_lower_level_mid_trial_reaches_the_running_trial(lab):
+    lab.open()
+    if lab.state()["lesion_unavailable"]:
+        pytest.fail("the browser tests need a bottleneck genome")
+    lab.page.select_option("#session", "1")
+    t = lab.wait(lambda: (t := lab.trial())["step"] >= 30 and t, what="step 30")
+    assert t["status"] == "playing" and not t["lesion"]["cut_lower"]
+    lab.page.check("#cut-lower")
+    t2 = lab.wait(lambda: (t := lab.trial())["lesion"]["cut_lower"] and t, what="the cut")
+    assert t2["id"] == t["id"]  # the same running trial, not a new one
+    ev = [e for e in t2["live_events"] if e["kind"] == "lesion"]
+    assert len(ev) == 1 and ev[0]["cut_lower"] and ev[0]["step"] >= t["step"]
+    lab.pump(0.5)
+    t3 = lab.trial()
+    assert t3["id"] == t["id"] and (t3["step"] > ev[0]["step"] or t3["status"] == "done")
+    assert lab.page.is_checked("#cut-lower")
+    lab.page.uncheck("#cut-lower")
+    lab.wait(lambda: not lab.state()["controls"]["cut_lower"], what="the cut restored")
+    t4 = lab.trial()
+    # a trial that ended (a cut robot may crash) keeps the lesion it ran with
+    assert t4["lesion"]["cut_lower"] == (t4["status"] == "done")
+    lab.assert_clean()
+
+
+def test_clamping_the_bns_gives_the_outcome_the_bn_map_shows(lab):
+    lab.open()
+    m = lab.compute_map("bn", 9)
+    labels = {}
+    for r, row in enumerate(m["outcome"]):
+        for c, v in enumerate(row):
+            labels.setdefault(v, (m["x"][c], m["y"][r]))
+    # two cells the map gives different outcomes: a left and a right turn where it has both
+    kinds = [k for k in ("L", "R") if k in labels] or sorted(labels)
+    if len(kinds) < 2:
+        kinds = sorted(labels)
+    assert len(kinds) >= 2, f"the BN map shows one outcome only: {m['counts']}"
+    lab.page.select_option("#speed", "max")
+    lab.wait(lambda: lab.state()["controls"]["speed"] == "max", what="speed max")
+    seen = {}
+    for k in kinds[:2]:
+        x, y = labels[k]
+        before = lab.trial()["id"]
+        lab.click_cell("bn", x, y)
+        t = lab.wait(lambda: (t := _finished(lab)) and t["id"] != before and t,
+                     what="the clamped trial")
+        assert t["setup"]["bn_clamp"] == pytest.approx([x, y]) and t["setup"]["cut_upper"]
+        res = t["result"]
+        got = {"collision": "C", "checkpoint": res["p_first"]}.get(res["outcome_name"], "-")
+        assert got == k, (x, y, res)
+        seen[k] = res["outcome_name"] + res["p_first"]
+    assert len(set(seen.values())) == 2
+    # the page shows the outcome
+    t = lab.trial()
+    lab.page.wait_for_function(
+        f"document.getElementById('outcome').textContent.startsWith('trial {t['id']}:')",
+        timeout=10000)
+    text = lab.page.text_content("#outcome")
+    assert (f"P{1 if k == 'L' else 2}" in text) if k in "LR" else (t["result"]["outcome_name"]
+                                                                   in text), text
+    lab.assert_clean()
+
+
+def test_two_tabs_share_one_lab(lab, browser, server):
+    lab.open()
+    other = Page(browser, server).open()
+    try:
+        lab.page.select_option("#session", "2")
+        t = lab.wait(lambda: (t := lab.trial())["setup"]["session"] == 2 and t, what="session 2")
+        other.page.wait_for_function(
+            f"document.getElementById('outcome').textContent.startsWith('trial {t['id']}')",
+            timeout=5000)
+        other.page.click("#pause")
+        lab.wait(lambda: lab.trial()["status"] == "paused", what="paused by the other tab")
+        lab.page.wait_for_function(
+            "document.getElementById('outcome').textContent.includes('paused')", timeout=5000)
+    finally:
+        other.close()
+    lab.assert_clean()
+
+
+def test_lesion_controls_are_disabled_for_a_fully_connected_genome(lab):
+    lab.open()
+    lab.page.select_option("#genome", "rand-f")
+    lab.page.wait_for_function("document.getElementById('levels').disabled", timeout=5000)
+    reason = lab.page.text_content("#levels-reason")
+    assert "no levels" in reason and lab.page.is_visible("#levels-reason")
+    assert lab.page.is_disabled("#cut-lower") and lab.page.is_disabled("#clamp")
+    lab.page.select_option("#genome", lab.server.genome)
+    lab.page.wait_for_function("!document.getElementById('levels').disabled", timeout=5000)
+    lab.assert_clean()
+
+
+def test_screenshots_for_the_readme(lab):
+    """docs/lab.png (the whole page) and docs/lab-scene.png (the 3-D scene), taken here."""
+    lab.open()
+    lab.compute_map("tn", 21)
+    lab.compute_map("bn", 21)
+    sessions = lab.state()["genome"]["sessions"]
+    lab.page.select_option("#speed", "8")
+    lab.page.select_option("#session", str(sessions[-1]["session"]))
+    lab.wait(lambda: _finished(lab), timeout=60, what="the replay to finish")
+    lab.pump(1.0)  # the trace panel catches up
+    frame = lab.page.frame_locator("#scene")
+    frame.locator("body").evaluate(
+        "b => { const s = document.createElement('style');"
+        " s.textContent = '.mantine-Notifications-root { display: none !important; }';"
+        " b.appendChild(s); }")
+    lab.pump(0.5)
+    docs = ROOT / "docs"
+    docs.mkdir(exist_ok=True)
+    lab.page.screenshot(path=str(docs / "lab.png"), full_page=True)
+    lab.page.locator("#scene").screenshot(path=str(docs / "lab-scene.png"))
+    for name in ("lab.png", "lab-scene.png"):
+        assert (docs / name).stat().st_size > 20_000
+    lab.assert_clean()
