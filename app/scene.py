@@ -20,6 +20,7 @@ import numpy as np
 from plotly.colors import convert_colors_to_same_type
 
 from app.figures import GOAL_COLOURS
+from engine.conditions import Conditions
 from engine.constants import BODY_RADIUS_MM, SENSOR_POSES
 from engine.maze import MazeSpec
 
@@ -116,9 +117,9 @@ def ray_segments(readings: np.ndarray, range_mm: float) -> tuple[np.ndarray, np.
 class LabScene:
     """Owns the viser server's scene handles; ``update(frame)`` draws one frame."""
 
-    def __init__(self, server, sensor_range_mm: float = 50.0):
+    def __init__(self, server):
         self.server = server
-        self.sensor_range_mm = sensor_range_mm
+        self.sensor_range_mm = Conditions().sensor_range_mm  # build() reads the maze's own
         self._lock = threading.Lock()  # update() may be called from the replay loop and HTTP
         self._maze_key = None
         self._trail: list = []
@@ -143,13 +144,14 @@ class LabScene:
             "/robot/heading", color=(250, 200, 40),
             dimensions=(14 * MM, 22 * MM, 6 * MM),
             position=((BODY_RADIUS_MM - 10) * MM, 0.0, (BODY_HEIGHT_MM + 3) * MM))
-        pts, cols = ray_segments(np.zeros(len(SENSOR_POSES)), sensor_range_mm)
+        pts, cols = ray_segments(np.zeros(len(SENSOR_POSES)), self.sensor_range_mm)
         self._rays = server.scene.add_line_segments("/robot/rays", pts, cols, thickness=3.0,
                                                     thickness_units="screen")
 
     # --- the maze ----------------------------------------------------------------------------
     def build(self, maze: MazeSpec) -> None:
         """Draw ``maze`` (again only if it changed) and aim the camera at all of it."""
+        self.sensor_range_mm = maze.conditions.sensor_range_mm  # the rays' reach
         key = (maze.conditions.corridor_width_mm, maze.conditions.segment_lengths_mm,
                maze.conditions.depth)
         if key == self._maze_key:

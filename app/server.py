@@ -327,18 +327,13 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
             raise LabError(str(e)) from None
         if body.seed < 0:
             raise LabError(f"seed must be >= 0, got {body.seed}")
-        with lab.lock:
-            genome = lab._need_genome()
-            name = lab.genome_name
-            if kind == "bn_map":
-                lab._check_levels("a BN clamp map")
-                n = genome.params.tn0.shape[0]
-                if not 1 <= body.session <= n:
-                    raise LabError(f"session must be 1-{n}, got {body.session}")
-            payload = {"genome": genome.to_dict(), "genome_name": name, "grid": body.grid,
-                       "window": window, "sensor_noise": body.sensor_noise,
-                       "motor_noise": body.motor_noise, "seed": body.seed,
-                       "session": body.session}
+        name, genome = lab.current_genome("a BN clamp map" if kind == "bn_map" else None)
+        n = genome.params.tn0.shape[0]
+        if kind == "bn_map" and not 1 <= body.session <= n:
+            raise LabError(f"session must be 1-{n}, got {body.session}")
+        payload = {"genome": genome.to_dict(), "genome_name": name, "grid": body.grid,
+                   "window": window, "sensor_noise": body.sensor_noise,
+                   "motor_noise": body.motor_noise, "seed": body.seed, "session": body.session}
         short = "tn" if kind == "tn_map" else "bn"
 
         def done(job):
@@ -360,23 +355,14 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
     def bn_map(body: MapRequest, request: Request):
         return _map_job("bn_map", body, request)
 
-    def _latest_map(kind: str, request: Request) -> dict:
-        lab = lab_of(request)
-        with lab.lock:
-            entry = lab.maps.get(kind)
-            if entry is None:
-                raise NotFound(f"no {kind.upper()} map yet for genome {lab.genome_name!r}: "
-                               f"POST /api/maps/{kind} computes one")
-            return entry
-
     @app.get("/api/maps/{kind}", summary="The latest finished map of the current genome")
     def get_map(kind: Literal["tn", "bn"], request: Request):
-        entry = _latest_map(kind, request)
+        entry = lab_of(request).latest_map(kind)
         return {k: v for k, v in entry.items() if k != "figure"}
 
     @app.get("/api/maps/{kind}/figure", summary="That map as a plotly figure (app.figures)")
     def get_map_figure(kind: Literal["tn", "bn"], request: Request):
-        entry = _latest_map(kind, request)
+        entry = lab_of(request).latest_map(kind)
         return {"job": entry["job"], "figure": entry["figure"]}
 
     @app.post("/api/batch", status_code=202,
@@ -390,12 +376,10 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
             raise LabError(f"repeats must be 1-{MAX_REPEATS}, got {body.repeats}")
         if body.seed < 0:
             raise LabError(f"seed must be >= 0, got {body.seed}")
-        with lab.lock:
-            genome = lab._need_genome()
-            payload = {"genome": genome.to_dict(), "genome_name": lab.genome_name,
-                       "repeats": body.repeats, "seed": body.seed,
-                       "sensor_noise": body.sensor_noise, "motor_noise": body.motor_noise}
-            name = lab.genome_name
+        name, genome = lab.current_genome()
+        payload = {"genome": genome.to_dict(), "genome_name": name, "repeats": body.repeats,
+                   "seed": body.seed, "sensor_noise": body.sensor_noise,
+                   "motor_noise": body.motor_noise}
         job = worker.submit("batch", payload, {"genome": name, "repeats": body.repeats})
         return JSONResponse(status_code=202, content=job)
 

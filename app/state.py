@@ -222,7 +222,6 @@ class _Run:
     position: float = 0.0  # displayed position, control steps
     anchor_time: float = 0.0
     anchor_position: float = 0.0
-    p_step: int = -1
     events: list = field(default_factory=list)  # cuts and clamps applied mid-trial
     result: dict | None = None  # once done
 
@@ -266,10 +265,6 @@ class Lab:
             raise Conflict(f"no genome is loaded: put a genome file in {self.library.folder} "
                            "and select it")
         return self.genome
-
-    @property
-    def has_levels(self) -> bool:
-        return self.genome is not None and self.genome.params.topology.has_levels
 
     def lesion_unavailable(self) -> str | None:
         """Why level cuts and BN clamps cannot be used on this genome (None: they can)."""
@@ -493,25 +488,21 @@ class Lab:
     def _advance_to(self, run: _Run, target: int) -> None:
         t = run.trial
         while not t.done and t.steps < target:
-            had_p = int(t.ist[K.I_PFIRST])
-            t.advance(1)  # one step at a time: the P1/P2 step stays exact
-            if not had_p and t.ist[K.I_PFIRST]:
-                run.p_step = t.steps - 1
+            t.advance(1)  # one step at a time: LiveTrial then records the P1/P2 step exactly
 
     def _finish_if_done(self, run: _Run) -> None:
         if run.trial.done and run.position >= run.trial.steps and run.result is None:
             run.playing = False
             res = run.trial.result()
             d = res.to_dict(with_trace=False)
-            d.update(trial_id=run.id, setup=run.setup.to_dict(),
-                     p_step=run.p_step if res.p_first else None,
+            d.update(trial_id=run.id, setup=run.setup.to_dict(), events=res.trace.events,
                      live_events=list(run.events))
             run.result = d
             self.history.append(d)
             del self.history[:-HISTORY]
 
     def tick(self) -> Frame | None:
-        """Advance the playing trial to the clock; the frame to show (None: nothing changed)."""
+        """Advance the playing trial to the clock; the frame to show (None: no trial)."""
         with self.lock:
             run = self.run
             if run is None or self.genome is None:
@@ -640,15 +631,12 @@ class Lab:
             upto = min(int(math.floor(run.position + 1e-9)), t.steps)
             lo = min(since, upto)
             top = t.top
-            events = [{"step": s, "kind": "turn", "junction": j, "side": side}
-                      for j, side, s in t.exit_list() if s < upto]
-            if run.p_step >= 0 and run.p_step < upto:
-                p = int(t.ist[K.I_PFIRST])
-                events.append({"step": run.p_step, "kind": "P1" if p == 1 else "P2"})
+            # the engine's events (turns, P1 / P2, goal, collision, timeout) up to the shown
+            # step, and the cuts and clamps applied while the trial ran
+            engine_events = (run.result["events"] if run.result is not None
+                             else t.result().trace.events)
+            events = [e for e in engine_events if e["step"] < upto]
             events += [e for e in run.events if e["step"] <= upto]
-            if run.result is not None and upto >= t.steps:
-                events.append({"step": t.steps - 1, "kind": "end",
-                               "outcome": run.result["outcome_name"]})
             return {"trial_id": run.id, "since": lo, "upto": upto, "done": run.result is not None,
                     "neurons": [{"index": i, "label": top.neuron_label(i), "role": top.roles[i]}
                                 for i in range(top.n_neurons)],
@@ -659,6 +647,23 @@ class Lab:
                     "events": sorted(events, key=lambda e: e["step"])}
 
     # --- maps --------------------------------------------------------------------------------
+    def current_genome(self, needs_levels: str | None = None) -> tuple[str, Genome]:
+        """The loaded genome's name and genome (for a job); ``needs_levels`` names a job that
+        is defined only for a network with levels."""
+        with self.lock:
+            genome = self._need_genome()
+            if needs_levels:
+                self._check_levels(needs_levels)
+            return self.genome_name, genome
+
+    def latest_map(self, kind: str) -> dict:
+        with self.lock:
+            entry = self.maps.get(kind)
+            if entry is None:
+                raise NotFound(f"no {kind.upper()} map yet for genome {self.genome_name!r}: "
+                               f"POST /api/maps/{kind} computes one")
+            return entry
+
     def store_map(self, kind: str, genome_name: str, entry: dict) -> bool:
         """Keep a finished map if it belongs to the current genome."""
         with self.lock:

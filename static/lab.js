@@ -291,7 +291,8 @@ function drawEvents(events) {
     else if (e.kind === "P1" || e.kind === "P2") { label = e.kind; color = "#d08770"; }
     else if (e.kind === "lesion") { label = e.cut_lower || e.cut_upper ? "cut" : "uncut"; color = "#bf616a"; }
     else if (e.kind === "clamp") { label = e.bn ? "clamp" : "unclamp"; color = "#b48ead"; }
-    else if (e.kind === "end") { label = e.outcome; color = "#2e3440"; }
+    else if (e.kind === "goal") { label = `goal ${e.goal}`; color = "#2e3440"; }
+    else if (e.kind === "collision" || e.kind === "timeout") { label = e.kind; color = "#bf616a"; }
     if (label === null) continue;
     const x = e.step + 1;  // the row of step k is drawn at k + 1
     shapes.push({type: "line", xref: "x", yref: "paper", x0: x, x1: x, y0: 0, y1: 1,

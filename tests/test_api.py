@@ -162,6 +162,7 @@ def test_as_fast_as_possible_finishes_and_records_the_outcome(lab, genome_dir):
     assert (res["outcome"], res["steps"], res["sequence"]) == (ref.outcome, ref.steps,
                                                                ref.sequence)
     assert res["outcome_name"] == ref.outcome_name
+    assert lab.get("/api/trace").json()["events"] == ref.trace.events  # turns, P1/P2, end
     hist = lab.get("/api/history").json()["trials"]
     assert hist[-1]["trial_id"] == res["trial_id"] and hist[-1]["setup"]["tn0"] == [2.5, -4.0]
     r = lab.post("/api/play")
