@@ -114,6 +114,22 @@ def ray_segments(readings: np.ndarray, range_mm: float) -> tuple[np.ndarray, np.
     return pts.astype(np.float32), colors
 
 
+class _Recording:
+    """The scene API, keeping every handle it adds (so a maze can be removed whole)."""
+
+    def __init__(self, scene, handles: list):
+        self._scene, self._handles = scene, handles
+
+    def __getattr__(self, name):
+        add = getattr(self._scene, name)
+
+        def recorded(*args, **kwargs):
+            handle = add(*args, **kwargs)
+            self._handles.append(handle)
+            return handle
+        return recorded
+
+
 class LabScene:
     """Owns the viser server's scene handles; ``update(frame)`` draws one frame."""
 
@@ -122,6 +138,7 @@ class LabScene:
         self.sensor_range_mm = Conditions().sensor_range_mm  # build() reads the maze's own
         self._lock = threading.Lock()  # update() may be called from the replay loop and HTTP
         self._maze_key = None
+        self._maze_nodes: list = []
         self._trail: list = []
         self._trail_trial = None
         self._trail_points = 0
@@ -157,7 +174,10 @@ class LabScene:
         if key == self._maze_key:
             return
         self._maze_key = key
-        s = self.server.scene
+        for handle in self._maze_nodes:  # another maze (other conditions): start afresh
+            handle.remove()
+        self._maze_nodes = []
+        s = _Recording(self.server.scene, self._maze_nodes)
         x0, x1, y0, y1 = maze.bounds()
         pad = 80.0
         with self.server.atomic():

@@ -69,5 +69,13 @@ def test_scene_updates_robot_and_grows_the_trail_in_chunks():
         assert len(scene._trail) == 1 and scene._trail[0].points.shape == (3, 2, 3)
         s = scene.stats()
         assert s["frames"] == 3 and s["last_frame"]["trial_id"] == 2 and s["port"] > 0
+        n_nodes = len(scene._maze_nodes)
+        scene.build(build_maze())  # the same maze: nothing redrawn
+        assert len(scene._maze_nodes) == n_nodes
+        from engine.conditions import Conditions
+        scene.build(build_maze(Conditions(depth=4)))  # 16 goals: more corridors, more labels
+        assert len(scene._maze_nodes) > n_nodes
+        scene.build(build_maze())
+        assert len(scene._maze_nodes) == n_nodes  # the depth-4 nodes were removed
     finally:
         server.stop()
