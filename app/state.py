@@ -244,11 +244,16 @@ class Lab:
         self.history: list[dict] = []
         self.maps: dict[str, dict] = {}  # kind -> latest finished map of the current genome
         self._maze = None
-        # ``genome`` is a preference: where that file is absent (the shipped champion not
-        # there yet, a test folder) the first usable genome of the folder loads instead.
-        if genome is not None and genome in self.library.names():
-            self.select_genome(genome)
-        else:
+        # ``genome`` is a preference: where that file is absent or unusable (the shipped
+        # champion not there yet, a test folder, another model version) the first usable
+        # genome of the folder loads instead, and ``note`` says why.
+        self.note = ""
+        if genome is not None:
+            try:
+                self.select_genome(genome)
+            except LabError as e:
+                self.note = f"{e.message}; opened the folder's first usable genome instead"
+        if self.genome is None:
             for item in self.library.listing():
                 if item["usable"]:
                     self.select_genome(item["name"])
@@ -602,7 +607,7 @@ class Lab:
             return {
                 "version": self.version,
                 "genome": genome,
-                "genome_dir": str(self.library.folder),
+                "genome_dir": str(self.library.folder), "note": self.note,
                 "lesion_unavailable": self.lesion_unavailable(),
                 "controls": {"speed": "max" if c.speed is None else c.speed,
                              "sensor_noise": c.sensor_noise, "motor_noise": c.motor_noise, "seed": c.seed,

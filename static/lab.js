@@ -67,8 +67,8 @@ function setIfIdle(el, value) {
 function render(s) {
   const g = s.genome;
   const c = s.controls;
-  $("genome-info").textContent = g ? `${g.network} network, ${g.neurons.length} neurons` :
-    `no genome in ${s.genome_dir}`;
+  $("genome-info").textContent = (g ? `${g.network} network, ${g.neurons.length} neurons` :
+    `no genome in ${s.genome_dir}`) + (s.note ? ` (${s.note})` : "");
   if (g && $("genome").value !== g.name) $("genome").value = g.name;
   setIfIdle($("speed"), String(c.speed));
   $("sensor-noise").checked = c.sensor_noise;

@@ -411,6 +411,17 @@ def test_lesions_and_clamps_on_a_fully_connected_genome(lab):
     assert t["lesion"] == {"cut_upper": False, "cut_lower": False}
 
 
+def test_an_absent_or_unusable_preferred_genome_falls_back(genome_dir):
+    for preferred, why in (("bottleneck-best", "no genome named 'bottleneck-best'"),
+                           ("broken", "genome 'broken' cannot be used")):
+        app = create_app(LabConfig(genome_dir=genome_dir, genome=preferred, viser_port=0,
+                                   worker=False))
+        with TestClient(app) as c:
+            s = c.get("/api/state").json()
+            assert s["genome"]["name"] == "rand-b"  # the first usable one
+            assert why in s["note"] and "first usable genome instead" in s["note"]
+
+
 def test_no_genome_loaded(tmp_path):
     app = create_app(LabConfig(genome_dir=tmp_path, viser_port=0, worker=False))
     with TestClient(app) as c:
