@@ -26,13 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from engine import kernels as K
-from engine.constants import MAX_STEPS, N_SESSIONS, TN0_RANGE
+from engine.constants import BN_CLAMP_RANGE, MAX_STEPS, N_SESSIONS, TN0_RANGE
 from engine.genome_file import Genome, GenomeFileError, load_genome
 from engine.maze import maze_arrays
 from engine.trial import SENSORS, LiveTrial, Lesion, LesionError, lesion_masks
 
-#: BN clamp values (gamma of BN1, BN2): the window of the paper's Fig. 4 and SPEC section 7.
-BN_CLAMP_RANGE = (-10.0, 10.0)
 SPEED_RANGE = (0.25, 32.0)  # times real time; None means "as fast as possible"
 MAX_STEP_REQUEST = 2000  # steps one "step" request may ask for
 FAST_BUDGET_S = 0.004  # compute time per frame at "as fast as possible"

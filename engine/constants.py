@@ -63,3 +63,5 @@ TAU_RANGE = (1.0, 70.0)
 THETA_RANGE = (-1.0, 1.0)
 WEIGHT_RANGE = (-5.0, 5.0)
 TN0_RANGE = (-10.0, 10.0)
+#: BN clamp values (gamma of BN1, BN2): the window of the paper's Fig. 4 (SPEC section 7).
+BN_CLAMP_RANGE = (-10.0, 10.0)

@@ -270,6 +270,11 @@ class LiveTrial:
         self._w = np.ascontiguousarray(self.params.w * wm)
         self._ws = np.ascontiguousarray(self.params.ws * sm)
 
+    def set_noise(self, sensor_noise: bool, motor_noise: bool) -> None:
+        """Switch sensor / motor noise from the next step on (the random stream continues)."""
+        self.flags[K.F_SENSOR_NOISE] = bool(sensor_noise)
+        self.flags[K.F_MOTOR_NOISE] = bool(motor_noise)
+
     def set_clamp(self, bn_clamp) -> None:
         self.clamp_mask, self.clamp_val = clamp_arrays(self.top, bn_clamp)
         self.bn_clamp = None if bn_clamp is None else tuple(float(v) for v in bn_clamp)
