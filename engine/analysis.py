@@ -35,7 +35,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .conditions import Conditions
-from .constants import MAX_STEPS
+from .constants import BN_CLAMP_RANGE, MAX_STEPS, TN0_RANGE
 from .maze import build_maze
 from .network import NetworkParams, topology
 from .seeds import TAG_MAP, derive_seeds
@@ -44,13 +44,15 @@ from .trial import Lesion, LesionError, TrialResult, clamp_arrays, initial_gamma
 
 __all__ = [
     "AnalysisError", "GridError", "WindowError", "LesionError", "MAX_GRID", "DEFAULT_WINDOW",
+    "BN_DEFAULT_WINDOW",
     "grid_axes", "trace_trial", "BnMap", "bn_clamp_map", "CutLowerComparison",
     "cut_lower_comparison", "TnMap", "PointOutcomes", "tn_points", "tn_map", "map_clusters",
     "time_constants", "lesioned", "lesion_outcomes", "pick_session", "bench_tn_map",
 ]
 
 MAX_GRID = 1001  # cells per side: 1001 x 1001 is about a million trials (minutes, not hours)
-DEFAULT_WINDOW = (-10.0, 10.0, -10.0, 10.0)  # the paper's maps: [-10, 10]^2
+DEFAULT_WINDOW = (*TN0_RANGE, *TN0_RANGE)  # TN map: the genome's TN range, [-10, 10]^2
+BN_DEFAULT_WINDOW = (*BN_CLAMP_RANGE, *BN_CLAMP_RANGE)  # the paper's Fig. 4: [-10, 10]^2
 CHUNK_TRIALS = 2048  # cells per parallel batch between two progress reports
 
 Progress = Callable[[int, int], None]
@@ -235,7 +237,7 @@ class BnMap:
                 "counts": self.counts(), "session": self.session, "seconds": self.seconds}
 
 
-def bn_clamp_map(params: NetworkParams, grid: int = 21, window=DEFAULT_WINDOW,
+def bn_clamp_map(params: NetworkParams, grid: int = 21, window=BN_DEFAULT_WINDOW,
                  conditions: Conditions | None = None, *, session: int = 1,
                  sensor_noise: bool = False, motor_noise: bool = False, seed: int = 0,
                  max_steps: int = MAX_STEPS, threads: int | None = None,

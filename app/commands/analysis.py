@@ -65,7 +65,7 @@ def _grid_args(p) -> None:
     from engine.analysis import MAX_GRID
     p.add_argument("--grid", type=int, default=21, help=f"cells per side, 1-{MAX_GRID} (default 21)")
     p.add_argument("--window", type=float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"),
-                   default=[-10.0, 10.0, -10.0, 10.0], help="the plane's window (default +-10)")
+                   default=None, help="the plane's window (default -10 10 -10 10)")
     p.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -121,12 +121,12 @@ def _grid_cells(args) -> int:
 
 
 def run_tn_map(args) -> int:
-    from engine.analysis import tn_map
+    from engine.analysis import DEFAULT_WINDOW, tn_map
     g = _load(args.genome)
     cells = _grid_cells(args)
     with _engine_errors(), _progress(cells, args.quiet, "TN map") as cb:
-        m = tn_map(g.params, args.grid, args.window, g.conditions, threads=args.threads,
-                   progress=cb, **_noise(args))
+        m = tn_map(g.params, args.grid, args.window or DEFAULT_WINDOW, g.conditions,
+                   threads=args.threads, progress=cb, **_noise(args))
     if args.json:
         print(json.dumps(m.to_dict()))
         return 0
@@ -146,12 +146,12 @@ def run_tn_map(args) -> int:
 
 
 def run_bn_map(args) -> int:
-    from engine.analysis import bn_clamp_map
+    from engine.analysis import BN_DEFAULT_WINDOW, bn_clamp_map
     g = _load(args.genome)
     cells = _grid_cells(args)
     with _engine_errors(), _progress(cells, args.quiet, "BN map") as cb:
-        m = bn_clamp_map(g.params, args.grid, args.window, g.conditions, threads=args.threads,
-                         progress=cb)
+        m = bn_clamp_map(g.params, args.grid, args.window or BN_DEFAULT_WINDOW, g.conditions,
+                         threads=args.threads, progress=cb)
     if args.json:
         print(json.dumps(m.to_dict()))
         return 0
