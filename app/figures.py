@@ -65,7 +65,8 @@ def _mark_turns(fig: go.Figure, result: TrialResult, rows: int) -> None:
     for e in end:
         label = f"goal {e['goal']}" if e["kind"] == "goal" else "collision"
         fig.add_vline(x=e["step"], line=dict(color="#c00", width=1.5))
-        fig.add_annotation(x=e["step"], y=1.0, yref="y domain", text=label, showarrow=False, xanchor="right", yanchor="top",
+        fig.add_annotation(x=e["step"], y=1.0, yref="y domain", text=label, showarrow=False,
+                           xanchor="right", yanchor="top",
                            font=dict(color="#c00"), row=rows, col=1)
 
 
@@ -176,7 +177,8 @@ def _sequence_boundaries(tm: TnMap) -> list[go.Scatter]:
                     ym = tm.y[r] + hy
                     segs[d][0].extend([tm.x[c] - hx, tm.x[c] + hx, None])
                     segs[d][1].extend([ym, ym, None])
-    style = {1: ("first turn differs", dict(width=3.5)), 2: ("second turn differs", dict(width=1.8)),
+    style = {1: ("first turn differs", dict(width=3.5)),
+             2: ("second turn differs", dict(width=1.8)),
              3: ("third turn differs", dict(width=1, dash="dash"))}
     return [go.Scatter(x=segs[d][0], y=segs[d][1], mode="lines", name=style[d][0],
                        line=dict(color="#000", **style[d][1]), hoverinfo="skip")

@@ -36,10 +36,12 @@ h1 { font-size: 1.6em; } h2 { border-bottom: 2px solid #ccc; padding-bottom: .2e
 table { border-collapse: collapse; margin: .5em 0 1em; font-size: .9em; }
 th, td { border: 1px solid #ccc; padding: .25em .5em; vertical-align: top; text-align: left; }
 th { background: #f3f3f3; }
-td.holds { background: #e3f4e3; } td.fails { background: #f9dede; } td.untested { background: #eee; }
+td.holds { background: #e3f4e3; } td.fails { background: #f9dede; }
+td.untested { background: #eee; }
 .note { color: #555; font-size: .9em; } .fig { margin: 1em 0; }
 code { background: #f3f3f3; padding: 0 .2em; }
-.wide { overflow-x: auto; } table.summary th { writing-mode: vertical-rl; transform: rotate(180deg); }
+.wide { overflow-x: auto; }
+table.summary th { writing-mode: vertical-rl; transform: rotate(180deg); }
 table.summary th:nth-child(-n+4) { writing-mode: horizontal-tb; transform: none; }
 """
 
@@ -180,7 +182,8 @@ def build_report(genomes: list[Genome], *, tn_grid: int = 21, bn_grid: int = 21,
             f"re-measured on {len(genomes)} genome(s). Model {_e(MODEL_VERSION)}. Every "
             "trial runs with noise off (reproducible). A claim is judged by the criterion "
             "given next to it; one that does not hold is reported as such.</p>"]
-    body.append("<h2>Summary</h2><div class='wide'><table class='summary'><tr><th>genome</th><th>network</th>"
+    body.append("<h2>Summary</h2><div class='wide'><table class='summary'><tr><th>genome</th>"
+                "<th>network</th>"
                 "<th>origin</th><th>conditions</th>" + "".join(
                     f"<th>{_e(c.key)}</th>" for c in claims[names[0]]) + "</tr>")
     for k, (g, name) in enumerate(zip(genomes, names)):

@@ -174,7 +174,8 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
         meas = (f"{ta['n_left']} left and {ta['n_right']} right exits; correlation of BN A with "
                 f"the side: BN1 r = {ta['r'][0]:+.2f}, BN2 r = {ta['r'][1]:+.2f}")
         if ta["n_left"] and ta["n_right"]:
-            meas += ("; mean A left/right: BN1 " f"{ta['mean_left'][0]:.2f}/{ta['mean_right'][0]:.2f}"
+            meas += (f"; mean A left/right: BN1 "
+                     f"{ta['mean_left'][0]:.2f}/{ta['mean_right'][0]:.2f}"
                      f", BN2 {ta['mean_left'][1]:.2f}/{ta['mean_right'][1]:.2f}")
         else:
             meas += " (both sides are needed to test this)"

@@ -63,7 +63,8 @@ def register(sub) -> None:
 
 def _grid_args(p) -> None:
     from engine.analysis import MAX_GRID
-    p.add_argument("--grid", type=int, default=21, help=f"cells per side, 1-{MAX_GRID} (default 21)")
+    p.add_argument("--grid", type=int, default=21,
+                   help=f"cells per side, 1-{MAX_GRID} (default 21)")
     p.add_argument("--window", type=float, nargs=4, metavar=("X0", "X1", "Y0", "Y1"),
                    default=None, help="the plane's window (default -10 10 -10 10)")
     p.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
