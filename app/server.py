@@ -5,6 +5,12 @@ the viser scene server, the replay loop and the worker process start in the app'
 stop with it (so tests, and ``ctrnn-lab serve``, own their lifetime). The browser is one client
 of this API; scripts are others (the OpenAPI page at ``/docs`` lists every endpoint).
 
+Beyond the trial and the maps: the genome library (``/api/library``: shipped genomes read-only,
+saved and uploaded ones in the server's data folder, ``app.library``), evolution in the worker
+(``/api/evolution``, its generation reports streamed as server-sent events,
+``app.evolution_job``) and the worker's health (``/api/state``'s ``worker``: a worker that dies
+is replaced, ``app.worker``).
+
 Pydantic models live only here, at the HTTP edge: they parse requests into the plain values
 that ``app.state.Lab`` checks against the engine's ranges. Every mistake a caller can make is
 a 4xx answer whose ``error`` says what is wrong; a 500 is a bug.
@@ -12,6 +18,8 @@ a 4xx answer whose ``error`` says what is wrong; a 500 is a bug.
 
 from __future__ import annotations
 
+import asyncio
+import json
 import time
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
@@ -19,11 +27,14 @@ from pathlib import Path
 from typing import Literal, Optional, Union
 
 from fastapi import FastAPI, Query, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.errors import TooLarge
+from app.library import MAX_UPLOAD_BYTES, GenomeLibrary, check_file_name, default_data_dir
 from app.state import Lab, LabError, NotFound
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -42,6 +53,11 @@ class LabConfig:
     worker_threads: int | None = None
     fps: float = 60.0
     extra_genomes: tuple = ()  # genome files outside the folder (serve --genome PATH)
+    # the user's data: saved genomes in DATA/genomes, evolution runs in DATA/runs
+    # (None: default_data_dir(), ~/.local/share/ctrnn-lab)
+    data_dir: Path | None = None
+    sse_poll_s: float = 0.1  # how often an event stream looks for new events
+    sse_heartbeat_s: float = 15.0
 
 
 # --- request bodies ----------------------------------------------------------------------------
@@ -75,7 +91,15 @@ class TrialStart(_Body):
     cut_lower: Optional[bool] = None
     stop_at_checkpoint: bool = Field(False, description="end the trial at P1 / P2 (BN map)")
     play: bool = True
-    origin: Literal["controls", "session", "tn-map", "bn-map", "script"] = "script"
+    origin: Literal["controls", "session", "tn-map", "bn-map", "url", "script"] = "script"
+    genome: Optional[str] = Field(None, description="load this genome first (a shared URL)")
+    sensor_noise: Optional[bool] = Field(None, description="sensor noise of this trial and "
+                                         "the next ones (absent: the lab's control)")
+    motor_noise: Optional[bool] = None
+    seed: Optional[int] = Field(None, description="noise seed of this trial and the next ones")
+    schedule: Optional[list[dict]] = Field(
+        None, description="cuts and clamps at given steps: {step, kind: 'lesion', cut_upper, "
+                          "cut_lower} or {step, kind: 'clamp', bn: [BN1, BN2] or null}")
 
 
 class StepRequest(_Body):
@@ -100,6 +124,27 @@ class MapRequest(_Body):
     seed: int = 0
     session: int = Field(1, description="BN map only: the session whose TN pair starts the "
                                         "(cut) upper level")
+
+
+class EvolutionStart(_Body):
+    network: Literal["bottleneck", "full"] = "bottleneck"
+    seed: int = Field(1, description="the run's seed (SPEC section 6)")
+    generations: int = Field(200, description="generations to evolve (the paper: 200)")
+    set: list[str] = Field([], description="conditions other than the spec's default, "
+                                           "as NAME=VALUE (as evolve --set)")
+
+
+class EvolutionResume(_Body):
+    run: Optional[str] = Field(None, description="the run to resume (default: the last one)")
+
+
+class EvolutionPick(_Body):
+    run: Optional[str] = Field(None, description="default: the current run")
+    generation: Optional[int] = Field(None, description="the best of this generation "
+                                      "(default: the champion of a finished run, else the "
+                                      "newest generation's best)")
+    name: Optional[str] = Field(None, description="save: the library name "
+                                                  "(default RUN-champion or RUN-genN)")
 
 
 class BatchRequest(_Body):
@@ -140,6 +185,11 @@ def _jsonable(errors):
     return out
 
 
+def _sse(event: str, data: dict, seq: int) -> str:
+    """One server-sent event (``EventSource`` dispatches it by ``event``)."""
+    return f"id: {seq}\nevent: {event}\ndata: {json.dumps(data)}\n\n"
+
+
 def create_app(config: LabConfig | None = None) -> FastAPI:
     config = config or LabConfig()
 
@@ -151,13 +201,19 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
         from app.scene import LabScene
         from app.worker import Worker
 
+        from app.evolution_job import EvolutionManager
+
         started = time.monotonic()
-        lab = Lab(config.genome_dir, config.genome, extra_genomes=config.extra_genomes)
+        data_dir = Path(config.data_dir) if config.data_dir is not None else default_data_dir()
+        library = GenomeLibrary(config.genome_dir, config.extra_genomes,
+                                saved=data_dir / "genomes", runs=data_dir / "runs")
+        lab = Lab(config.genome_dir, config.genome, library=library)
         lab.warm_up()
         worker = None
         if config.worker:
             worker = Worker(config.worker_threads)
             worker.start()
+        evolution = EvolutionManager(worker, data_dir / "runs", library)
         server = viser.ViserServer(host=config.host, port=config.viser_port, verbose=False)
         scene = LabScene(server)
         if lab.genome is not None:
@@ -166,6 +222,7 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
         replay = ReplayLoop(lab, scene, config.fps)
         replay.start()
         app.state.lab, app.state.scene, app.state.worker = lab, scene, worker
+        app.state.library, app.state.evolution, app.state.data_dir = library, evolution, data_dir
         app.state.viser, app.state.replay = server, replay
         app.state.started_s = time.monotonic() - started
         try:
@@ -218,16 +275,18 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
     def get_state(request: Request):
         d = lab_of(request).snapshot()
         w = request.app.state.worker
-        d["worker"] = {"alive": bool(w and w.alive),
+        d["worker"] = {**(w.status() if w else {"alive": False, "pid": None, "restarts": 0,
+                                                "last_death": None}),
                        "jobs": w.listing()[-5:] if w else []}
         d["scene"] = request.app.state.scene.stats()
+        d["evolution"] = request.app.state.evolution.status(with_history=False)
         return d
 
-    @app.get("/api/genomes", summary="Genome files in the genome folder")
+    @app.get("/api/genomes", summary="Every genome the lab can load: shipped and saved")
     def genomes(request: Request):
         lab = lab_of(request)
-        return {"folder": str(lab.library.folder), "current": lab.genome_name,
-                "genomes": lab.library.listing()}
+        return {"folder": str(lab.library.folder), "saved_folder": str(lab.library.saved),
+                "current": lab.genome_name, "genomes": lab.library.listing()}
 
     @app.post("/api/genome", summary="Load a genome (starts a paused session-1 trial)")
     def select_genome(body: GenomeChoice, request: Request):
@@ -258,7 +317,9 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
             kw["bn_clamp"] = body.bn_clamp
         lab.start_trial(session=body.session, tn0=body.tn0, cut_upper=body.cut_upper,
                         cut_lower=body.cut_lower, stop_at_checkpoint=body.stop_at_checkpoint,
-                        play=body.play, origin=body.origin, **kw)
+                        play=body.play, origin=body.origin, genome=body.genome,
+                        sensor_noise=body.sensor_noise, motor_noise=body.motor_noise,
+                        seed=body.seed, schedule=body.schedule, **kw)
         return lab.trial_status()
 
     @app.get("/api/trial", summary="The current trial: step, pose, lesion, clamp, outcome")
@@ -401,6 +462,134 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
             return worker_of(request).cancel(job_id)
         except KeyError:
             raise NotFound(f"no job {job_id}") from None
+
+    # --- the genome library ---------------------------------------------------------------------
+    def library_of(request: Request) -> GenomeLibrary:
+        return request.app.state.library
+
+    @app.get("/api/library", summary="The genome library: shipped (read-only) and saved "
+                                     "genomes with their metadata")
+    def library(request: Request):
+        lib = library_of(request)
+        return {"shipped_folder": str(lib.folder), "saved_folder": str(lib.saved),
+                "max_upload_bytes": MAX_UPLOAD_BYTES, "current": lab_of(request).genome_name,
+                "genomes": lib.listing()}
+
+    @app.post("/api/library", status_code=201,
+              summary="Upload a genome file: the request body is the file, ?filename=NAME.json",
+              description="The file is checked exactly as loading it would be (format and "
+                          "model version, network kind, bit count, parameters, conditions); a "
+                          "refused file changes nothing. 400: a bad file name; 409: the name "
+                          "is taken; 413: larger than the limit; 422: not a usable genome.")
+    async def upload(request: Request,
+                     filename: str = Query(..., description="the file's name, NAME.json")):
+        lib = library_of(request)
+        name = check_file_name(filename)
+        await run_in_threadpool(lib.check_new, name)
+        too_large = (f"{filename}: more than {MAX_UPLOAD_BYTES} bytes, the most a genome file "
+                     "may hold; nothing was saved")
+        declared = request.headers.get("content-length", "")
+        if declared.isdigit() and int(declared) > MAX_UPLOAD_BYTES:
+            raise TooLarge(too_large)  # refused before reading a byte of it
+        data = bytearray()
+        async for chunk in request.stream():  # a body without a length: stop at the limit
+            data += chunk
+            if len(data) > MAX_UPLOAD_BYTES:
+                raise TooLarge(too_large)
+        entry = await run_in_threadpool(lib.add, filename, bytes(data))
+        return JSONResponse(status_code=201, content=entry)
+
+    @app.get("/api/library/{name}", summary="One genome's metadata")
+    def library_entry(name: str, request: Request):
+        return library_of(request).entry(name)
+
+    @app.get("/api/library/{name}/file", summary="Download a genome file")
+    def library_file(name: str, request: Request):
+        path = library_of(request).file_path(name)
+        filename = name.replace(":", "-") + ".json"  # run:RUN:GEN -> run-RUN-GEN.json
+        return FileResponse(path, media_type="application/json", filename=filename)
+
+    @app.delete("/api/library/{name}", summary="Delete a saved genome (shipped ones are "
+                                               "read-only)")
+    def library_delete(name: str, request: Request):
+        library_of(request).delete(name)
+        return {"deleted": name}
+
+    # --- evolution (in the worker) --------------------------------------------------------------
+    def evolution_of(request: Request):
+        return request.app.state.evolution
+
+    @app.get("/api/evolution", summary="The current (or last) evolution: status and every "
+                                       "generation's report")
+    def evolution(request: Request):
+        return evolution_of(request).status()
+
+    @app.post("/api/evolution", status_code=202,
+              summary="Start an evolution in the worker (one at a time: 409 while one runs)")
+    def evolution_start(body: EvolutionStart, request: Request):
+        worker_of(request)
+        d = evolution_of(request).start(body.network, body.seed, body.generations, body.set)
+        return JSONResponse(status_code=202, content=d)
+
+    @app.post("/api/evolution/cancel", summary="Cancel the running evolution (after the "
+                                               "generation it is evaluating; resumable)")
+    def evolution_cancel(request: Request):
+        return evolution_of(request).cancel()
+
+    @app.post("/api/evolution/resume", status_code=202,
+              summary="Resume a cancelled or interrupted run from its last checkpoint")
+    def evolution_resume(request: Request, body: Optional[EvolutionResume] = None):
+        worker_of(request)
+        d = evolution_of(request).resume((body or EvolutionResume()).run)
+        return JSONResponse(status_code=202, content=d)
+
+    @app.get("/api/evolution/runs", summary="Every run in the data folder, newest first")
+    def evolution_runs(request: Request):
+        return {"folder": str(evolution_of(request).runs_dir),
+                "runs": evolution_of(request).runs()}
+
+    @app.post("/api/evolution/replay", summary="Replay a run's best individual in the scene "
+                                               "(also while the run goes on)")
+    def evolution_replay(request: Request, body: Optional[EvolutionPick] = None):
+        body = body or EvolutionPick()
+        name = evolution_of(request).genome_name(body.run, body.generation)
+        lab = lab_of(request)
+        lab.start_trial(genome=name, session=1, play=True, origin="script")
+        return lab.snapshot()
+
+    @app.post("/api/evolution/save", status_code=201,
+              summary="Save a run's champion (or the best of a generation) into the library")
+    def evolution_save(request: Request, body: Optional[EvolutionPick] = None):
+        body = body or EvolutionPick()
+        entry = evolution_of(request).save(body.name, body.run, body.generation)
+        return JSONResponse(status_code=201, content=entry)
+
+    @app.get("/api/evolution/events",
+             summary="Server-sent events: a snapshot, then every generation and status change",
+             response_class=StreamingResponse)
+    async def evolution_events(request: Request, follow: bool = Query(
+            True, description="false: the snapshot only, then the stream ends")):
+        evo = evolution_of(request)
+
+        async def stream():
+            snapshot = evo.status()
+            seq = snapshot["seq"]
+            yield _sse("snapshot", {"kind": "snapshot", "state": snapshot}, seq)
+            beat = time.monotonic()
+            while follow:
+                if await request.is_disconnected():
+                    return
+                for e in evo.events_since(seq):
+                    seq = e["seq"]
+                    yield _sse(e["kind"], e, seq)
+                    beat = time.monotonic()
+                if time.monotonic() - beat > config.sse_heartbeat_s:
+                    beat = time.monotonic()
+                    yield ": keep-alive\n\n"
+                await asyncio.sleep(config.sse_poll_s)
+
+        return StreamingResponse(stream(), media_type="text/event-stream",
+                                 headers={"Cache-Control": "no-cache"})
 
     return app
 

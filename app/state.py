@@ -27,7 +27,9 @@ import numpy as np
 
 from engine import kernels as K
 from engine.constants import BN_CLAMP_RANGE, MAX_STEPS, N_SESSIONS, TN0_RANGE
-from engine.genome_file import Genome, GenomeFileError, load_genome
+from app.errors import Conflict, LabError, NotFound  # noqa: F401 (re-exported)
+from app.library import GenomeLibrary
+from engine.genome_file import Genome
 from engine.maze import maze_arrays
 from engine.trial import SENSORS, LiveTrial, Lesion, LesionError, lesion_masks
 
@@ -35,88 +37,6 @@ SPEED_RANGE = (0.25, 32.0)  # times real time; None means "as fast as possible"
 MAX_STEP_REQUEST = 2000  # steps one "step" request may ask for
 FAST_BUDGET_S = 0.004  # compute time per frame at "as fast as possible"
 HISTORY = 50  # finished trials kept
-
-
-class LabError(Exception):
-    """A request the lab cannot honour; ``status`` is the HTTP status it maps to."""
-
-    status = 422
-
-    def __init__(self, message: str):
-        super().__init__(message)
-        self.message = message
-
-
-class NotFound(LabError):
-    status = 404
-
-
-class Conflict(LabError):
-    status = 409
-
-
-# --- genome files --------------------------------------------------------------------------
-
-class GenomeLibrary:
-    """The genome files (*.json) of one folder, plus any extra files named on the command line;
-    loaded on demand and cached by mtime. A genome's name is its file name without .json."""
-
-    def __init__(self, folder: str | Path, extra: tuple = ()):
-        self.folder = Path(folder)
-        self.extra = {Path(p).stem: Path(p) for p in extra}
-        self._cache: dict[str, tuple[float, Genome | GenomeFileError]] = {}
-
-    def paths(self) -> dict[str, Path]:
-        found = {}
-        if self.folder.is_dir():
-            found = {p.stem: p for p in self.folder.glob("*.json") if p.is_file()}
-        found.update(self.extra)
-        return dict(sorted(found.items()))
-
-    def names(self) -> list[str]:
-        return list(self.paths())
-
-    def _load(self, name: str) -> Genome | GenomeFileError:
-        path = self.paths().get(name)
-        try:
-            mtime = path.stat().st_mtime
-        except (OSError, AttributeError):
-            raise NotFound(self._unknown(name)) from None
-        hit = self._cache.get(name)
-        if hit and hit[0] == mtime:
-            return hit[1]
-        try:
-            g: Genome | GenomeFileError = load_genome(path)
-        except GenomeFileError as e:
-            g = e
-        self._cache[name] = (mtime, g)
-        return g
-
-    def _unknown(self, name: str) -> str:
-        names = self.names()
-        known = ", ".join(names) if names else "none"
-        return f"no genome named {name!r} in {self.folder} (available: {known})"
-
-    def get(self, name: str) -> Genome:
-        g = self._load(name)
-        if isinstance(g, GenomeFileError):
-            raise LabError(f"genome {name!r} cannot be used: {g}")
-        return g
-
-    def listing(self) -> list[dict]:
-        out = []
-        for name in self.names():
-            try:
-                g = self._load(name)
-            except NotFound:
-                continue
-            if isinstance(g, GenomeFileError):
-                out.append({"name": name, "usable": False, "error": str(g)})
-            else:
-                out.append({"name": name, "usable": True, "network": g.network,
-                            "has_levels": g.params.topology.has_levels,
-                            "conditions": g.conditions.label(), "origin": g.origin})
-        return out
 
 
 # --- what the scene draws --------------------------------------------------------------------
@@ -170,6 +90,48 @@ def check_speed(value) -> float | None:
     return s
 
 
+def check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
+        raise LabError(f"seed must be an integer in [0, 2^63), got {seed!r}")
+    return seed
+
+
+def check_schedule(events) -> tuple:
+    """Cuts and clamps at given steps, as ``{"step": k, "kind": "lesion", "cut_upper": bool,
+    "cut_lower": bool}`` (the cut state from step k on) or ``{"step": k, "kind": "clamp",
+    "bn": [BN1, BN2] or None}``; sorted by step, order kept within a step."""
+    if events is None:
+        return ()
+    if not isinstance(events, (list, tuple)):
+        raise LabError("schedule must be a list of events")
+    out = []
+    for i, e in enumerate(events):
+        if not isinstance(e, dict):
+            raise LabError(f"schedule[{i}] must be an object with step and kind")
+        step = e.get("step")
+        if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < MAX_STEPS:
+            raise LabError(f"schedule[{i}]: step must be an integer 0-{MAX_STEPS - 1}, "
+                           f"got {step!r}")
+        kind = e.get("kind")
+        if kind == "lesion":
+            extra = set(e) - {"step", "kind", "cut_upper", "cut_lower"}
+            up, low = e.get("cut_upper", False), e.get("cut_lower", False)
+            if not isinstance(up, bool) or not isinstance(low, bool):
+                raise LabError(f"schedule[{i}]: cut_upper and cut_lower must be true or false")
+            item = {"step": step, "kind": "lesion", "cut_upper": up, "cut_lower": low}
+        elif kind == "clamp":
+            extra = set(e) - {"step", "kind", "bn"}
+            bn = e.get("bn")
+            item = {"step": step, "kind": "clamp",
+                    "bn": None if bn is None else list(check_bn(bn))}
+        else:
+            raise LabError(f"schedule[{i}]: kind must be 'lesion' or 'clamp', got {kind!r}")
+        if extra:
+            raise LabError(f"schedule[{i}]: unknown field(s) {', '.join(sorted(extra))}")
+        out.append(item)
+    return tuple(sorted(out, key=lambda d: d["step"]))
+
+
 @dataclass
 class TrialSetup:
     """Everything a trial starts from; kept so that reset replays it exactly."""
@@ -183,7 +145,10 @@ class TrialSetup:
     motor_noise: bool = False
     seed: int = 0
     stop_at_checkpoint: bool = False
-    origin: str = "controls"  # controls, session, tn-map, bn-map, reset
+    origin: str = "controls"  # controls, session, tn-map, bn-map, url, script
+    # cuts and clamps to apply at given steps (``check_schedule``): a shared URL replays the
+    # cuts and clamps someone made while their trial ran, at the steps they made them
+    schedule: tuple = ()
 
     def to_dict(self) -> dict:
         return {"tn0": list(self.tn0), "session": self.session,
@@ -191,7 +156,7 @@ class TrialSetup:
                 "cut_upper": self.cut_upper, "cut_lower": self.cut_lower,
                 "sensor_noise": self.sensor_noise, "motor_noise": self.motor_noise,
                 "seed": self.seed, "stop_at_checkpoint": self.stop_at_checkpoint,
-                "origin": self.origin}
+                "origin": self.origin, "schedule": [dict(e) for e in self.schedule]}
 
 
 @dataclass
@@ -222,16 +187,18 @@ class _Run:
     anchor_position: float = 0.0
     events: list = field(default_factory=list)  # cuts and clamps applied mid-trial
     result: dict | None = None  # once done
+    scheduled: int = 0  # entries of setup.schedule applied so far
 
 
 class Lab:
     """The one lab state object. All methods are thread-safe."""
 
     def __init__(self, genome_dir: str | Path, genome: str | None = None, *,
-                 extra_genomes: tuple = (), clock=time.monotonic):
+                 extra_genomes: tuple = (), library: GenomeLibrary | None = None,
+                 clock=time.monotonic):
         self.lock = threading.RLock()
         self.changed = threading.Event()  # set on every change (wakes the replay loop)
-        self.library = GenomeLibrary(genome_dir, extra_genomes)
+        self.library = library or GenomeLibrary(genome_dir, extra_genomes)
         self.clock = clock
         self.version = 0
         self.controls = Controls()
@@ -322,9 +289,7 @@ class Lab:
             if motor_noise is not None:
                 self.controls.motor_noise = bool(motor_noise)
             if seed is not None:
-                if not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
-                    raise LabError(f"seed must be an integer in [0, 2^63), got {seed!r}")
-                self.controls.seed = seed
+                self.controls.seed = check_seed(seed)
             if tn0 is not None:
                 self.controls.tn0 = check_tn0(tn0)
                 self.controls.session = None
@@ -368,8 +333,9 @@ class Lab:
 
     # --- trials ----------------------------------------------------------------------------
     def _setup_from_controls(self, origin: str, *, session=None, tn0=None, bn_clamp=...,
-                             cut_upper=None, cut_lower=None,
-                             stop_at_checkpoint=False) -> TrialSetup:
+                             cut_upper=None, cut_lower=None, stop_at_checkpoint=False,
+                             sensor_noise=None, motor_noise=None, seed=None,
+                             schedule=None) -> TrialSetup:
         g = self._need_genome()
         c = self.controls
         n_sessions = g.params.tn0.shape[0]
@@ -392,8 +358,16 @@ class Lab:
             self._check_levels("clamping the BNs")
         if up or low:
             self._check_levels("cutting a level")
-        return TrialSetup(pair, session, clamp, up, low, c.sensor_noise, c.motor_noise, c.seed,
-                          bool(stop_at_checkpoint), origin)
+        plan = check_schedule(schedule)
+        if any(e["kind"] == "clamp" and e["bn"] is not None for e in plan):
+            self._check_levels("clamping the BNs")
+        if any(e["kind"] == "lesion" and (e["cut_upper"] or e["cut_lower"]) for e in plan):
+            self._check_levels("cutting a level")
+        sn = c.sensor_noise if sensor_noise is None else bool(sensor_noise)
+        mn = c.motor_noise if motor_noise is None else bool(motor_noise)
+        sd = c.seed if seed is None else check_seed(seed)
+        return TrialSetup(pair, session, clamp, up, low, sn, mn, sd, bool(stop_at_checkpoint),
+                          origin, plan)
 
     def _new_run(self, setup: TrialSetup, play: bool) -> _Run:
         g = self._need_genome()
@@ -414,19 +388,42 @@ class Lab:
         c = self.controls
         c.tn0, c.session = setup.tn0, setup.session
         c.bn_clamp, c.cut_upper, c.cut_lower = setup.bn_clamp, setup.cut_upper, setup.cut_lower
+        self._apply_scheduled(run)  # events at step 0
         self._touch()
         return run
 
     def start_trial(self, *, session=None, tn0=None, bn_clamp=..., cut_upper=None,
-                    cut_lower=None, stop_at_checkpoint=False, play=True,
-                    origin="controls") -> int:
-        """A new trial from home (it replaces the current one); returns its id."""
+                    cut_lower=None, stop_at_checkpoint=False, play=True, origin="controls",
+                    genome=None, sensor_noise=None, motor_noise=None, seed=None,
+                    schedule=None) -> int:
+        """A new trial from home (it replaces the current one); returns its id. ``genome``
+        loads that genome first and the noise settings and seed become the controls: a shared
+        URL starts its trial in one step, and a refusal anywhere changes nothing."""
         with self.lock:
-            setup = self._setup_from_controls(origin, session=session, tn0=tn0,
-                                              bn_clamp=bn_clamp, cut_upper=cut_upper,
-                                              cut_lower=cut_lower,
-                                              stop_at_checkpoint=stop_at_checkpoint)
-            return self._new_run(setup, play).id
+            before = (self.genome, self.genome_name, self.maps, self._maze, self.run,
+                      Controls(**self.controls.__dict__), self.version)
+            try:
+                if genome is not None and genome != self.genome_name:
+                    self.select_genome(genome)
+                setup = self._setup_from_controls(
+                    origin, session=session, tn0=tn0, bn_clamp=bn_clamp, cut_upper=cut_upper,
+                    cut_lower=cut_lower, stop_at_checkpoint=stop_at_checkpoint,
+                    sensor_noise=sensor_noise, motor_noise=motor_noise, seed=seed,
+                    schedule=schedule)
+                run = self._new_run(setup, play)
+                c = self.controls  # given noise settings and seed are the lab's from now on
+                if sensor_noise is not None:
+                    c.sensor_noise = setup.sensor_noise
+                if motor_noise is not None:
+                    c.motor_noise = setup.motor_noise
+                if seed is not None:
+                    c.seed = setup.seed
+                return run.id
+            except Exception:
+                (self.genome, self.genome_name, self.maps, self._maze, self.run,
+                 self.controls, _) = before
+                self._touch()
+                raise
 
     def reset(self) -> int:
         """The current trial again from home, paused at step 0."""
@@ -491,7 +488,33 @@ class Lab:
     def _advance_to(self, run: _Run, target: int) -> None:
         t = run.trial
         while not t.done and t.steps < target:
+            self._apply_scheduled(run)
             t.advance(1)  # one step at a time: LiveTrial then records the P1/P2 step exactly
+
+    def _apply_scheduled(self, run: _Run) -> None:
+        """Apply the setup's cuts and clamps that are due before the trial's next step, as
+        ``set_lesion`` / ``set_clamp`` would have at that step."""
+        plan, t, c = run.setup.schedule, run.trial, self.controls
+        while run.scheduled < len(plan) and plan[run.scheduled]["step"] <= t.steps:
+            e = plan[run.scheduled]
+            run.scheduled += 1
+            if t.done:
+                continue
+            if e["kind"] == "lesion":
+                lesion = Lesion(cut_upper=e["cut_upper"], cut_lower=e["cut_lower"])
+                c.cut_upper, c.cut_lower = lesion.cut_upper, lesion.cut_lower
+                if lesion != t.lesion:
+                    t.set_lesion(lesion)
+                    run.events.append({"step": t.steps, "kind": "lesion", "scheduled": True,
+                                       "cut_upper": lesion.cut_upper,
+                                       "cut_lower": lesion.cut_lower})
+            else:
+                value = None if e["bn"] is None else tuple(e["bn"])
+                c.bn_clamp = value
+                if t.bn_clamp != value:
+                    t.set_clamp(value)
+                    run.events.append({"step": t.steps, "kind": "clamp", "scheduled": True,
+                                       "bn": None if value is None else list(value)})
 
     def _finish_if_done(self, run: _Run) -> None:
         if run.trial.done and run.position >= run.trial.steps and run.result is None:
@@ -583,8 +606,17 @@ class Lab:
                  "bn_clamp": None if t.bn_clamp is None else list(t.bn_clamp),
                  "exits": [list(e) for e in t.exit_list()],
                  "p_first": {0: "", 1: "L", 2: "R"}[int(t.ist[K.I_PFIRST])],
-                 "live_events": list(run.events), "result": run.result}
+                 "live_events": list(run.events), "replay_schedule": self._replay_schedule(run),
+                 "result": run.result}
             return d
+
+    @staticmethod
+    def _replay_schedule(run: _Run) -> list[dict]:
+        """Every cut and clamp of this trial with its step (the setup's schedule and those made
+        while it ran): with the setup, all it takes to run the same trial again."""
+        made = [{k: v for k, v in e.items() if k != "scheduled"} for e in run.events
+                if not e.get("scheduled")]
+        return sorted([dict(e) for e in run.setup.schedule] + made, key=lambda e: e["step"])
 
     def snapshot(self) -> dict:
         with self.lock:

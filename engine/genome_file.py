@@ -173,10 +173,25 @@ def load_genome(path: str | os.PathLike, expect_network: str | None = None) -> G
     if size > MAX_FILE_BYTES:
         raise GenomeFileError(f"{path}: {size} bytes is too large for a genome file")
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise GenomeFileError(f"{path}: cannot read ({e})") from None
-    return genome_from_text(text, expect_network, str(path), name=path.stem)
+        data = path.read_bytes()
+    except OSError as e:
+        raise GenomeFileError(f"{path}: cannot read ({e.strerror or e})") from None
+    return genome_from_bytes(data, expect_network, str(path), name=path.stem)
+
+
+def genome_from_bytes(data: bytes, expect_network: str | None = None, where: str = "genome",
+                      name: str = "") -> Genome:
+    """A genome from a file's bytes, checked exactly as ``load_genome`` checks a file (the
+    lab's uploads come through here, so an upload and a load cannot disagree)."""
+    if len(data) > MAX_FILE_BYTES:
+        raise GenomeFileError(f"{where}: {len(data)} bytes is too large for a genome file "
+                              f"(at most {MAX_FILE_BYTES})")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise GenomeFileError(f"{where}: cannot read (not UTF-8 text: {e.reason} at byte "
+                              f"{e.start})") from None
+    return genome_from_text(text, expect_network, where, name=name)
 
 
 def genome_from_text(text: str, expect_network: str | None = None, where: str = "genome",

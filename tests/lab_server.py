@@ -48,12 +48,16 @@ def serve_command() -> list[str]:
 class LabServer:
     """``ctrnn-lab serve`` in a subprocess; ``url``, ``viser_port`` once started."""
 
-    def __init__(self, genome_dir, *, port=None, viser_port=None, genome=None, log=None):
+    def __init__(self, genome_dir, *, port=None, viser_port=None, genome=None, log=None,
+                 data_dir=None):
         self.port = port or free_port()
         self.requested_viser_port = viser_port or free_port()
+        # the user's data (saved genomes, runs): a folder of the test's, never the home folder
+        self.data_dir = Path(data_dir) if data_dir else Path(genome_dir).parent / (
+            Path(genome_dir).name + "-data")
         args = [*serve_command(), "serve", "--port", str(self.port),
                 "--viser-port", str(self.requested_viser_port), "--genome-dir", str(genome_dir),
-                "--worker-threads", "1"]
+                "--data-dir", str(self.data_dir), "--worker-threads", "1"]
         if genome:
             args += ["--genome", str(genome)]
         self.log_path = log

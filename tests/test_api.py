@@ -29,9 +29,9 @@ def genome_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def client(genome_dir):
+def client(genome_dir, tmp_path_factory):
     app = create_app(LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0,
-                               worker_threads=1))
+                               worker_threads=1, data_dir=tmp_path_factory.mktemp("data")))
     with TestClient(app) as c:
         assert c.app.state.worker.ready.wait(60), "the worker process did not start"
         yield c
@@ -411,11 +411,11 @@ def test_lesions_and_clamps_on_a_fully_connected_genome(lab):
     assert t["lesion"] == {"cut_upper": False, "cut_lower": False}
 
 
-def test_an_absent_or_unusable_preferred_genome_falls_back(genome_dir):
+def test_an_absent_or_unusable_preferred_genome_falls_back(genome_dir, tmp_path):
     for preferred, why in (("bottleneck-best", "no genome named 'bottleneck-best'"),
                            ("broken", "genome 'broken' cannot be used")):
         app = create_app(LabConfig(genome_dir=genome_dir, genome=preferred, viser_port=0,
-                                   worker=False))
+                                   worker=False, data_dir=tmp_path))
         with TestClient(app) as c:
             s = c.get("/api/state").json()
             assert s["genome"]["name"] == "rand-b"  # the first usable one
@@ -423,7 +423,8 @@ def test_an_absent_or_unusable_preferred_genome_falls_back(genome_dir):
 
 
 def test_no_genome_loaded(tmp_path):
-    app = create_app(LabConfig(genome_dir=tmp_path, viser_port=0, worker=False))
+    app = create_app(LabConfig(genome_dir=tmp_path, viser_port=0, worker=False,
+                               data_dir=tmp_path / "data"))
     with TestClient(app) as c:
         s = c.get("/api/state").json()
         assert s["genome"] is None and s["trial"] is None

@@ -2,6 +2,7 @@
 
 The HTTP server (uvicorn) listens on 127.0.0.1:PORT; the viser scene on its own port (if that
 one is taken, viser takes the next free one, which the page reads back from ``/api/scene``).
+Saved genomes and evolution runs live in the data folder (``--data-dir``).
 Ctrl-C or SIGTERM shuts the servers and the worker down in order.
 """
 
@@ -24,6 +25,10 @@ def register(sub) -> None:
                         "(default: bottleneck-best, else the folder's first usable genome)")
     p.add_argument("--genome-dir", metavar="DIR",
                    help="folder of selectable genomes (default: the project's genomes/)")
+    p.add_argument("--data-dir", metavar="DIR",
+                   help="the user's data: saved genomes in DIR/genomes, evolution runs in "
+                        "DIR/runs (default: $XDG_DATA_HOME/ctrnn-lab or "
+                        "~/.local/share/ctrnn-lab)")
     p.add_argument("--worker-threads", type=int, metavar="N",
                    help="numba threads of the worker process (default: cores - 1)")
     p.set_defaults(func=run_serve)
@@ -37,6 +42,7 @@ def _check_port(value: int, what: str) -> None:
 def run_serve(args) -> int:
     import uvicorn
 
+    from app.library import default_data_dir
     from app.server import DEFAULT_GENOME, DEFAULT_GENOME_DIR, LabConfig, create_app
     from engine.genome_file import GenomeFileError, load_genome
 
@@ -59,9 +65,17 @@ def run_serve(args) -> int:
             if not (genome_dir / f"{genome}.json").is_file():
                 raise CommandError(f"no genome {genome!r} in {genome_dir} (give a file path or "
                                    "a name from that folder)")
+    data_dir = Path(args.data_dir) if args.data_dir else default_data_dir()
+    if data_dir.exists() and not data_dir.is_dir():
+        raise CommandError(f"--data-dir {data_dir} is not a folder")
+    try:
+        (data_dir / "genomes").mkdir(parents=True, exist_ok=True)
+        (data_dir / "runs").mkdir(exist_ok=True)
+    except OSError as e:
+        raise CommandError(f"cannot create the data folder {data_dir}: {e.strerror or e}") from None
     config = LabConfig(genome_dir=genome_dir, genome=genome, extra_genomes=extra,
                        host=args.host, viser_port=args.viser_port,
-                       worker_threads=args.worker_threads)
+                       worker_threads=args.worker_threads, data_dir=data_dir)
     app = create_app(config)
 
     class Server(uvicorn.Server):

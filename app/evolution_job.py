@@ -1,0 +1,307 @@
+"""Evolution from the browser: the server's side of one evolutionary run in the worker.
+
+``EvolutionManager`` starts a run (``engine.evolution.EvolutionRun``) as an ``evolve`` job of the
+worker, in a folder of its own under the runs folder (``DATA/runs/RUN``), hears its generation
+reports and keeps them as an event log that the page follows (server-sent events, see
+``app.server``). One evolution at a time: a second start is refused with the running one's name
+(409), so the worker's cores never evolve two runs at once.
+
+- cancel: the worker stops after the generation it is evaluating; the run folder keeps its
+  last checkpoint, and ``resume`` continues from there, bit-identical to a run never stopped;
+- the worker dies: ``app.worker.Worker`` starts another and re-sends the job as a resume, and
+  this log records it;
+- the server restarts: the newest run found on disk is shown again (``stopped`` if it had not
+  finished), so it can be resumed;
+- a run's best of any generation (``best/gen-NNNN.json``) and its champion are genome names of
+  the library (``run:RUN:GEN``, ``run:RUN:champion``): replayable while the run goes on, and
+  saved into the library with ``save``.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+from app.errors import BadRequest, Conflict, LabError, NotFound
+from app.library import GenomeLibrary, check_name
+
+ACTIVE = ("queued", "running", "cancelling")
+KEEP_EVENTS = 2000
+RUN_ID_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-")
+MAX_GENERATIONS = 10_000
+
+
+def _read_history(folder: Path) -> list[dict]:
+    """A run's generation reports from its checkpoint (what a resume continues from)."""
+    try:
+        d = json.loads((folder / "checkpoint.json").read_text())
+        return list(d["body"]["history"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+
+
+def _read_config(folder: Path) -> dict | None:
+    try:
+        d = json.loads((folder / "config.json").read_text())
+        return d if isinstance(d, dict) else None
+    except (OSError, ValueError):
+        return None
+
+
+class EvolutionManager:
+    def __init__(self, worker, runs_dir: str | Path, library: GenomeLibrary, clock=time.time):
+        self.worker = worker
+        self.runs_dir = Path(runs_dir)
+        self.runs_dir.mkdir(parents=True, exist_ok=True)
+        self.library = library
+        self.clock = clock
+        self.lock = threading.RLock()
+        self._events: list[dict] = []
+        self._seq = 0
+        self.current: dict | None = None
+        self._adopt_newest_run()
+
+    # --- the run shown ------------------------------------------------------------------------
+    def _adopt_newest_run(self) -> None:
+        runs = self.runs()
+        if not runs:
+            return
+        r = runs[0]
+        folder = self.runs_dir / r["run"]
+        self.current = {"run": r["run"], "job": None, "config": r["config"],
+                        "status": "done" if r["finished"] else "stopped",
+                        "history": _read_history(folder), "generations": r["generations"],
+                        "error": None, "result": r.get("result"), "notes": [],
+                        "started": None}
+
+    def _active(self) -> bool:
+        return self.current is not None and self.current["status"] in ACTIVE
+
+    def status(self, with_history: bool = True) -> dict:
+        with self.lock:
+            if self.current is None:
+                return {"status": "none", "run": None, "seq": self._seq}
+            d = {k: v for k, v in self.current.items() if with_history or k != "history"}
+            d = json.loads(json.dumps(d))  # a copy the caller may keep
+            h = self.current["history"]
+            d.update(seq=self._seq, generation=len(h),
+                     best=None if not h else {"generation": h[-1]["generation"],
+                                              "genome": f"run:{self.current['run']}:"
+                                                        f"{h[-1]['generation']}"},
+                     champion=(f"run:{self.current['run']}:champion"
+                               if self.current["status"] == "done" else None))
+            return d
+
+    def _emit(self, kind: str, **data) -> None:
+        """Append an event for the page (call with the lock held)."""
+        self._seq += 1
+        cur = self.current or {}
+        self._events.append({"seq": self._seq, "kind": kind, "at": self.clock(),
+                             "run": cur.get("run"), "status": cur.get("status"), **data})
+        del self._events[:-KEEP_EVENTS]
+
+    def events_since(self, seq: int) -> list[dict]:
+        with self.lock:
+            if not self._events or self._events[-1]["seq"] <= seq:
+                return []
+            return [e for e in self._events if e["seq"] > seq]
+
+    @property
+    def seq(self) -> int:
+        return self._seq
+
+    # --- start, cancel, resume ----------------------------------------------------------------
+    def _refuse_if_active(self, what: str) -> None:
+        if self._active():
+            c = self.current
+            raise Conflict(f"cannot {what}: run {c['run']} is {c['status']} (generation "
+                           f"{len(c['history'])} of {c['generations']}); only one evolution "
+                           "runs at a time: cancel it or wait for it to finish")
+
+    def start(self, network: str, seed: int, generations: int, assignments=()) -> dict:
+        from engine.conditions import ConditionError, Conditions
+        from engine.evolution import RunConfig, RunError
+
+        if isinstance(generations, int) and generations > MAX_GENERATIONS:
+            raise LabError(f"generations must be at most {MAX_GENERATIONS}, got {generations}")
+        try:
+            config = RunConfig(network, generations, seed,
+                               Conditions().with_overrides(list(assignments)))
+        except (RunError, ConditionError) as e:
+            raise LabError(str(e)) from None
+        with self.lock:
+            self._refuse_if_active("start an evolution")
+            run_id = self._new_run_id(network, seed)
+            (self.runs_dir / run_id).mkdir()
+            return self._submit(run_id, config.to_dict(), resume=False)
+
+    def _new_run_id(self, network: str, seed: int) -> str:
+        base = f"{network}-s{seed}-{time.strftime('%Y%m%d-%H%M%S', time.localtime(self.clock()))}"
+        run_id, k = base, 2
+        while (self.runs_dir / run_id).exists():
+            run_id, k = f"{base}-{k}", k + 1
+        return run_id
+
+    def _submit(self, run_id: str, config: dict, resume: bool) -> dict:
+        folder = self.runs_dir / run_id
+        history = _read_history(folder) if resume else []
+        self.current = {"run": run_id, "job": None, "config": config, "status": "queued",
+                        "history": history, "generations": config["generations"],
+                        "error": None, "result": None, "notes": [], "started": self.clock()}
+        try:
+            job = self.worker.submit("evolve", {"run_dir": str(folder), "config": config,
+                                                "resume": resume},
+                                     {"run": run_id, "network": config["network"],
+                                      "seed": config["seed"],
+                                      "generations": config["generations"]},
+                                     listener=self._on_job)
+        except RuntimeError as e:
+            self.current["status"], self.current["error"] = "failed", str(e)
+            raise LabError(f"the background worker is not running ({e})") from None
+        self.current["job"] = job["id"]
+        self._emit("snapshot", state=self.status())
+        return self.status()
+
+    def resume(self, run_id: str | None = None) -> dict:
+        with self.lock:
+            self._refuse_if_active("resume")
+            if run_id is None:
+                if self.current is None:
+                    raise NotFound("there is no run to resume: start one")
+                run_id = self.current["run"]
+            folder = self.run_folder(run_id)
+            config = _read_config(folder)
+            if config is None:
+                raise LabError(f"run {run_id} has no readable config.json; it cannot resume")
+            if (folder / "champion.json").exists():
+                raise Conflict(f"run {run_id} has finished (all {config.get('generations')} "
+                               "generations and its champion): nothing to resume")
+            return self._submit(run_id, config, resume=True)
+
+    def cancel(self) -> dict:
+        with self.lock:
+            if not self._active():
+                raise Conflict("no evolution is running")
+            if self.current["status"] != "cancelling":
+                self.worker.cancel(self.current["job"])
+                self.current["status"] = "cancelling"
+                self._emit("status")
+            return self.status()
+
+    # --- the worker's replies (its reader thread) ---------------------------------------------
+    def _on_job(self, job: dict, event: str, data) -> None:
+        with self.lock:
+            c = self.current
+            if c is None or c["job"] != job["id"]:
+                return
+            if event == "started":
+                if c["status"] != "cancelling":
+                    c["status"] = "running"
+                self._emit("status")
+            elif event == "evolution":  # (re)started: the checkpoint's history is the truth
+                c["history"] = list(data["history"])
+                self._emit("snapshot", state=self.status())
+            elif event == "generation":
+                h = c["history"]
+                if not h or h[-1]["generation"] < data["generation"]:
+                    h.append(data)
+                self._emit("generation", report=data, generation=len(h))
+            elif event == "result":
+                c["status"], c["result"] = "done", data["result"]
+                c["history"] = list(data["history"])
+                self._emit("snapshot", state=self.status())
+            elif event == "error":
+                c["status"], c["error"] = "failed", data
+                self._emit("status", error=data)
+            elif event == "cancelled":
+                c["status"] = "cancelled"
+                self._emit("status")
+            elif event == "restarted":
+                outcome = data["outcome"]
+                note = (f"the worker process died ({data['reason']}); a new one started and "
+                        + ("the run resumes from its last checkpoint" if outcome == "resumed"
+                           else f"the run is {outcome}"))
+                c["notes"].append({"at": self.clock(), "text": note})
+                if outcome == "resumed":
+                    c["status"] = "queued"
+                else:
+                    c["status"] = job["status"]
+                    c["error"] = job.get("error")
+                self._emit("status", note=note)
+
+    # --- runs on disk ---------------------------------------------------------------------------
+    def run_folder(self, run_id: str) -> Path:
+        if not isinstance(run_id, str) or not run_id or set(run_id) - RUN_ID_CHARS \
+                or run_id.startswith(".") or ".." in run_id:
+            raise BadRequest(f"{run_id!r} is not a run name")
+        folder = self.runs_dir / run_id
+        if not folder.is_dir():
+            raise NotFound(f"no run {run_id!r} in {self.runs_dir}")
+        return folder
+
+    def runs(self) -> list[dict]:
+        """The runs folder, newest first."""
+        out = []
+        for folder in self.runs_dir.iterdir() if self.runs_dir.is_dir() else ():
+            config = _read_config(folder) if folder.is_dir() else None
+            if config is None:
+                continue
+            history = _read_history(folder)
+            champion = folder / "champion.json"
+            item = {"run": folder.name, "config": config, "generations": config.get("generations"),
+                    "generations_done": len(history), "finished": champion.exists(),
+                    "modified": folder.stat().st_mtime}
+            if champion.exists():
+                try:
+                    item["result"] = json.loads(champion.read_text()).get("result")
+                except (OSError, ValueError):
+                    pass
+            out.append(item)
+        out.sort(key=lambda r: r["modified"], reverse=True)
+        with self.lock:
+            if self.current is not None:
+                for r in out:
+                    if r["run"] == self.current["run"]:
+                        r["status"] = self.current["status"]
+        return out
+
+    def genome_name(self, run_id: str | None = None, generation: int | None = None,
+                    champion: bool = False) -> str:
+        """The library name of a run's genome: its champion, the best of ``generation``, or
+        (neither given) the champion of a finished run, else the newest generation's best."""
+        with self.lock:
+            if run_id is None:
+                if self.current is None:
+                    raise NotFound("no evolution run yet: start one")
+                run_id = self.current["run"]
+        folder = self.run_folder(run_id)
+        if champion or (generation is None and (folder / "champion.json").exists()):
+            if not (folder / "champion.json").exists():
+                raise Conflict(f"run {run_id} has no champion yet (it is written when the last "
+                               "generation ends); save the best of a generation instead")
+            return f"run:{run_id}:champion"
+        if generation is None:
+            done = sorted((folder / "best").glob("gen-*.json"))
+            if not done:
+                raise Conflict(f"run {run_id} has not finished a generation yet")
+            generation = int(done[-1].stem.split("-")[1])
+        if isinstance(generation, bool) or not isinstance(generation, int) or generation < 0:
+            raise LabError(f"generation must be a whole number >= 0, got {generation!r}")
+        if not (folder / "best" / f"gen-{generation:04d}.json").is_file():
+            raise NotFound(f"run {run_id} has no generation {generation} (yet)")
+        return f"run:{run_id}:{generation}"
+
+    def save(self, name: str | None, run_id: str | None = None,
+             generation: int | None = None) -> dict:
+        """Copy a run's champion (or the best of a generation) into the library."""
+        source = self.genome_name(run_id, generation)
+        _, run, which = source.split(":")
+        if name is None:
+            name = f"{run}-{'champion' if which == 'champion' else f'gen{int(which)}'}"
+        check_name(name)
+        entry = self.library.save(name, self.library.file_path(source))
+        with self.lock:
+            self._emit("saved", name=name, source=source)
+        return entry

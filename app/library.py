@@ -1,0 +1,271 @@
+"""The genome library: the shipped genomes (read-only) and the genomes a user saved or uploaded.
+
+Three sources share one namespace of names (a genome's name is its file name without .json):
+
+- ``shipped``: the project's ``genomes/`` folder (or ``serve --genome-dir``), never written;
+- ``file``: genome files named on the command line (``serve --genome PATH``), never written;
+- ``saved``: a folder of the user's data (``serve --data-dir``, by default
+  ``~/.local/share/ctrnn-lab/genomes``): uploads and champions saved from the evolution panel.
+
+Besides these, ``run:RUN:GEN`` names the best genome of generation GEN (``champion``: the final
+champion) of an evolution run in the runs folder, so that a genome still evolving can be
+replayed, and shared in a URL, without being copied into the library first.
+
+Every file is checked by the engine's loader (``engine.genome_file``); an upload goes through
+the very same function (``genome_from_bytes``) before anything is written, so a file the lab
+accepts is one it can load, and a refused one changes nothing. Writes are atomic (temporary
+file, fsync, rename, fsync of the folder): a write interrupted at any point leaves either the
+old library or the new one, never a half file under a genome's name. A temporary file left by a
+killed writer does not end in .json, so it is never listed; stale ones are removed at start.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from pathlib import Path
+
+from app.errors import BadRequest, Conflict, Forbidden, LabError, NotFound, TooLarge
+from engine.constants import MODEL_VERSION
+from engine.genome_file import (MAX_FILE_BYTES, Genome, GenomeFileError, atomic_write_text,
+                                genome_from_bytes, load_genome)
+
+MAX_UPLOAD_BYTES = MAX_FILE_BYTES  # the loader's own limit: an upload is a file to load
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+RUN_NAME_RE = re.compile(r"^run:([A-Za-z0-9][A-Za-z0-9._-]{0,119}):(\d{1,6}|champion)$")
+STALE_TMP_S = 60.0
+
+
+def default_data_dir() -> Path:
+    """``$XDG_DATA_HOME/ctrnn-lab``, else ``~/.local/share/ctrnn-lab``."""
+    base = os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share"
+    return Path(base) / "ctrnn-lab"
+
+
+def check_file_name(filename: str) -> str:
+    """The genome name of an uploaded file name, or ``BadRequest`` saying what is wrong."""
+    if not isinstance(filename, str) or not filename:
+        raise BadRequest("the upload needs a file name (?filename=NAME.json)")
+    shown = repr(filename[:120])
+    if "/" in filename or "\\" in filename:
+        raise BadRequest(f"file name {shown} must not contain path separators (/ or \\): "
+                         "give the file's own name, not a path")
+    if not filename.endswith(".json"):
+        raise BadRequest(f"file name {shown} must end in .json (a genome file)")
+    name = filename[:-len(".json")]
+    check_name(name, what=f"file name {shown}")
+    return name
+
+
+def check_name(name: str, what: str | None = None) -> str:
+    if not isinstance(name, str) or not NAME_RE.match(name) or ".." in name:
+        what = what or f"genome name {name!r}"
+        raise BadRequest(f"{what}: a genome name is 1-100 letters, digits, '.', '_' or '-', "
+                         "starting with a letter or digit (no '..')")
+    return name
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+class GenomeLibrary:
+    """Shipped, command-line and saved genome files, loaded on demand and cached by mtime.
+    Thread-safe for reading; writes are atomic on disk."""
+
+    def __init__(self, folder: str | Path, extra: tuple = (), *, saved: str | Path | None = None,
+                 runs: str | Path | None = None):
+        self.folder = Path(folder)  # the shipped folder (read-only)
+        self.extra = {Path(p).stem: Path(p) for p in extra}
+        self.saved = Path(saved) if saved is not None else None
+        self.runs = Path(runs) if runs is not None else None
+        self._cache: dict[Path, tuple[tuple, Genome | GenomeFileError]] = {}
+        if self.saved is not None:
+            try:
+                self.saved.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise LabError(f"cannot create the genome library folder {self.saved}: "
+                               f"{e.strerror or e}") from None
+            self._remove_stale_temporaries()
+
+    def _remove_stale_temporaries(self) -> None:
+        now = time.time()
+        for p in self.saved.glob(".*.tmp"):
+            try:
+                if now - p.stat().st_mtime > STALE_TMP_S:
+                    p.unlink()
+            except OSError:
+                pass
+
+    # --- where the files are ---------------------------------------------------------------
+    def sources(self) -> dict[str, tuple[Path, str]]:
+        """name -> (path, source); a shipped name hides a saved file of the same name."""
+        found: dict[str, tuple[Path, str]] = {}
+        if self.saved is not None and self.saved.is_dir():
+            found.update({p.stem: (p, "saved") for p in self.saved.glob("*.json")
+                          if p.is_file() and not p.name.startswith(".")})
+        if self.folder.is_dir():
+            found.update({p.stem: (p, "shipped") for p in self.folder.glob("*.json")
+                          if p.is_file()})
+        found.update({name: (p, "file") for name, p in self.extra.items()})
+        return dict(sorted(found.items()))
+
+    def paths(self) -> dict[str, Path]:
+        return {name: p for name, (p, _) in self.sources().items()}
+
+    def names(self) -> list[str]:
+        return list(self.sources())
+
+    def run_genome_path(self, name: str) -> Path | None:
+        """The file a ``run:RUN:GEN`` name stands for (None: not such a name)."""
+        m = RUN_NAME_RE.match(name) if isinstance(name, str) else None
+        if m is None or self.runs is None:
+            return None
+        run, gen = m.groups()
+        folder = self.runs / run
+        return folder / ("champion.json" if gen == "champion" else f"best/gen-{int(gen):04d}.json")
+
+    def locate(self, name: str) -> tuple[Path, str]:
+        path = self.run_genome_path(name)
+        if path is not None:
+            if not path.is_file():
+                raise NotFound(f"no genome {name!r}: the run has no such generation (yet)")
+            return path, "run"
+        hit = self.sources().get(name)
+        if hit is None:
+            raise NotFound(self._unknown(name))
+        return hit
+
+    def _unknown(self, name: str) -> str:
+        names = self.names()
+        known = ", ".join(names) if names else "none"
+        where = str(self.folder) + (f" or {self.saved}" if self.saved is not None else "")
+        return f"no genome named {name!r} in {where} (available: {known})"
+
+    # --- reading ---------------------------------------------------------------------------
+    def _load_path(self, path: Path) -> Genome | GenomeFileError:
+        try:
+            st = path.stat()
+        except OSError:
+            raise NotFound(f"genome file {path.name} is gone") from None
+        key = (st.st_mtime_ns, st.st_size)
+        hit = self._cache.get(path)
+        if hit and hit[0] == key:
+            return hit[1]
+        try:
+            g: Genome | GenomeFileError = load_genome(path)
+        except GenomeFileError as e:
+            g = e
+        self._cache[path] = (key, g)
+        return g
+
+    def get(self, name: str) -> Genome:
+        path, _ = self.locate(name)
+        g = self._load_path(path)
+        if isinstance(g, GenomeFileError):
+            raise LabError(f"genome {name!r} cannot be used: {g}")
+        return g
+
+    def file_path(self, name: str) -> Path:
+        """The file to download for ``name``."""
+        return self.locate(name)[0]
+
+    def entry(self, name: str) -> dict:
+        path, source = self.locate(name)
+        g = self._load_path(path)
+        base = {"name": name, "source": source, "read_only": source != "saved"}
+        if isinstance(g, GenomeFileError):
+            return {**base, "usable": False, "error": str(g)}
+        origin, result = g.origin or {}, g.result or {}
+        return {**base, "usable": True, "network": g.network,
+                "has_levels": g.params.topology.has_levels,
+                "conditions": g.conditions.label(), "model_version": MODEL_VERSION,
+                "seed": origin.get("seed"), "generation": origin.get("generation"),
+                "goals": origin.get("goals"), "fitness": origin.get("fitness"),
+                "goals_reevaluated_mean": result.get("goals_reevaluated_mean"),
+                "origin": origin}
+
+    def listing(self) -> list[dict]:
+        out = []
+        for name in self.names():
+            try:
+                out.append(self.entry(name))
+            except NotFound:  # removed while we listed
+                continue
+        return out
+
+    # --- writing (the saved folder only) ---------------------------------------------------
+    def _writable(self) -> Path:
+        if self.saved is None:
+            raise Forbidden("this lab has no folder for saved genomes (serve --data-dir)")
+        return self.saved
+
+    def check_new(self, name: str) -> None:
+        """Refuse a name that is taken (409) or malformed (400) before any byte is read."""
+        check_name(name)
+        if self.run_genome_path(name) is not None:
+            raise BadRequest(f"{name!r} is a run genome's name; choose another")
+        hit = self.sources().get(name)
+        if hit is not None:
+            path, source = hit
+            if source == "saved":
+                raise Conflict(f"a saved genome named {name!r} is already in the library: "
+                               "delete it first or choose another name")
+            raise Conflict(f"{name!r} is the name of a {source} genome (read-only); choose "
+                           "another name")
+
+    def add(self, filename: str, data: bytes) -> dict:
+        """Validate an uploaded file exactly as loading it would, then store it under its name.
+        Any refusal leaves the library as it was."""
+        name = check_file_name(filename)
+        self.check_new(name)
+        folder = self._writable()
+        if len(data) > MAX_UPLOAD_BYTES:
+            raise TooLarge(f"{filename}: {len(data)} bytes is more than a genome file may hold "
+                           f"({MAX_UPLOAD_BYTES} bytes)")
+        try:
+            genome_from_bytes(data, where=filename, name=name)
+        except GenomeFileError as e:
+            raise LabError(f"refused: {e}") from None
+        self._write(folder / f"{name}.json", data.decode("utf-8"))
+        return self.entry(name)
+
+    def save(self, name: str, source: Path) -> dict:
+        """Copy a genome file (a run's best or champion) into the saved folder as ``name``."""
+        try:
+            data = Path(source).read_bytes()
+        except OSError as e:
+            raise NotFound(f"cannot read {source}: {e.strerror or e}") from None
+        return self.add(f"{name}.json", data)
+
+    def _write(self, path: Path, text: str) -> None:
+        try:
+            atomic_write_text(path, text)
+        except OSError as e:
+            raise LabError(f"cannot write {path.name} into {path.parent}: {e.strerror or e}",
+                           status=507) from None
+        _fsync_dir(path.parent)  # the rename itself survives a power cut
+
+    def delete(self, name: str) -> None:
+        path, source = self.locate(name)
+        if source != "saved":
+            raise Forbidden(f"{name!r} is a {source} genome and read-only; only saved genomes "
+                            "can be deleted")
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            raise NotFound(f"no saved genome {name!r}") from None
+        except OSError as e:
+            raise LabError(f"cannot delete {path}: {e.strerror or e}", status=507) from None
+        self._cache.pop(path, None)
+        _fsync_dir(path.parent)

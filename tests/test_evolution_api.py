@@ -1,0 +1,200 @@
+"""Evolution from the HTTP API (in the worker), and the trial start that a shared URL uses.
+
+The champion an evolution ends with is compared with ``engine.evolution.EvolutionRun`` run
+directly: cancelling and resuming through the API must not change a bit of it.
+"""
+
+import json
+import time
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from app.server import LabConfig, create_app
+from engine.evolution import EvolutionRun, RunConfig
+from engine.genome_file import load_genome
+from lab_server import make_genomes
+
+GENERATIONS = 3
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("data")
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory, data_dir):
+    genome_dir = make_genomes(tmp_path_factory.mktemp("genomes"))
+    app = create_app(LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0,
+                               worker_threads=1, data_dir=data_dir))
+    with TestClient(app) as c:
+        assert c.app.state.worker.ready.wait(60), "the worker process did not start"
+        yield c
+
+
+def wait_evolution(client, statuses=("done", "failed", "cancelled"), timeout=120.0, what=None):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        s = client.get("/api/evolution").json()
+        if (what(s) if what else s["status"] in statuses):
+            return s
+        time.sleep(0.05)
+    raise AssertionError(f"evolution did not get there in {timeout} s: {s}")
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted run, straight from the engine: seed 5, 3 generations."""
+    er = EvolutionRun(RunConfig("bottleneck", GENERATIONS, 5), tmp_path_factory.mktemp("ref"),
+                      threads=1)
+    result = er.run()
+    return {"history": er.history, "result": result,
+            "champion": load_genome(er.dir / "champion.json")}
+
+
+def strip_seconds(history):
+    return [{k: v for k, v in h.items() if k != "seconds"} for h in history]
+
+
+def test_evolve_cancel_resume_ends_with_the_uninterrupted_champion(client, data_dir, reference):
+    r = client.post("/api/evolution", json={"network": "bottleneck", "seed": 5,
+                                            "generations": GENERATIONS})
+    assert r.status_code == 202, r.text
+    run = r.json()["run"]
+    # one at a time: a second start is refused and names the running one
+    r2 = client.post("/api/evolution", json={"network": "full", "seed": 1, "generations": 2})
+    assert r2.status_code == 409
+    assert run in r2.json()["error"] and "one evolution runs at a time" in r2.json()["error"]
+    s = wait_evolution(client, what=lambda s: s["generation"] >= 1)
+    # the best so far can be replayed while evolution goes on
+    r = client.post("/api/evolution/replay", json={})
+    assert r.status_code == 200, r.text
+    assert r.json()["genome"]["name"].startswith(f"run:{run}:")
+    assert r.json()["trial"]["status"] in ("playing", "done")
+    c = client.post("/api/evolution/cancel")
+    assert c.status_code == 200 and c.json()["status"] in ("cancelling", "cancelled")
+    s = wait_evolution(client)
+    assert s["status"] == "cancelled", s
+    done_at_cancel = s["generation"]
+    assert 1 <= done_at_cancel <= GENERATIONS
+    if done_at_cancel < GENERATIONS:
+        assert not (data_dir / "runs" / run / "champion.json").exists()
+    assert client.post("/api/evolution/cancel").status_code == 409  # nothing runs now
+    r = client.post("/api/evolution/resume", json={"run": run})
+    assert r.status_code == 202, r.text
+    s = wait_evolution(client)
+    assert s["status"] == "done", s
+    assert strip_seconds(s["history"]) == strip_seconds(reference["history"])
+    champion = load_genome(data_dir / "runs" / run / "champion.json")
+    assert np.array_equal(champion.bits, reference["champion"].bits)
+    assert s["result"]["goals_reevaluated"] == reference["result"]["goals_reevaluated"]
+    # a finished run does not resume
+    r = client.post("/api/evolution/resume", json={"run": run})
+    assert r.status_code == 409 and "finished" in r.json()["error"]
+    # the event stream's snapshot holds the whole curve
+    text = client.get("/api/evolution/events", params={"follow": "false"}).text
+    assert text.startswith("id: ") and "event: snapshot" in text
+    snap = json.loads(text.split("data: ", 1)[1])
+    assert len(snap["state"]["history"]) == GENERATIONS and snap["state"]["status"] == "done"
+    # save the champion into the library, then load it
+    r = client.post("/api/evolution/save", json={"name": "my-champion"})
+    assert r.status_code == 201, r.text
+    e = r.json()
+    assert e["source"] == "saved" and e["seed"] == 5 and e["generation"] == GENERATIONS - 1
+    assert e["goals_reevaluated_mean"] == reference["result"]["goals_reevaluated_mean"]
+    saved = load_genome(data_dir / "genomes" / "my-champion.json")
+    assert np.array_equal(saved.bits, reference["champion"].bits)
+    assert client.post("/api/evolution/save", json={"name": "my-champion"}).status_code == 409
+    r = client.post("/api/evolution/save", json={"generation": 0})
+    assert r.status_code == 201 and r.json()["name"] == f"{run}-gen0"
+    assert client.post("/api/genome", json={"name": "my-champion"}).status_code == 200
+    runs = client.get("/api/evolution/runs").json()["runs"]
+    assert runs[0]["run"] == run and runs[0]["finished"] and runs[0]["generations_done"] == 3
+    client.post("/api/genome", json={"name": "rand-b"})
+
+
+@pytest.mark.parametrize("body,status,words", [
+    ({"network": "recurrent"}, 422, ["network"]),
+    ({"generations": 0}, 422, ["generations must be at least 1"]),
+    ({"seed": -1}, 422, ["seed must be a non-negative"]),
+    ({"set": ["slip=2"]}, 422, ["slip"]),
+    ({"set": ["nonsense=1"]}, 422, ["unknown condition"]),
+    ({"population": 8}, 422, ["population", "Extra inputs"]),
+])
+def test_bad_evolution_requests_say_why(client, body, status, words):
+    before = client.get("/api/evolution").json()
+    r = client.post("/api/evolution", json={"generations": 2, **body})
+    assert r.status_code == status, r.text
+    for w in words:
+        assert w in r.json()["error"], (w, r.json())
+    assert client.get("/api/evolution").json()["run"] == before["run"]
+
+
+def test_picking_from_runs_that_do_not_exist(client):
+    assert client.post("/api/evolution/replay", json={"run": "nope"}).status_code == 404
+    assert client.post("/api/evolution/replay", json={"run": "../x"}).status_code == 400
+    assert client.post("/api/evolution/resume", json={"run": "nope"}).status_code == 404
+    assert client.get("/api/library/run:nope:0/file").status_code == 404
+
+
+# --- the trial start of a shared URL ---------------------------------------------------------
+
+def run_to_end(client):
+    client.post("/api/controls", json={"speed": "max"})
+    if client.get("/api/trial").json()["status"] == "paused":
+        client.post("/api/play")
+    t0 = time.monotonic()
+    while (t := client.get("/api/trial").json())["status"] != "done":
+        assert time.monotonic() - t0 < 60
+        time.sleep(0.02)
+    client.post("/api/controls", json={"speed": 1})
+    return t
+
+
+def test_a_scheduled_cut_equals_the_same_cut_made_live(client):
+    """A shared URL replays cuts and clamps at the steps they were made: the trial is the
+    same, step for step, as the one where a user made them by hand."""
+    client.post("/api/genome", json={"name": "rand-b"})
+    base = {"session": 3, "play": False, "sensor_noise": True, "motor_noise": True, "seed": 9}
+    client.post("/api/trial", json=base)
+    client.post("/api/step", json={"steps": 4})
+    client.post("/api/lesion", json={"cut_lower": True})
+    client.post("/api/step", json={"steps": 3})
+    client.post("/api/clamp", json={"bn": [1.5, -2.0]})
+    live = run_to_end(client)
+    live_trace = client.get("/api/trace").json()
+    sched = live["replay_schedule"]
+    assert sched == [{"step": 4, "kind": "lesion", "cut_upper": False, "cut_lower": True},
+                     {"step": 7, "kind": "clamp", "bn": [1.5, -2.0]}]
+    # elsewhere, then back through one request (as the page does with a URL)
+    client.post("/api/genome", json={"name": "rand-f"})
+    client.post("/api/controls", json={"sensor_noise": False, "motor_noise": False, "seed": 0})
+    r = client.post("/api/trial", json={**base, "genome": "rand-b", "schedule": sched,
+                                        "origin": "url", "bn_clamp": None})
+    assert r.status_code == 200, r.text
+    again = run_to_end(client)
+    trace = client.get("/api/trace").json()
+    assert again["setup"]["schedule"] == sched and again["replay_schedule"] == sched
+    assert again["result"]["steps"] == live["result"]["steps"]
+    assert again["result"]["outcome_name"] == live["result"]["outcome_name"]
+    assert trace["pose"] == live_trace["pose"] and trace["gamma"] == live_trace["gamma"]
+    s = client.get("/api/state").json()["controls"]
+    assert (s["sensor_noise"], s["motor_noise"], s["seed"]) == (True, True, 9)
+
+
+def test_a_refused_shared_trial_changes_nothing(client):
+    client.post("/api/genome", json={"name": "rand-b"})
+    before = client.get("/api/state").json()
+    for body, words in (({"genome": "rand-f", "bn_clamp": [1, 1]}, "no levels"),
+                        ({"genome": "rand-f", "session": 99}, "session must be"),
+                        ({"genome": "missing"}, "no genome named"),
+                        ({"schedule": [{"step": -1, "kind": "lesion"}]}, "step must be"),
+                        ({"schedule": [{"step": 3, "kind": "teleport"}]}, "kind must be"),
+                        ({"seed": -4, "genome": "rand-f"}, "seed must be")):
+        r = client.post("/api/trial", json=body)
+        assert 400 <= r.status_code < 500 and words in r.json()["error"], (body, r.text)
+        after = client.get("/api/state").json()
+        assert after["genome"]["name"] == "rand-b" and after["trial"]["id"] == \
+            before["trial"]["id"] and after["controls"] == before["controls"], body

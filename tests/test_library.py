@@ -1,0 +1,283 @@
+"""The genome library through the HTTP API: list, upload, download, delete; refusals change
+nothing; saved genomes survive a restart; an interrupted write leaves the library readable.
+
+The app runs without its worker (the library does not need it) on a genome folder of its own
+(the "shipped" genomes: two random ones and a malformed file) and a data folder per module.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from app.library import MAX_UPLOAD_BYTES, GenomeLibrary
+from app.server import LabConfig, create_app
+from engine.genome import random_population
+from engine.genome_file import Genome, load_genome
+from lab_server import ROOT, make_genomes
+
+
+@pytest.fixture(scope="module")
+def genome_dir(tmp_path_factory):
+    return make_genomes(tmp_path_factory.mktemp("shipped"))
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("data")
+
+
+def make_app(genome_dir, data_dir):
+    return create_app(LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0,
+                                worker=False, data_dir=data_dir))
+
+
+@pytest.fixture(scope="module")
+def client(genome_dir, data_dir):
+    with TestClient(make_app(genome_dir, data_dir)) as c:
+        yield c
+
+
+@pytest.fixture
+def lib(client, data_dir):
+    """An empty saved folder per test."""
+    for p in (data_dir / "genomes").iterdir():
+        p.unlink()
+    return client
+
+
+def genome_bytes(rng_seed=0, network="bottleneck", **origin) -> bytes:
+    g = Genome(network, random_population(network, 1, np.random.default_rng(rng_seed))[0],
+               origin={"source": "test", **origin})
+    return (json.dumps(g.to_dict(), indent=1) + "\n").encode()
+
+
+def upload(client, filename, data, **kw):
+    return client.post("/api/library", params={"filename": filename}, content=data, **kw)
+
+
+def library_state(client, data_dir):
+    """What a refusal must not change: the listing and every file of the saved folder."""
+    listing = client.get("/api/library").json()["genomes"]
+    files = {p.name: p.read_bytes() for p in sorted((data_dir / "genomes").iterdir())}
+    return listing, files
+
+
+def test_listing_shows_shipped_genomes_read_only_with_metadata(lib):
+    d = lib.get("/api/library").json()
+    by_name = {g["name"]: g for g in d["genomes"]}
+    assert set(by_name) == {"rand-b", "rand-f", "broken"}
+    assert all(g["source"] == "shipped" and g["read_only"] for g in by_name.values())
+    b = by_name["rand-b"]
+    assert b["usable"] and b["network"] == "bottleneck" and b["model_version"]
+    assert set(b) >= {"goals", "seed", "generation", "model_version", "network"}
+    assert not by_name["broken"]["usable"] and "not valid JSON" in by_name["broken"]["error"]
+    assert d["max_upload_bytes"] == MAX_UPLOAD_BYTES
+
+
+def test_a_valid_upload_is_listed_loadable_downloadable_and_deletable(lib, data_dir):
+    data = genome_bytes(1, seed=11, generation=42, goals=3)
+    r = upload(lib, "mine.json", data)
+    assert r.status_code == 201, r.text
+    e = r.json()
+    assert (e["name"], e["source"], e["read_only"], e["usable"]) == ("mine", "saved", False, True)
+    assert (e["network"], e["seed"], e["generation"], e["goals"]) == ("bottleneck", 11, 42, 3)
+    assert (data_dir / "genomes" / "mine.json").read_bytes() == data
+    names = {g["name"]: g for g in lib.get("/api/library").json()["genomes"]}
+    assert names["mine"]["source"] == "saved"
+    assert "mine" in {g["name"] for g in lib.get("/api/genomes").json()["genomes"]}
+    # the lab loads it, and its session 1 is the file's
+    s = lib.post("/api/genome", json={"name": "mine"}).json()
+    g = load_genome(data_dir / "genomes" / "mine.json")
+    assert s["genome"]["name"] == "mine"
+    assert s["genome"]["sessions"][0]["tn0"] == pytest.approx(g.params.tn0[0].tolist())
+    # download: the file as uploaded, as an attachment
+    r = lib.get("/api/library/mine/file")
+    assert r.status_code == 200 and r.content == data
+    assert "attachment" in r.headers["content-disposition"]
+    assert lib.get("/api/library/rand-b/file").content == (
+        lib.app.state.library.folder / "rand-b.json").read_bytes()
+    # delete: gone from the listing and the folder
+    assert lib.delete("/api/library/mine").status_code == 200
+    assert "mine" not in {g["name"] for g in lib.get("/api/library").json()["genomes"]}
+    assert not (data_dir / "genomes" / "mine.json").exists()
+    lib.post("/api/genome", json={"name": "rand-b"})
+
+
+def _wrong_model_version():
+    d = json.loads(genome_bytes(2))
+    d["model_version"] = "paine-tani-2005/spec-0"
+    return json.dumps(d).encode()
+
+
+def _wrong_bit_count():
+    d = json.loads(genome_bytes(3))
+    d["bits"] = d["bits"][:-5]
+    del d["n_bits"]
+    return json.dumps(d).encode()
+
+
+def _wrong_n_bits():
+    d = json.loads(genome_bytes(3))
+    d["n_bits"] = 830
+    return json.dumps(d).encode()
+
+
+REFUSED = [
+    ("malformed-json", "bad.json", b'{"format": "ctrnn-lab-genome", "bits": ', 422,
+     ["refused", "bad.json", "not valid JSON"]),
+    ("not-utf8", "bin.json", b"\xff\xfe\x00\x01", 422, ["not UTF-8"]),
+    ("wrong-model-version", "old.json", _wrong_model_version(), 422,
+     ["model version", "spec-0", "other physics"]),
+    ("wrong-bit-count", "short.json", _wrong_bit_count(), 422, ["835 bits, got 830"]),
+    ("wrong-n-bits", "short2.json", _wrong_n_bits(), 422, ["n_bits is 830", "835 bits"]),
+    ("parameters-disagree", "p.json",
+     json.dumps({**json.loads(genome_bytes(4)),
+                 "parameters": {"tau": [1.0] * 11}}).encode(), 422, ["disagrees with the bits"]),
+    ("path-separator", "../evil.json", genome_bytes(5), 400, ["path separators"]),
+    ("path-separator-dir", "sub/evil.json", genome_bytes(5), 400, ["path separators"]),
+    ("backslash", "..\\evil.json", genome_bytes(5), 400, ["path separators"]),
+    ("not-json-name", "genome.txt", genome_bytes(5), 400, ["must end in .json"]),
+    ("hidden-name", ".hidden.json", genome_bytes(5), 400, ["letters, digits"]),
+    ("empty-name", ".json", genome_bytes(5), 400, ["letters, digits"]),
+    ("shipped-name", "rand-b.json", genome_bytes(5), 409, ["rand-b", "read-only"]),
+    ("run-name", "run:x:3.json", genome_bytes(5), 400, ["letters, digits"]),
+]
+
+
+@pytest.mark.parametrize("filename,data,status,words", [r[1:] for r in REFUSED],
+                         ids=[r[0] for r in REFUSED])
+def test_a_refused_upload_says_why_and_changes_nothing(lib, data_dir, filename, data, status,
+                                                       words):
+    assert upload(lib, "keep.json", genome_bytes(9)).status_code == 201
+    before = library_state(lib, data_dir)
+    r = upload(lib, filename, data)
+    assert r.status_code == status, r.text
+    msg = r.json()["error"]
+    for w in words:
+        assert w in msg, (w, msg)
+    assert library_state(lib, data_dir) == before
+
+
+def test_a_second_upload_of_a_saved_name_is_refused(lib, data_dir):
+    assert upload(lib, "twice.json", genome_bytes(1)).status_code == 201
+    before = library_state(lib, data_dir)
+    r = upload(lib, "twice.json", genome_bytes(2))
+    assert r.status_code == 409 and "already in the library" in r.json()["error"]
+    assert library_state(lib, data_dir) == before
+
+
+def test_a_100_mb_upload_is_refused_with_413(lib, data_dir):
+    before = library_state(lib, data_dir)
+    big = b" " * (100 * 1024 * 1024)
+    r = upload(lib, "huge.json", big)  # with its Content-Length: refused before reading
+    assert r.status_code == 413, r.text
+    assert "more than" in r.json()["error"] and str(MAX_UPLOAD_BYTES) in r.json()["error"]
+    sent = [0]
+
+    def chunks():  # no Content-Length: read up to the limit, then refused
+        for _ in range(100):
+            sent[0] += 1
+            yield b" " * (1024 * 1024)
+
+    r = upload(lib, "huge2.json", chunks())
+    assert r.status_code == 413, r.text
+    assert library_state(lib, data_dir) == before
+    del big
+
+
+def test_shipped_genomes_are_read_only_and_unknown_ones_404(lib):
+    r = lib.delete("/api/library/rand-b")
+    assert r.status_code == 403 and "read-only" in r.json()["error"]
+    assert (lib.app.state.library.folder / "rand-b.json").exists()
+    r = lib.delete("/api/library/nothing")
+    assert r.status_code == 404 and "no genome named 'nothing'" in r.json()["error"]
+    assert lib.get("/api/library/nothing/file").status_code == 404
+    assert lib.get("/api/library/..%2Frand-b/file").status_code == 404
+
+
+def test_saved_genomes_survive_a_server_restart(genome_dir, tmp_path):
+    data = genome_bytes(7, seed=3)
+    with TestClient(make_app(genome_dir, tmp_path)) as c:
+        assert upload(c, "kept.json", data).status_code == 201
+    with TestClient(make_app(genome_dir, tmp_path)) as c:
+        e = c.get("/api/library/kept").json()
+        assert e["source"] == "saved" and e["usable"] and e["seed"] == 3
+        assert c.get("/api/library/kept/file").content == data
+        assert c.post("/api/genome", json={"name": "kept"}).status_code == 200
+
+
+def test_a_failed_write_leaves_no_file_behind(lib, data_dir, monkeypatch):
+    import engine.genome_file as gf
+
+    before = library_state(lib, data_dir)
+
+    def broken_replace(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(gf.os, "replace", broken_replace)
+    r = upload(lib, "nospace.json", genome_bytes(1))
+    assert r.status_code == 507 and "No space left" in r.json()["error"]
+    monkeypatch.undo()
+    assert library_state(lib, data_dir) == before
+
+
+WRITER = """
+import sys, json
+sys.path.insert(0, {root!r})
+import numpy as np
+from app.library import GenomeLibrary
+from engine.genome import random_population
+from engine.genome_file import Genome
+lib = GenomeLibrary({shipped!r}, saved={saved!r})
+# big files (a padded origin), so that a kill often lands inside a write
+data = [json.dumps(Genome("bottleneck", random_population("bottleneck", 1,
+        np.random.default_rng(k))[0], origin={{"pad": "x" * 4_000_000}}).to_dict()).encode()
+        for k in range(2)]
+print("ready", flush=True)
+k = 0
+while True:
+    name = f"g{{k % 7}}"
+    try:
+        lib.delete(name)
+    except Exception:
+        pass
+    lib.add(name + ".json", data[k % 2])
+    k += 1
+"""
+
+
+def test_a_writer_killed_at_any_moment_leaves_the_library_readable(tmp_path, genome_dir):
+    """SIGKILL a process that saves and deletes genomes in a loop, at several moments: every
+    file listed afterwards is complete and loads; the killed writer's temporary files are
+    never listed, and a later start clears them once stale."""
+    saved = tmp_path / "saved"
+    script = WRITER.format(root=str(ROOT), shipped=str(genome_dir), saved=str(saved))
+    rng = np.random.default_rng(0)
+    for attempt in range(8):
+        p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(float(rng.uniform(0.05, 0.4)))
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(10)
+        p.stdout.close()
+        lib = GenomeLibrary(genome_dir, saved=saved)
+        listing = [e for e in lib.listing() if e["source"] == "saved"]
+        assert listing, "the writer saved nothing before it was killed"
+        for e in listing:
+            assert e["usable"], e
+            assert load_genome(saved / f"{e['name']}.json").network == "bottleneck"
+        assert all(not e["name"].startswith(".") for e in lib.listing())
+    # a stale temporary (a write killed long ago) is removed at the next start
+    stale = saved / ".g1.json.abcd.tmp"
+    stale.write_text('{"half": ')
+    old = time.time() - 3600
+    os.utime(stale, (old, old))
+    GenomeLibrary(genome_dir, saved=saved)
+    assert not stale.exists()
