@@ -252,7 +252,14 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
 
     def worker_of(request: Request):
         w = request.app.state.worker
-        if w is None or not w.alive:
+        if w is None or not w.available:
+            raise LabError("the background worker is not running (maps, batches and "
+                           "evolution need it)")
+        return w
+
+    def jobs_of(request: Request):
+        w = request.app.state.worker
+        if w is None:
             raise LabError("the background worker is not running (maps and batches need it)")
         return w
 
@@ -452,14 +459,14 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
     @app.get("/api/jobs/{job_id}", summary="One job: status, progress and, when done, result")
     def job(job_id: int, request: Request):
         try:
-            return worker_of(request).job(job_id)
+            return jobs_of(request).job(job_id)
         except KeyError:
             raise NotFound(f"no job {job_id} (finished jobs are kept a while)") from None
 
     @app.post("/api/jobs/{job_id}/cancel", summary="Cancel a queued or running job")
     def cancel(job_id: int, request: Request):
         try:
-            return worker_of(request).cancel(job_id)
+            return jobs_of(request).cancel(job_id)
         except KeyError:
             raise NotFound(f"no job {job_id}") from None
 

@@ -379,6 +379,12 @@ class Worker:
         return p is not None and p.is_alive()
 
     @property
+    def available(self) -> bool:
+        """Jobs can be submitted: the process runs, or a supervisor is replacing it (jobs
+        submitted meanwhile go to the new one)."""
+        return not self._closing and (self.alive or (self.supervise and self._current is not None))
+
+    @property
     def pid(self) -> int | None:
         p = self.process
         return p.pid if p is not None else None

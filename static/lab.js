@@ -69,7 +69,7 @@ function render(s) {
   const c = s.controls;
   $("genome-info").textContent = (g ? `${g.network} network, ${g.neurons.length} neurons` :
     `no genome in ${s.genome_dir}`) + (s.note ? ` (${s.note})` : "");
-  if (g && $("genome").value !== g.name) $("genome").value = g.name;
+  if (library) { renderGenomeSelect(library.genomes, g ? g.name : null); renderLibrary(); }
   setIfIdle($("speed"), String(c.speed));
   $("sensor-noise").checked = c.sensor_noise;
   $("motor-noise").checked = c.motor_noise;
@@ -107,6 +107,26 @@ function render(s) {
     if (!m && shownMaps[kind] !== null) { shownMaps[kind] = null; Plotly.purge($(kind + "-map")); }
   }
   renderJobs(s.worker.jobs);
+  renderWorker(s.worker);
+  renderShare(s);
+}
+
+// A worker that died was replaced by the server; say so, and what became of its jobs.
+function renderWorker(w) {
+  const el = $("worker-notice");
+  let text = "";
+  if (w.last_death) {
+    const d = w.last_death;
+    const at = new Date(d.at * 1000).toLocaleTimeString();
+    const jobs = d.jobs.map((j) => `${j.kind.replace("_", " ")} job ${j.job} ${j.outcome}`);
+    text = `The worker process died at ${at} (${d.reason}); the server started a new one` +
+      (w.alive ? "" : " (starting...)") + (jobs.length ? `: ${jobs.join(", ")}.` : ".") +
+      (w.restarts > 1 ? ` (${w.restarts} restarts since the lab started)` : "");
+  } else if (!w.alive) {
+    text = "The background worker is not running: maps, batches and evolution are unavailable.";
+  }
+  el.hidden = !text;
+  if (el.textContent !== text) el.textContent = text;
 }
 
 function outcomeText(r) {
@@ -349,18 +369,12 @@ function wire() {
   $("bn-compute").onclick = () => computeMap("bn");
 }
 
-async function loadGenomes() {
-  const d = await api("GET", "/api/genomes");
-  $("genome").innerHTML = d.genomes.map((g) => g.usable ?
-    `<option value="${g.name}">${g.name} (${g.network})</option>` :
-    `<option value="${g.name}" disabled>${g.name} (unusable)</option>`).join("");
-  if (d.current) $("genome").value = d.current;
-}
-
 async function main() {
   wire();
-  await loadGenomes().catch(() => {});
+  await initLibrary();
+  await applySharedUrl();  // a shared link's trial first: polling then shows it
   await refresh();
+  initEvolution();
   setInterval(refresh, 250);
   setInterval(pollTrace, 120);
 }

@@ -1,0 +1,118 @@
+// Shareable state: the page's URL holds the current trial (genome, session or TN pair, BN
+// clamp, level cuts, noise, seed, and the cuts and clamps made while it ran, with their steps).
+// Opening such a URL in a fresh browser starts that trial in the lab (one POST /api/trial), so
+// it shows the same trial step for step. Loaded before lab.js, which calls these functions.
+"use strict";
+
+let shareReady = false;  // the URL is written only once the one we were opened with is applied
+
+function cutName(up, low) { return up && low ? "both" : up ? "upper" : low ? "lower" : "none"; }
+
+function cutFlags(name, where) {
+  const flags = {both: [true, true], upper: [true, false], lower: [false, true], none: [false, false]}[name];
+  if (!flags) throw new Error(`${where}: cut must be upper, lower, both or none, not '${name}'`);
+  return flags;
+}
+
+function pairText(p) { return `${p[0]},${p[1]}`; }  // shortest exact decimals (JS toString)
+
+function parsePair(text, what) {
+  const parts = String(text).split(",");
+  const v = parts.map(Number);
+  if (parts.length !== 2 || v.some((x) => !Number.isFinite(x))) {
+    throw new Error(`${what} must be two numbers 'a,b', not '${text}'`);
+  }
+  return v;
+}
+
+function encodeEvent(e) {
+  if (e.kind === "lesion") return `${e.step}:cut:${cutName(e.cut_upper, e.cut_lower)}`;
+  return `${e.step}:clamp:${e.bn ? pairText(e.bn) : "off"}`;
+}
+
+function decodeEvent(text) {
+  const [step, kind, value] = text.split(":");
+  const k = Number(step);
+  if (!Number.isInteger(k) || value === undefined) throw new Error(`bad event '${text}'`);
+  if (kind === "cut") {
+    const [up, low] = cutFlags(value, `event '${text}'`);
+    return {step: k, kind: "lesion", cut_upper: up, cut_lower: low};
+  }
+  if (kind === "clamp") {
+    return {step: k, kind: "clamp", bn: value === "off" ? null : parsePair(value, `event '${text}'`)};
+  }
+  throw new Error(`event '${text}': the kind is cut or clamp`);
+}
+
+// The query string of the lab's current trial (null: nothing to share).
+function shareQuery(s) {
+  const t = s.trial, g = s.genome;
+  if (!t || !g) return null;
+  const su = t.setup;
+  const parts = [["genome", encodeURIComponent(g.name).replace(/%3A/gi, ":")]];
+  if (su.session !== null) parts.push(["session", su.session]);
+  else parts.push(["tn", pairText(su.tn0)]);
+  if (su.bn_clamp) parts.push(["clamp", pairText(su.bn_clamp)]);
+  const cut = cutName(su.cut_upper, su.cut_lower);
+  if (cut !== "none") parts.push(["cut", cut]);
+  const noise = [su.sensor_noise ? "sensor" : "", su.motor_noise ? "motor" : ""].filter(Boolean);
+  parts.push(["noise", noise.length ? noise.join(",") : "off"]);
+  parts.push(["seed", su.seed]);
+  if (su.stop_at_checkpoint) parts.push(["stop", "checkpoint"]);
+  if (t.replay_schedule && t.replay_schedule.length) {
+    parts.push(["events", t.replay_schedule.map(encodeEvent).join(";")]);
+  }
+  return parts.map(([k, v]) => `${k}=${v}`).join("&");
+}
+
+// The POST /api/trial body a shared query asks for; throws with what is wrong.
+function trialFromQuery(q) {
+  const body = {genome: q.get("genome"), origin: "url", play: true, bn_clamp: null,
+                cut_upper: false, cut_lower: false, sensor_noise: false, motor_noise: false};
+  if (q.has("session")) {
+    body.session = Number(q.get("session"));
+    if (!Number.isInteger(body.session)) throw new Error(`session must be a whole number, not '${q.get("session")}'`);
+  } else if (q.has("tn")) {
+    body.tn0 = parsePair(q.get("tn"), "tn");
+  }
+  if (q.has("clamp")) body.bn_clamp = parsePair(q.get("clamp"), "clamp");
+  if (q.has("cut")) [body.cut_upper, body.cut_lower] = cutFlags(q.get("cut"), "cut");
+  const noise = (q.get("noise") || "off").split(",");
+  for (const n of noise) {
+    if (!["sensor", "motor", "off"].includes(n)) throw new Error(`noise is sensor, motor, both (sensor,motor) or off, not '${n}'`);
+  }
+  body.sensor_noise = noise.includes("sensor");
+  body.motor_noise = noise.includes("motor");
+  if (q.has("seed")) {
+    body.seed = Number(q.get("seed"));
+    if (!Number.isSafeInteger(body.seed)) throw new Error(`seed must be a whole number, not '${q.get("seed")}'`);
+  }
+  if (q.get("stop") === "checkpoint") body.stop_at_checkpoint = true;
+  if (q.get("events")) body.schedule = q.get("events").split(";").map(decodeEvent);
+  return body;
+}
+
+// Start the trial of the URL this page was opened with (if it holds one).
+async function applySharedUrl() {
+  const q = new URLSearchParams(location.search);
+  try {
+    if (q.has("genome")) {
+      let body;
+      try { body = trialFromQuery(q); } catch (e) {
+        showMessage(`this link cannot be opened: ${e.message}`);
+        return;
+      }
+      try { await api("POST", "/api/trial", body); } catch (e) {
+        showMessage(`this link cannot be opened: ${e.message}`);
+      }
+    }
+  } finally { shareReady = true; }
+}
+
+function renderShare(s) {
+  if (!shareReady) return;
+  const query = shareQuery(s);
+  if (query !== null && location.search !== "?" + query) {
+    history.replaceState(null, "", `${location.pathname}?${query}`);
+  }
+}

@@ -1,0 +1,143 @@
+"""Evolution and the genome library from the page, in a real headless Chromium.
+
+``ctrnn-lab serve`` runs as a subprocess with a data folder of the test's. From the page: start
+a 3-generation evolution, watch 3 points arrive on the fitness curve (server-sent events),
+replay the best while it runs, save the champion, find it in the library, replay it; upload a
+good and a malformed genome file.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from engine.genome import random_population
+from engine.genome_file import Genome, load_genome
+from lab_browser import WatchedPage, launch
+from lab_server import ROOT, LabServer, make_genomes
+
+pytestmark = pytest.mark.browser
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    genome_dir = make_genomes(tmp_path_factory.mktemp("ui-genomes"))
+    lab = LabServer(genome_dir, genome="rand-b",
+                    log=tmp_path_factory.mktemp("log") / "serve.log").wait_ready()
+    yield lab
+    assert lab.stop() == 0, lab.log_text()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser, server):
+    p = WatchedPage(browser, server.url).goto()
+    yield p
+    p.close()
+
+
+def plot_points(page):
+    return page.page.evaluate("(() => { const d = document.getElementById('evo-plot').data;"
+                              " return d ? {x: d[0].x, best: d[0].y, mean: d[1].y,"
+                              " goals: d[2].y} : null; })()")
+
+
+def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
+    pg = page.page
+    pg.select_option("#evo-network", "bottleneck")
+    pg.fill("#evo-seed", "7")
+    pg.fill("#evo-generations", "3")
+    pg.click("#evo-start")
+    # the first generation's point, then the best so far replayed while the run goes on
+    pg.wait_for_function("document.getElementById('evo-plot').data[0].x.length >= 1",
+                         timeout=60000)
+    run = page.api.get("/api/evolution").json()["run"]
+    pg.click("#evo-replay")
+    s = page.wait(lambda: (s := page.state())["genome"]["name"].startswith(f"run:{run}:") and s,
+                  what="the best so far in the lab")
+    assert s["trial"]["setup"]["session"] == 1
+    # three points on the curve, the run's own numbers
+    pg.wait_for_function("document.getElementById('evo-plot').data[0].x.length === 3",
+                         timeout=60000)
+    pg.wait_for_function("document.getElementById('evo-status').textContent.includes('done')",
+                         timeout=60000)
+    evo = page.api.get("/api/evolution").json()
+    pts = plot_points(page)
+    assert pts["x"] == [0, 1, 2]
+    assert pts["best"] == [h["best_fitness"] for h in evo["history"]]
+    assert pts["mean"] == [h["mean_fitness"] for h in evo["history"]]
+    assert pts["goals"] == [h["best_goals"] for h in evo["history"]]
+    assert "champion re-evaluated" in pg.text_content("#evo-status")
+    assert pg.text_content("#evo-save") == "save champion"
+    # save it, find it in the library with its metadata, replay it
+    pg.fill("#evo-name", "ui-champion")
+    pg.click("#evo-save")
+    row = pg.locator("#lib-table tr[data-name='ui-champion']")
+    row.wait_for(timeout=10000)
+    cells = row.locator("td").all_text_contents()
+    assert cells[1:3] == ["saved", "bottleneck"] and cells[4:6] == ["7", "2"], cells
+    assert "saved to the library as ui-champion" in pg.text_content("#evo-message")
+    champion = load_genome(server.data_dir / "runs" / run / "champion.json")
+    saved = load_genome(server.data_dir / "genomes" / "ui-champion.json")
+    assert np.array_equal(saved.bits, champion.bits)
+    before = page.state()["trial"]["id"]
+    row.locator("button.lib-load").click()
+    s = page.wait(lambda: (s := page.state())["genome"]["name"] == "ui-champion"
+                  and s["trial"]["id"] != before and s, what="the champion in the lab")
+    assert s["trial"]["status"] in ("playing", "done") and s["trial"]["setup"]["session"] == 1
+    page.wait(lambda: page.state()["trial"]["step"] > 0, what="the champion to drive")
+    pg.wait_for_function("document.getElementById('genome').value === 'ui-champion'",
+                         timeout=5000)
+    assert "genome=ui-champion" in pg.url
+    # docs/lab-evolve.png for the tour: the curve and the library with the champion
+    a = pg.locator("#evolve-panel").bounding_box()  # in the viewport: + the scroll
+    b = pg.locator("#library-panel").bounding_box()
+    scroll_y = pg.evaluate("window.scrollY")
+    top = min(a["y"], b["y"]) + scroll_y
+    bottom = max(a["y"] + a["height"], b["y"] + b["height"]) + scroll_y
+    pg.screenshot(path=str(ROOT / "docs" / "lab-evolve.png"), full_page=True,
+                  clip={"x": a["x"], "y": top, "width": b["x"] + b["width"] - a["x"],
+                        "height": bottom - top})
+    assert (ROOT / "docs" / "lab-evolve.png").stat().st_size > 10_000
+    page.assert_clean()
+
+
+def test_upload_from_the_page_good_and_malformed(page, tmp_path):
+    pg = page.page
+    good = tmp_path / "uploaded-good.json"
+    g = Genome("full", random_population("full", 1, np.random.default_rng(4))[0],
+               origin={"source": "test", "seed": 12, "generation": 3})
+    good.write_text(json.dumps(g.to_dict()))
+    pg.set_input_files("#lib-file", str(good))
+    pg.click("#lib-upload")
+    row = pg.locator("#lib-table tr[data-name='uploaded-good']")
+    row.wait_for(timeout=10000)
+    assert "added to the library as uploaded-good" in pg.text_content("#lib-message")
+    cells = row.locator("td").all_text_contents()
+    assert cells[1:3] == ["saved", "full"] and cells[4:6] == ["12", "3"], cells
+    bad = tmp_path / "uploaded-bad.json"
+    bad.write_text('{"format": "ctrnn-lab-genome", ')
+    rows_before = pg.locator("#lib-table tbody tr").count()
+    pg.set_input_files("#lib-file", str(bad))
+    pg.click("#lib-upload")
+    pg.wait_for_function("document.getElementById('lib-message').textContent"
+                         ".includes('refused')", timeout=10000)
+    msg = pg.text_content("#lib-message")
+    assert "uploaded-bad.json refused" in msg and "not valid JSON" in msg, msg
+    assert pg.locator("#lib-table tbody tr").count() == rows_before
+    assert pg.locator("#lib-table tr[data-name='uploaded-bad']").count() == 0
+    # delete the good one; shipped rows cannot be deleted
+    assert pg.locator("#lib-table tr[data-name='rand-b'] button.lib-delete").is_disabled()
+    row.locator("button.lib-delete").click()
+    pg.locator("#lib-table tr[data-name='uploaded-good']").wait_for(state="detached",
+                                                                     timeout=10000)
+    page.assert_clean(expected_refusals=1)
