@@ -50,6 +50,7 @@ MAX_REPEATS = 100
 KEEP_JOBS = 20  # finished jobs whose results are kept
 MAX_RESUMES = 3  # worker deaths one evolution job survives
 FINISHED = ("done", "failed", "cancelled")
+QUICK_DEATH_S = 10.0  # a worker dead this soon after its start died starting
 
 
 def default_threads() -> int:
@@ -309,6 +310,7 @@ class _Incarnation:
         self.process = ctx.Process(target=worker_main, name="ctrnn-lab-worker",
                                    args=(self.requests, self.replies, threads), daemon=True)
         self.process.start()
+        self.started = time.monotonic()
         self.reader = threading.Thread(target=self._read, args=(on_reply,),
                                        name=f"lab-worker-replies-{number}", daemon=True)
         self.closing = False
@@ -392,11 +394,18 @@ class Worker:
     def _watch(self) -> None:
         from multiprocessing.connection import wait
 
+        quick_deaths = 0
         while not self._stopped.is_set():
             inc = self._current
             wait([inc.process.sentinel], timeout=0.5)
             if self._closing or inc.process.is_alive():
                 continue
+            # a worker that dies as soon as it starts (a broken install) is restarted ever more
+            # slowly, not in a tight loop
+            quick_deaths = quick_deaths + 1 if time.monotonic() - inc.started < QUICK_DEATH_S \
+                else 0
+            if quick_deaths > 1 and self._stopped.wait(min(30.0, 2.0 ** (quick_deaths - 1))):
+                return
             self._replace(inc)
 
     def _replace(self, dead: _Incarnation) -> None:

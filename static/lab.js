@@ -111,11 +111,13 @@ function render(s) {
   renderShare(s);
 }
 
-// A worker that died was replaced by the server; say so, and what became of its jobs.
+// A worker that died was replaced by the server; say so (for a while), and what became of
+// its jobs.
+const NOTICE_S = 600;
 function renderWorker(w) {
   const el = $("worker-notice");
   let text = "";
-  if (w.last_death) {
+  if (w.last_death && Date.now() / 1000 - w.last_death.at < NOTICE_S) {
     const d = w.last_death;
     const at = new Date(d.at * 1000).toLocaleTimeString();
     const jobs = d.jobs.map((j) => `${j.kind.replace("_", " ")} job ${j.job} ${j.outcome}`);

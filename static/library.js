@@ -70,7 +70,8 @@ function renderGenomeSelect(genomes, current) {
     return items.length ? `<optgroup label="${label}">${items.map(opt).join("")}</optgroup>` : "";
   }).join("");
   if (current && !genomes.some((g) => g.name === current)) {
-    html += `<optgroup label="evolving"><option value="${esc(current)}">${esc(current)}</option></optgroup>`;
+    const label = current.startsWith("run:") ? "from an evolution run" : "loaded, not in the library";
+    html += `<optgroup label="${label}"><option value="${esc(current)}">${esc(current)}</option></optgroup>`;
   }
   if (sel.dataset.html !== html) { sel.innerHTML = html; sel.dataset.html = html; }
   if (current && sel.value !== current) sel.value = current;

@@ -115,6 +115,53 @@ def test_evolve_cancel_resume_ends_with_the_uninterrupted_champion(client, data_
     client.post("/api/genome", json={"name": "rand-b"})
 
 
+def test_a_map_asked_for_during_an_evolution_runs_between_two_generations(client, data_dir,
+                                                                          reference):
+    r = client.post("/api/evolution", json={"network": "bottleneck", "seed": 5,
+                                            "generations": GENERATIONS})
+    assert r.status_code == 202, r.text
+    run = r.json()["run"]
+    wait_evolution(client, what=lambda s: s["generation"] >= 1)
+    job = client.post("/api/maps/tn", json={"grid": 4}).json()
+    t0 = time.monotonic()
+    while (j := client.get(f"/api/jobs/{job['id']}").json())["status"] not in ("done", "failed"):
+        assert time.monotonic() - t0 < 60
+        time.sleep(0.05)
+    assert j["status"] == "done", j
+    s = client.get("/api/evolution").json()
+    assert s["status"] in ("queued", "running"), s  # the map did not wait for the run's end
+    assert s["generation"] < GENERATIONS
+    s = wait_evolution(client)
+    assert s["status"] == "done"
+    # the map in between changed nothing of the run
+    assert strip_seconds(s["history"]) == strip_seconds(reference["history"])
+    champion = load_genome(data_dir / "runs" / run / "champion.json")
+    assert np.array_equal(champion.bits, reference["champion"].bits)
+
+
+def test_a_run_stopped_with_the_server_resumes_after_a_restart(tmp_path, reference):
+    genome_dir = make_genomes(tmp_path / "genomes") if (tmp_path / "genomes").mkdir() is None \
+        else None
+    config = LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0, worker_threads=1,
+                       data_dir=tmp_path / "data")
+    with TestClient(create_app(config)) as c:
+        assert c.app.state.worker.ready.wait(60)
+        run = c.post("/api/evolution", json={"network": "bottleneck", "seed": 5,
+                                             "generations": GENERATIONS}).json()["run"]
+        wait_evolution(c, what=lambda s: s["generation"] >= 1)
+    # the server stopped mid-run; a new one shows the run, stopped, and resumes it
+    with TestClient(create_app(config)) as c:
+        s = c.get("/api/evolution").json()
+        assert s["run"] == run and s["status"] == "stopped" and 1 <= s["generation"]
+        assert c.post("/api/evolution/replay", json={}).status_code == 200
+        assert c.post("/api/evolution/resume", json={}).status_code == 202
+        s = wait_evolution(c)
+        assert s["status"] == "done", s
+        assert strip_seconds(s["history"]) == strip_seconds(reference["history"])
+    champion = load_genome(tmp_path / "data" / "runs" / run / "champion.json")
+    assert np.array_equal(champion.bits, reference["champion"].bits)
+
+
 @pytest.mark.parametrize("body,status,words", [
     ({"network": "recurrent"}, 422, ["network"]),
     ({"generations": 0}, 422, ["generations must be at least 1"]),
