@@ -54,18 +54,21 @@ def _turns(result: TrialResult):
 
 
 def _mark_turns(fig: go.Figure, result: TrialResult, rows: int) -> None:
-    """Dotted line at each junction exit through every row; an arrow with L / R on the top."""
+    """Dotted line at each junction exit through every row; an arrow with L / R on the top.
+
+    Events carry the 0-based index of the step they happened in; the x axis counts steps from 1.
+    """
     for e in _turns(result):
-        fig.add_vline(x=e["step"], line=dict(color="#888", dash="dot", width=1))
-        fig.add_annotation(x=e["step"], y=1.0, yref="y domain", text=e["side"],
+        fig.add_vline(x=e["step"] + 1, line=dict(color="#888", dash="dot", width=1))
+        fig.add_annotation(x=e["step"] + 1, y=1.0, yref="y domain", text=e["side"],
                            showarrow=True, arrowhead=2, ax=0, ay=-22, row=1, col=1,
                            font=dict(size=13, color="#333"))
     end = [e for e in (result.trace.events if result.trace else [])
            if e["kind"] in ("goal", "collision")]
     for e in end:
         label = f"goal {e['goal']}" if e["kind"] == "goal" else "collision"
-        fig.add_vline(x=e["step"], line=dict(color="#c00", width=1.5))
-        fig.add_annotation(x=e["step"], y=1.0, yref="y domain", text=label, showarrow=False,
+        fig.add_vline(x=e["step"] + 1, line=dict(color="#c00", width=1.5))
+        fig.add_annotation(x=e["step"] + 1, y=1.0, yref="y domain", text=label, showarrow=False,
                            xanchor="right", yanchor="top",
                            font=dict(color="#c00"), row=rows, col=1)
 

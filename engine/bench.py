@@ -26,6 +26,8 @@ Figures per workload:
 - ``speedup_vs_python`` / ``speedup_vs_pymunk``: the 1-thread engine over each reference (all
   three run on one thread).
 
+With a champion: ``tn_map.tn_map_21_s`` and ``tn_map.tn_map_201_s``, one TN map of that grid
+(noise off, warm cache; issue targets 0.5 s and 30 s).
 And per run: ``compile_s``, the time from the first import to the end of the first evaluation
 and first stepped trial in a fresh process with an empty ``NUMBA_CACHE_DIR``; ``cache_load_s``,
 the same in a second fresh process with that cache (numba's own import and start-up included).
@@ -60,6 +62,8 @@ TARGETS = {
     "speedup_vs_pymunk": ">= 50",
     "compile_s": "<= 20",
     "cache_load_s": "<= 1",
+    "tn_map_21_s": "<= 0.5",
+    "tn_map_201_s": "<= 30",
 }
 
 
@@ -379,6 +383,8 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
         fig["speedup_vs_pymunk"] = one / ref if ref else None
         report["workloads"]["random" if w.name == "random" else "champion"] = {
             "name": w.name, **fig}
+    if champion and Path(champion).exists():
+        report["tn_map"] = measure_tn_maps(champion, quick, threads, say)
     if startup:
         say("compile and cache load in fresh processes")
         report.update(measure_startup())
@@ -389,6 +395,19 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
                 "pymunk_reference_steps_per_s", "speedup_vs_python", "speedup_vs_pymunk"):
         report[key] = main[key]
     return report
+
+
+def measure_tn_maps(champion: str, quick: bool, threads: int, say) -> dict:
+    """Seconds for a 21 x 21 and a 201 x 201 TN map of the champion (noise off, warm cache)."""
+    from .analysis import bench_tn_map
+    from .genome_file import load_genome
+
+    g = load_genome(champion)
+    out = {"genome": Path(champion).name}
+    for grid in ((21, 51) if quick else (21, 201)):
+        say(f"TN map {grid} x {grid} of {Path(champion).name}")
+        out[f"tn_map_{grid}_s"] = bench_tn_map(g.params, grid, g.conditions, threads=threads)
+    return out
 
 
 def format_table(report: dict) -> str:
@@ -414,7 +433,7 @@ def format_table(report: dict) -> str:
         ("speedup vs python", "speedup_vs_python", "{:,.0f}x"),
         ("speedup vs pymunk", "speedup_vs_pymunk", "{:,.0f}x"),
     ]
-    width = 36
+    width = 44
     col = 20
     lines = ["".ljust(width) + "".join(n.ljust(col) for n in names)]
     for label, key, fmt in rows:
@@ -432,6 +451,13 @@ def format_table(report: dict) -> str:
         lines.append("compile, empty numba cache (s)".ljust(width) + f"{report['compile_s']:.2f}")
         lines.append("load from cache + first trial (s)".ljust(width)
                      + f"{report['cache_load_s']:.2f}")
+    if "tn_map" in report:
+        lines.append("")
+        for key, value in report["tn_map"].items():
+            if key.endswith("_s"):
+                n = key.split("_")[2]
+                lines.append(f"TN map {n} x {n} of {report['tn_map']['genome']} (s)".ljust(width)
+                             + f"{value:.2f}")
     m = report["machine"]
     lines.append("")
     lines.extend(f"{n}: {report['workloads'][n]['name']}" for n in names if n != "random")

@@ -88,9 +88,10 @@ def test_trace_figure_marks_the_turn_times(champion):
     assert turns, "a goal-reaching trial turns"
     fig = F.trace_figure(tr, champion.params.topology)
     arrows = [a for a in fig.layout.annotations if a.text in ("L", "R")]
-    assert [(a.x, a.text) for a in arrows] == [(e["step"], e["side"]) for e in turns]
+    # the x axis counts steps from 1; events carry the 0-based index of their step
+    assert [(a.x, a.text) for a in arrows] == [(e["step"] + 1, e["side"]) for e in turns]
     lines = {s.x0 for s in fig.layout.shapes}
-    assert {e["step"] for e in turns} <= lines
+    assert {e["step"] + 1 for e in turns} <= lines
     names = [t.name for t in fig.data]
     assert names[:4] == ["TN1", "TN2", "BN1", "BN2"] and "motor L" in names and "IR 7" in names
     assert np.array_equal(fig.data[0].y, tr.trace.act[:, 9])

@@ -369,6 +369,7 @@ def test_bench_quick_writes_every_figure(root, tmp_path):
     assert random["trials"] == 8 * 24
     if (root / "genomes" / "bottleneck-best.json").exists():
         assert report["workloads"]["champion"]["steps_per_s_1_thread"] > 0
+        assert report["tn_map"]["tn_map_21_s"] > 0 and report["tn_map"]["tn_map_51_s"] > 0
 
 
 _REFCOUNT_SCRIPT = r"""
