@@ -520,7 +520,7 @@ class Worker:
         callback = listener = None
         with self._lock:
             job = self.jobs.get(msg[1])
-            if job is None or inc is not self._current and inc.closing:
+            if job is None or (inc is not self._current and inc.closing):  # a replaced one
                 return
             data = None
             if kind == "started":
