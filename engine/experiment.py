@@ -25,7 +25,7 @@ from .conditions import Conditions
 from .constants import MODEL_VERSION
 from .evolution import EvolutionRun, RunConfig, RunError
 from .genome_file import atomic_write_text, load_genome
-from .network import NETWORK_KINDS, topology
+from .network import topology
 
 KINDS = ("bottleneck", "full")
 PAPER = {"goals_mean": {"bottleneck": 5.1, "full": 2.3}, "p": 0.015,

@@ -20,9 +20,9 @@ import numpy as np
 
 from . import kernels as K
 from .conditions import Conditions
-from .constants import AXLE_MM, BODY_RADIUS_MM, MAX_STEPS, N_SESSIONS, sensor_table
+from .constants import AXLE_MM, BODY_RADIUS_MM, MAX_STEPS, sensor_table
 from .maze import build_maze, maze_arrays
-from .network import NetworkParams, Topology, topology
+from .network import NetworkParams, Topology
 
 
 class LesionError(ValueError):

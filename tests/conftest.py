@@ -1,4 +1,3 @@
-import os
 import sys
 from pathlib import Path
 
@@ -11,3 +10,15 @@ sys.path.insert(0, str(ROOT))
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Debian's headless Chromium (tests/lab_browser.py), one per test module."""
+    from lab_browser import launch
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()

@@ -10,7 +10,6 @@ README's screenshots into docs/.
 
 import shutil
 import time
-from pathlib import Path
 from urllib.parse import urlsplit
 
 import httpx
@@ -20,9 +19,6 @@ from lab_server import ROOT, LabServer, make_genomes
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 SHIPPED = ROOT / "genomes" / "bottleneck-best.json"
 # the longest gap between 20 timer ticks of 25 ms (ms)
 SETTLED_JS = """() => new Promise(done => { let last = performance.now(), worst = 0, n = 0;
@@ -47,18 +43,6 @@ def server(genome_dir, tmp_path_factory):
     lab.genome = genome
     yield lab
     assert lab.stop() == 0, lab.log_text()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing (the browser tests use Debian's chromium)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
 
 
 class Page:

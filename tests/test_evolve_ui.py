@@ -13,7 +13,7 @@ import pytest
 
 from engine.genome import random_population
 from engine.genome_file import Genome, load_genome
-from lab_browser import WatchedPage, launch
+from lab_browser import WatchedPage
 from lab_server import ROOT, LabServer, make_genomes
 
 pytestmark = pytest.mark.browser
@@ -26,16 +26,6 @@ def server(tmp_path_factory):
                     log=tmp_path_factory.mktemp("log") / "serve.log").wait_ready()
     yield lab
     assert lab.stop() == 0, lab.log_text()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = launch(p)
-        yield b
-        b.close()
 
 
 @pytest.fixture

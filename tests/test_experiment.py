@@ -90,3 +90,26 @@ def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
     assert not (dest / "full-01" / "best").exists()
     assert again["kinds"]["full"]["goals_reevaluated"] == json.loads(
         (out / "summary.json").read_text())["kinds"]["full"]["goals_reevaluated"]
+
+
+def test_experiment_command_writes_summary_figures_and_ships(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "study"
+    dest = tmp_path / "genomes" / "replication" / "default"
+    r = subprocess.run([sys.executable, "-m", "app.cli", "experiment", "--runs", "1",
+                        "--generations", "1", "--out", str(out), "--workers", "2",
+                        "--ship", str(dest)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "| goals, champion re-evaluated 10x (primary) |" in r.stdout
+    html = (out / "figures.html").read_text()
+    assert "Goals per run" in html
+    assert 'src="http' not in html and len(html) > 1_000_000  # plotly.js inlined, no CDN
+    for name in ("summary.json", "summary.md", "figures.html", "full-01/champion.json",
+                 "bottleneck-01/history.jsonl"):
+        assert (dest / name).exists(), name
+    assert (tmp_path / "genomes" / "bottleneck-best.json").exists()
+    table = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(dest)],
+                           capture_output=True, text=True, timeout=60)
+    assert table.returncode == 0 and "| default | 1 x 1 |" in table.stdout

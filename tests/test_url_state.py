@@ -14,7 +14,7 @@ from urllib.parse import parse_qs, urlsplit
 import httpx
 import pytest
 
-from lab_browser import WatchedPage, launch
+from lab_browser import WatchedPage
 from lab_server import ROOT, LabServer, make_genomes
 
 pytestmark = pytest.mark.browser
@@ -33,16 +33,6 @@ def server(tmp_path_factory):
     lab.genome = genome
     yield lab
     assert lab.stop() == 0, lab.log_text()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = launch(p)
-        yield b
-        b.close()
 
 
 def finish(page):

@@ -27,6 +27,14 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def write_outputs(out: Path, summary: dict) -> None:
+    from app.experiment_figures import study_html
+    from engine.genome_file import atomic_write_text
+
+    runs = json.loads((out / "runs.json").read_text())
+    atomic_write_text(out / "figures.html", study_html(summary, runs))
+
+
 def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
     """Copy a finished study into ``dest`` in the study layout (per run: config, history,
     champion; plus the experiment config, runs, summary and figures), so that
