@@ -474,7 +474,11 @@ class Lab:
     def _reanchor(self) -> None:
         run = self.run
         if run is not None and run.playing:
-            run.position = self._position_now(run, self.clock())
+            # catch the trial up with the clock first: the position never runs ahead of the
+            # steps computed (a frame between two ticks would show a pose that does not exist)
+            pos = min(self._position_now(run, self.clock()), float(MAX_STEPS))
+            self._advance_to(run, math.ceil(pos - 1e-9))
+            run.position = min(pos, float(run.trial.steps))
             run.anchor_time, run.anchor_position = self.clock(), run.position
 
     def _position_now(self, run: _Run, now: float) -> float:
@@ -560,7 +564,7 @@ class Lab:
             start = self._maze.home
 
             def pose_at(k: int) -> np.ndarray:
-                return start if k <= 0 else poses[min(k, t.steps) - 1]
+                return start if k <= 0 or t.steps == 0 else poses[min(k, t.steps) - 1]
 
             a = pose_at(lo)
             if frac > 1e-9 and lo + 1 <= t.steps:
