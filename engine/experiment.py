@@ -57,18 +57,46 @@ def run_one(kind: str, seed: int, generations: int, conditions: dict, out_dir: s
 
 
 def _check_experiment_config(out: Path, config: dict) -> None:
+    """The study folder's settings must match, except the number of runs: runs are
+    independent seeds, so a study can grow (20 -> 30) and finished runs are kept."""
     path = out / "experiment.json"
     if path.exists():
         try:
             saved = json.loads(path.read_text())
         except (json.JSONDecodeError, OSError) as e:
             raise RunError(f"{path} is unreadable ({e})") from None
-        if saved != config:
-            diff = [k for k in config if saved.get(k) != config[k]]
+        diff = [k for k in config if k != "runs" and saved.get(k) != config[k]]
+        if diff:
             raise RunError(f"{out} holds an experiment with other settings (differs in "
                            f"{', '.join(diff)}); use the same settings or another --out")
-    else:
-        atomic_write_text(path, json.dumps(config, indent=1) + "\n")
+        if saved.get("runs") == config["runs"]:
+            return
+    atomic_write_text(path, json.dumps(config, indent=1) + "\n")
+
+
+def summarise_finished(out_dir: str | Path) -> dict:
+    """Summarise the seeds whose runs of both kinds have finished (a study still running or
+    cut short); ``pairs_finished`` / ``pairs_planned`` say how far it got."""
+    out = Path(out_dir)
+    try:
+        config = json.loads((out / "experiment.json").read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise RunError(f"{out} holds no readable experiment ({e})") from None
+    cond = Conditions.from_dict(config["conditions"])
+    done = []
+    for seed in range(1, config["runs"] + 1):
+        if all((out / run_name(k, seed) / "champion.json").exists() for k in KINDS):
+            done += [run_one(k, seed, config["generations"], cond.to_dict(), str(out))
+                     for k in KINDS]
+    if not done:
+        raise RunError(f"{out}: no seed has finished runs of both kinds yet")
+    summary = summarise(done, cond, config["generations"])
+    summary["pairs_planned"] = config["runs"]
+    summary["pairs_finished"] = len(done) // 2
+    atomic_write_text(out / "runs.json", json.dumps(done) + "\n")
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    atomic_write_text(out / "summary.md", summary_markdown(summary))
+    return summary
 
 
 def run_experiment(out_dir: str | Path, runs: int, generations: int,
@@ -128,6 +156,7 @@ def run_experiment(out_dir: str | Path, runs: int, generations: int,
     ordered = [results[t] for t in tasks]
     summary = summarise(ordered, cond, generations)
     summary["wall_s"] = round(wall, 1)
+    summary["pairs_planned"] = summary["pairs_finished"] = runs
     atomic_write_text(out / "runs.json", json.dumps(ordered) + "\n")
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     atomic_write_text(out / "summary.md", summary_markdown(summary))
@@ -196,7 +225,9 @@ def summary_markdown(s: dict) -> str:
 
     lines = [
         f"### Condition: {s['condition_label']} ({s['runs']} paired runs x {s['generations']} "
-        f"generations)",
+        f"generations" + (f"; {s['pairs_finished']} of {s['pairs_planned']} planned pairs "
+                          "finished" if s.get("pairs_finished", s["runs"]) < s.get(
+                              "pairs_planned", s["runs"]) else "") + ")",
         "",
         "| measure | bottleneck | fully connected | paired t-test p | paper |",
         "|---|---|---|---|---|",
@@ -217,9 +248,9 @@ def summary_markdown(s: dict) -> str:
         f"| mean seconds per run (1 thread) | {kb['run_seconds_mean']:.0f} | "
         f"{kf['run_seconds_mean']:.0f} | | |",
         "",
-        f"Wall time of the study: {s.get('wall_s', float('nan')) / 60:.1f} min.",
-        "",
     ]
+    if "wall_s" in s:
+        lines += [f"Wall time of the study: {s['wall_s'] / 60:.1f} min.", ""]
     return "\n".join(lines)
 
 

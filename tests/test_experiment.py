@@ -113,3 +113,23 @@ def test_experiment_command_writes_summary_figures_and_ships(tmp_path):
     table = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(dest)],
                            capture_output=True, text=True, timeout=60)
     assert table.returncode == 0 and "| default | 1 x 1 |" in table.stdout
+
+
+def test_a_study_can_grow_and_a_partial_study_is_summarised(tmp_path):
+    from engine.experiment import summarise_finished
+
+    out = tmp_path / "s"
+    run_experiment(out, runs=1, generations=1, workers=2)
+    stamp = (out / "bottleneck-01" / "champion.json").stat().st_mtime_ns
+    grown = run_experiment(out, runs=2, generations=1, workers=2)
+    assert (out / "bottleneck-01" / "champion.json").stat().st_mtime_ns == stamp
+    assert grown["runs"] == 2 and (out / "full-02" / "champion.json").exists()
+    # a study planned larger than what has finished: only finished pairs count, and say so
+    config = json.loads((out / "experiment.json").read_text())
+    config["runs"] = 5
+    (out / "experiment.json").write_text(json.dumps(config))
+    (out / "full-02" / "champion.json").unlink()  # seed 2 is no longer a finished pair
+    partial = summarise_finished(out)
+    assert partial["pairs_finished"] == 1 and partial["pairs_planned"] == 5
+    assert partial["kinds"]["bottleneck"]["seeds"] == [1]
+    assert "1 of 5 planned pairs finished" in (out / "summary.md").read_text()

@@ -20,6 +20,8 @@ def register(sub) -> None:
                    help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--workers", type=positive_int, default=None,
                    help="local processes (default: one per core; each run is single-threaded)")
+    p.add_argument("--summarise-only", action="store_true",
+                   help="run nothing: summarise the seeds whose runs of both kinds are finished")
     p.add_argument("--ship", default=None, metavar="DIR",
                    help="when done, copy every champion and the summary into DIR (e.g. "
                         "genomes/replication/default) and refresh genomes/*-best.json")
@@ -97,9 +99,14 @@ def run(args) -> int:
         bar.update(1)
 
     try:
-        summary = run_experiment(out, args.runs, args.generations, cond,
-                                 scheduler=args.scheduler, workers=args.workers,
-                                 progress=progress)
+        if args.summarise_only:
+            from engine.experiment import summarise_finished
+            bar.disable = True
+            summary = summarise_finished(out)
+        else:
+            summary = run_experiment(out, args.runs, args.generations, cond,
+                                     scheduler=args.scheduler, workers=args.workers,
+                                     progress=progress)
     except RunError as e:
         raise CommandError(str(e)) from None
     finally:
