@@ -121,6 +121,7 @@ def run_experiment(out_dir: str | Path, runs: int, generations: int,
               "model_version": MODEL_VERSION}
     _check_experiment_config(out, config)
     tasks = [(kind, seed) for seed in range(1, runs + 1) for kind in KINDS]
+    to_compute = [t for t in tasks if not (out / run_name(*t) / "champion.json").exists()]
     t0 = time.perf_counter()
     results: dict[tuple[str, int], dict] = {}
     args = lambda k, s: (k, s, generations, cond.to_dict(), str(out))  # noqa: E731
@@ -156,6 +157,13 @@ def run_experiment(out_dir: str | Path, runs: int, generations: int,
     ordered = [results[t] for t in tasks]
     summary = summarise(ordered, cond, generations)
     summary["wall_s"] = round(wall, 1)
+    previous = out / "summary.json"
+    if not to_compute and previous.exists():
+        # nothing was evolved this time: keep the wall time of the study that did the work
+        try:
+            summary["wall_s"] = json.loads(previous.read_text()).get("wall_s", summary["wall_s"])
+        except (OSError, json.JSONDecodeError):
+            pass
     summary["pairs_planned"] = summary["pairs_finished"] = runs
     atomic_write_text(out / "runs.json", json.dumps(ordered) + "\n")
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")

@@ -88,8 +88,9 @@ def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
     again = run_experiment(dest, runs=1, generations=1, workers=1)
     assert (dest / "full-01" / "champion.json").stat().st_mtime_ns == stamp
     assert not (dest / "full-01" / "best").exists()
-    assert again["kinds"]["full"]["goals_reevaluated"] == json.loads(
-        (out / "summary.json").read_text())["kinds"]["full"]["goals_reevaluated"]
+    first = json.loads((out / "summary.json").read_text())
+    assert again["kinds"]["full"]["goals_reevaluated"] == first["kinds"]["full"]["goals_reevaluated"]
+    assert again["wall_s"] == first["wall_s"]  # the study's own wall time, not the re-summary's
 
 
 def test_experiment_command_writes_summary_figures_and_ships(tmp_path):
