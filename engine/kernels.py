@@ -187,14 +187,47 @@ def network_step(gamma, act, tau_inv, theta, w, ws, inputs, clamp_mask, clamp_va
     """
     n = gamma.shape[0]
     n_in = ws.shape[0]
-    for i in range(n):
+    n_sens = ws.shape[1]
+    # Rows are summed four at a time: four independent chains of additions keep the FPU busy
+    # where one chain waits on each add's latency. Each row still adds its terms in the same
+    # order (-gamma_i, then j = 0..n-1, then the sensors k = 0..7), so the result is
+    # bit-identical to the one-row loop below, which does the remaining rows.
+    i = 0
+    while i + 4 <= n:
+        a0 = -gamma[i]
+        a1 = -gamma[i + 1]
+        a2 = -gamma[i + 2]
+        a3 = -gamma[i + 3]
+        for j in range(n):
+            aj = act[j]
+            a0 += w[i, j] * aj
+            a1 += w[i + 1, j] * aj
+            a2 += w[i + 2, j] * aj
+            a3 += w[i + 3, j] * aj
+        if i < n_in:
+            for k in range(n_sens):
+                ik = inputs[k]
+                a0 += ws[i, k] * ik
+                if i + 1 < n_in:
+                    a1 += ws[i + 1, k] * ik
+                if i + 2 < n_in:
+                    a2 += ws[i + 2, k] * ik
+                if i + 3 < n_in:
+                    a3 += ws[i + 3, k] * ik
+        gamma[i] = gamma[i] + a0 * tau_inv[i]
+        gamma[i + 1] = gamma[i + 1] + a1 * tau_inv[i + 1]
+        gamma[i + 2] = gamma[i + 2] + a2 * tau_inv[i + 2]
+        gamma[i + 3] = gamma[i + 3] + a3 * tau_inv[i + 3]
+        i += 4
+    while i < n:
         acc = -gamma[i]
         for j in range(n):
             acc += w[i, j] * act[j]
         if i < n_in:
-            for k in range(ws.shape[1]):
+            for k in range(n_sens):
                 acc += ws[i, k] * inputs[k]
         gamma[i] = gamma[i] + acc * tau_inv[i]
+        i += 1
     for i in range(n):
         if clamp_mask[i]:
             gamma[i] = clamp_val[i]
