@@ -38,8 +38,11 @@ def run_name(kind: str, seed: int) -> str:
 
 
 def run_one(kind: str, seed: int, generations: int, conditions: dict, out_dir: str) -> dict:
-    """Evolve (or resume, or just read) one run; returns its result and history summary."""
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    """Evolve (or resume, or just read) one run; returns its result and history summary.
+
+    The run is single-threaded through ``threads=1`` (numba.set_num_threads); it changes no
+    environment variable, since it also runs inside the caller's process (summaries).
+    """
     cond = Conditions.from_dict(conditions)
     run_dir = Path(out_dir) / run_name(kind, seed)
     champion = run_dir / "champion.json"
