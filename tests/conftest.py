@@ -22,3 +22,14 @@ def browser():
         b = launch(p)
         yield b
         b.close()
+
+
+@pytest.fixture(scope="module")
+def champion(root):
+    """The shipped bottleneck champion (genomes/bottleneck-best.json): part of the project."""
+    from engine.genome_file import load_genome
+
+    path = root / "genomes" / "bottleneck-best.json"
+    if not path.exists():
+        pytest.fail(f"{path} is missing: the project ships it (ctrnn-lab experiment --ship)")
+    return load_genome(path)

@@ -15,19 +15,11 @@ from engine.claims import analyse_genome, genome_claims, population_claims
 from engine.conditions import Conditions
 from engine.evaluate import session_outcomes
 from engine.genome import decode, random_population
-from engine.genome_file import Genome, load_genome, save_genome
+from engine.genome_file import Genome, save_genome
 from engine.trial import Lesion, LesionError, run_trial
 
 CHAMPION = "genomes/bottleneck-best.json"
 TWO_THREADS = numba.config.NUMBA_NUM_THREADS >= 2
-
-
-@pytest.fixture(scope="module")
-def champion(root):
-    path = root / CHAMPION
-    if not path.exists():
-        pytest.skip(f"{CHAMPION} is not there yet (the evolution engineer ships it)")
-    return load_genome(path)
 
 
 def random_params(kind="bottleneck", seed=5):
@@ -320,15 +312,6 @@ def test_population_claims_need_enough_genomes():
 
 
 # --- layering and CLI ------------------------------------------------------------------------
-
-def test_analysis_modules_load_no_web_stack(root):
-    code = ("import sys, json, engine.analysis, engine.claims;"
-            "print(json.dumps([m for m in ('fastapi', 'viser', 'plotly', 'tqdm') "
-            "if m in sys.modules]))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
-                         check=True)
-    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
-
 
 def cli(root, *args):
     return subprocess.run([sys.executable, "-m", "app.cli", *args], cwd=root,

@@ -24,14 +24,6 @@ BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networkin
 
 
 @pytest.fixture(scope="module")
-def champion(root):
-    path = root / CHAMPION
-    if not path.exists():
-        pytest.skip(f"{CHAMPION} is not there yet (the evolution engineer ships it)")
-    return load_genome(path)
-
-
-@pytest.fixture(scope="module")
 def full_genome(tmp_path_factory):
     bits = random_population("full", 1, np.random.default_rng(2))[0]
     path = tmp_path_factory.mktemp("g") / "random-full.json"
