@@ -265,6 +265,11 @@ def summary_markdown(s: dict) -> str:
     return "\n".join(lines)
 
 
+def _partial(s: dict) -> str:
+    done, planned = s.get("pairs_finished", s["runs"]), s.get("pairs_planned", s["runs"])
+    return f" (partial: {done} of {planned} planned pairs)" if done < planned else ""
+
+
 def comparison_markdown(summaries: list[dict]) -> str:
     """Every condition side by side with the paper's figures (one row per condition)."""
     head = ("| condition | runs x gens | bottleneck goals | full goals | paired p | "
@@ -277,7 +282,8 @@ def comparison_markdown(summaries: list[dict]) -> str:
         p = s["paired_t_test"]["goals_reevaluated"]["p"]
         tb, tf = kb["median_tau"], kf["median_tau"]
         rows.append(
-            f"| {s['condition_label']} | {s['runs']} x {s['generations']} | "
+            f"| {s['condition_label']} | {s['runs']} x {s['generations']}"
+            f"{_partial(s)} | "
             f"{_ms(kb['goals_reevaluated'])} | {_ms(kf['goals_reevaluated'])} | "
             f"{'n/a' if p is None else f'{p:.3g}'} | {kb['runs_ge5']}/{s['runs']} / "
             f"{kf['runs_ge5']}/{s['runs']} | {tb['motor']:.0f} / {tb['bottleneck']:.0f} / "
