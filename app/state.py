@@ -438,12 +438,16 @@ class Lab:
             raise Conflict("no trial is loaded")
         return self.run
 
+    def _need_running(self) -> _Run:
+        run = self._need_run()
+        if run.result is not None:
+            raise Conflict(f"trial {run.id} has ended ({run.result['outcome_name']}); "
+                           "reset or start another")
+        return run
+
     def play(self) -> None:
         with self.lock:
-            run = self._need_run()
-            if run.result is not None:
-                raise Conflict(f"trial {run.id} has ended ({run.result['outcome_name']}); "
-                               "reset or start another")
+            run = self._need_running()
             run.playing = True
             run.anchor_time, run.anchor_position = self.clock(), run.position
             self._touch()
@@ -460,10 +464,7 @@ class Lab:
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_STEP_REQUEST:
             raise LabError(f"steps must be an integer 1-{MAX_STEP_REQUEST}, got {n!r}")
         with self.lock:
-            run = self._need_run()
-            if run.result is not None:
-                raise Conflict(f"trial {run.id} has ended ({run.result['outcome_name']}); "
-                               "reset or start another")
+            run = self._need_running()
             run.playing = False
             base = math.ceil(run.position - 1e-9)
             self._advance_to(run, base + n)
