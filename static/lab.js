@@ -4,6 +4,10 @@
 
 const PLOT_CONFIG = {displaylogo: false, responsive: true,
                      modeBarButtonsToRemove: ["select2d", "lasso2d", "toImage"]};
+// On the maps every click replays a cell: two cells clicked within plotly's double-click
+// delay (500 ms) would otherwise count as a double click, whose relayout swallows the next
+// click. Zoom is reset with the mode bar's home button.
+const MAP_CONFIG = Object.assign({}, PLOT_CONFIG, {doubleClick: false, doubleClickDelay: 0});
 
 const $ = (id) => document.getElementById(id);
 let state = null;        // the last /api/state
@@ -11,6 +15,7 @@ let traceTrial = null;   // trial id the activity panel shows
 let traceUpto = 0;       // steps drawn
 let traceBusy = false;
 let shownMaps = {tn: null, bn: null};  // job id of the map drawn in each panel
+let loadingMaps = {tn: null, bn: null};  // job id of the map being fetched for each panel
 let editing = null;      // the control the user is dragging (not overwritten by polling)
 
 async function api(method, path, body) {
@@ -103,7 +108,7 @@ function render(s) {
   renderScene(s.scene);
   for (const kind of ["tn", "bn"]) {
     const m = s.maps[kind];
-    if (m && m.job !== shownMaps[kind]) loadMap(kind);
+    if (m && m.job !== shownMaps[kind] && m.job !== loadingMaps[kind]) loadMap(kind, m.job);
     if (!m && shownMaps[kind] !== null) { shownMaps[kind] = null; Plotly.purge($(kind + "-map")); }
   }
   renderJobs(s.worker.jobs);
@@ -194,9 +199,15 @@ function renderJobs(jobs) {
 // The map figures are built on the server (app/figures.py, the paper's look); the page only
 // fits them to its panels and turns a click on a cell into a trial.
 
-async function loadMap(kind) {
+async function loadMap(kind, job) {
+  // one fetch and one draw per map: the state poll (every 250 ms) must not start a second
+  // fetch while the first is on its way, or a late Plotly.react redraws the panel under a
+  // click that is already in progress and plotly drops it
+  loadingMaps[kind] = job;
   let entry;
   try { entry = await api("GET", `/api/maps/${kind}/figure`); } catch (e) { return; }
+  finally { loadingMaps[kind] = null; }
+  if (entry.job === shownMaps[kind]) return;
   shownMaps[kind] = entry.job;
   const fig = entry.figure;
   // hover and clicks always mean the cell under the cursor, never a marker drawn over it
@@ -208,7 +219,7 @@ async function loadMap(kind) {
     title: {text: title, font: {size: 11}, x: 0.01, xanchor: "left"},
     legend: {font: {size: 9}, x: 1.01, y: 1, tracegroupgap: 2}, uirevision: kind,
   });
-  Plotly.react(`${kind}-map`, fig.data, layout, PLOT_CONFIG);
+  Plotly.react(`${kind}-map`, fig.data, layout, MAP_CONFIG);
   if (kind === "tn") {
     bindClick("tn-map", (x, y) => act("POST", "/api/trial", {tn0: [x, y], origin: "tn-map", play: true}));
   } else {

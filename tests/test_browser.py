@@ -101,7 +101,8 @@ class Page:
             if v:
                 return v
             self.pump(0.005)
-        raise AssertionError(f"timed out waiting for {what}")
+        raise AssertionError(f"timed out waiting for {what}; page errors {self.errors[-5:]}, "
+                             f"console {self.console[-5:]}")
 
     def compute_map(self, kind, grid):
         self.page.fill(f"#{kind}-grid", str(grid))
@@ -223,6 +224,25 @@ def test_a_tn_map_click_drives_the_robot_and_fills_the_trace(lab):
           f"(server pushed {lab.state()['scene']['fps_last_second']} in the last second)")
     assert sorted(latencies)[1] <= 0.300  # the median of three clicks
     assert t1["status"] == "playing" and fps >= 30
+    lab.assert_clean()
+
+
+def test_quick_clicks_on_the_tn_map_replay_every_cell(lab):
+    """Cells clicked within plotly's double-click delay (500 ms) are one replay each, not a
+    double click (whose relayout swallowed the click after it; CI caught it)."""
+    lab.open()
+    m = lab.compute_map("tn", 11)
+    lab.api.post("/api/pause")
+    before = lab.trial()["id"]
+    cells = [(m["x"][c], m["y"][r]) for r, c in ((3, 2), (8, 7), (1, 4), (6, 9), (9, 1))]
+    for x, y in cells:
+        t0 = time.perf_counter()
+        lab.click_cell("tn", x, y)
+        assert time.perf_counter() - t0 < 0.5, "the clicks were too slow to test a double click"
+    (x, y) = cells[-1]
+    n = len(cells)
+    t = lab.wait(lambda: (t := lab.trial())["id"] >= before + n and t, what=f"{n} new trials")
+    assert t["id"] == before + n and t["setup"]["tn0"] == pytest.approx([x, y])
     lab.assert_clean()
 
 
