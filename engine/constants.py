@@ -35,11 +35,13 @@ N_SENSORS = len(SENSOR_POSES)
 
 
 def sensor_table() -> np.ndarray:
-    """(8, 4) float64: forward mm, left mm, cos(angle), sin(angle) of each sensor."""
-    t = np.empty((N_SENSORS, 4))
+    """(4, 8) float64, one column per sensor: forward mm, left mm, cos(angle), sin(angle).
+
+    Sensor-minor, so that ``kernels.sense`` reads all 8 sensors of a row as one vector."""
+    t = np.empty((4, N_SENSORS))
     for k, (fwd, left, deg) in enumerate(SENSOR_POSES):
         a = math.radians(deg)
-        t[k] = (fwd, left, math.cos(a), math.sin(a))
+        t[:, k] = (fwd, left, math.cos(a), math.sin(a))
     return t
 
 

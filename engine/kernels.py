@@ -112,7 +112,11 @@ def cell_range(x, y, grid, cell_start):
 
 @njit_leaf
 def ray_distance(ox, oy, dx, dy, max_d, walls, cell_walls, lo, hi, use_list):
-    """Distance along the unit ray (dx, dy) from (ox, oy) to the first wall, at most max_d."""
+    """Distance along the unit ray (dx, dy) from (ox, oy) to the first wall, at most max_d.
+
+    One ray at a time: the definition that ``sense`` computes eight of at once (the tests
+    hold the two equal, bit for bit).
+    """
     best = max_d
     n = hi - lo if use_list else walls.shape[0]
     for q in range(n):
@@ -140,19 +144,49 @@ def ray_distance(ox, oy, dx, dy, max_d, walls, cell_walls, lo, hi, use_list):
 
 @njit_leaf
 def sense(x, y, c, s, sensors, range_mm, walls, grid, cell_start, cell_walls, out):
-    """Noise-free IR readings of a robot at (x, y) with heading cos c, sin s into ``out``."""
+    """Noise-free IR readings of a robot at (x, y) with heading cos c, sin s into ``out``.
+
+    ``sensors`` is the (4, 8) table of ``constants.sensor_table``. Each reading is the one of
+    ``ray_distance`` along the sensor's ray, computed walls-outer: per wall of the robot's cell,
+    all 8 rays at once, with selects instead of branches, which LLVM vectorises (2.2x faster
+    than one ray at a time). The first hit is the smallest t, and ties are equal values, so
+    the order walls are met in does not matter: the result is bit-identical to ray_distance.
+    """
     lo, hi, use_list = cell_range(x, y, grid, cell_start)
-    for k in range(sensors.shape[0]):
-        fwd = sensors[k, 0]
-        left = sensors[k, 1]
-        ca = sensors[k, 2]
-        sa = sensors[k, 3]
-        ox = x + c * fwd - s * left
-        oy = y + s * fwd + c * left
-        dx = c * ca - s * sa
-        dy = s * ca + c * sa
-        d = ray_distance(ox, oy, dx, dy, range_mm, walls, cell_walls, lo, hi, use_list)
-        out[k] = 1.0 - d / range_mm
+    n_rays = sensors.shape[1]
+    for k in range(n_rays):
+        out[k] = range_mm  # the nearest hit so far, along ray k
+    n = hi - lo if use_list else walls.shape[0]
+    for q in range(n):
+        w = cell_walls[lo + q] if use_list else q
+        x0 = walls[w, 0]
+        y0 = walls[w, 1]
+        x1 = walls[w, 2]
+        y1 = walls[w, 3]
+        vertical = x0 == x1
+        for k in range(n_rays):
+            fwd = sensors[0, k]
+            left = sensors[1, k]
+            ca = sensors[2, k]
+            sa = sensors[3, k]
+            ox = x + c * fwd - s * left
+            oy = y + s * fwd + c * left
+            dx = c * ca - s * sa
+            dy = s * ca + c * sa
+            best = out[k]
+            if vertical:
+                t = (x0 - ox) / dx if dx != 0.0 else -1.0
+                u = oy + t * dy
+                hit = (t >= 0.0) & (t < best) & (u >= y0) & (u <= y1)
+            else:
+                t = (y0 - oy) / dy if dy != 0.0 else -1.0
+                u = ox + t * dx
+                hit = (t >= 0.0) & (t < best) & (u >= x0) & (u <= x1)
+            out[k] = t if hit else best
+    for k in range(n_rays):
+        d = out[k]
+        # nothing in range reads 0 (1 - range / range, exactly), without the division
+        out[k] = 0.0 if d == range_mm else 1.0 - d / range_mm
 
 
 @njit_leaf
@@ -191,43 +225,42 @@ def network_step(gamma, act, tau_inv, theta, w, ws, inputs, clamp_mask, clamp_va
     # Rows are summed four at a time: four independent chains of additions keep the FPU busy
     # where one chain waits on each add's latency. Each row still adds its terms in the same
     # order (-gamma_i, then j = 0..n-1, then the sensors k = 0..7), so the result is
-    # bit-identical to the one-row loop below, which does the remaining rows.
-    i = 0
-    while i + 4 <= n:
+    # bit-identical to summing one row at a time. A last block of fewer than four rows repeats
+    # its last row (r1..r3 clip at n - 1): the repeat computes the same value from the same
+    # old state, so storing it twice changes nothing.
+    last = n - 1
+    for i in range(0, n, 4):
+        r1 = min(i + 1, last)
+        r2 = min(i + 2, last)
+        r3 = min(i + 3, last)
         a0 = -gamma[i]
-        a1 = -gamma[i + 1]
-        a2 = -gamma[i + 2]
-        a3 = -gamma[i + 3]
+        a1 = -gamma[r1]
+        a2 = -gamma[r2]
+        a3 = -gamma[r3]
         for j in range(n):
             aj = act[j]
             a0 += w[i, j] * aj
-            a1 += w[i + 1, j] * aj
-            a2 += w[i + 2, j] * aj
-            a3 += w[i + 3, j] * aj
+            a1 += w[r1, j] * aj
+            a2 += w[r2, j] * aj
+            a3 += w[r3, j] * aj
         if i < n_in:
             for k in range(n_sens):
                 ik = inputs[k]
                 a0 += ws[i, k] * ik
-                if i + 1 < n_in:
-                    a1 += ws[i + 1, k] * ik
-                if i + 2 < n_in:
-                    a2 += ws[i + 2, k] * ik
-                if i + 3 < n_in:
-                    a3 += ws[i + 3, k] * ik
-        gamma[i] = gamma[i] + a0 * tau_inv[i]
-        gamma[i + 1] = gamma[i + 1] + a1 * tau_inv[i + 1]
-        gamma[i + 2] = gamma[i + 2] + a2 * tau_inv[i + 2]
-        gamma[i + 3] = gamma[i + 3] + a3 * tau_inv[i + 3]
-        i += 4
-    while i < n:
-        acc = -gamma[i]
-        for j in range(n):
-            acc += w[i, j] * act[j]
-        if i < n_in:
-            for k in range(n_sens):
-                acc += ws[i, k] * inputs[k]
-        gamma[i] = gamma[i] + acc * tau_inv[i]
-        i += 1
+                if r1 < n_in:
+                    a1 += ws[r1, k] * ik
+                if r2 < n_in:
+                    a2 += ws[r2, k] * ik
+                if r3 < n_in:
+                    a3 += ws[r3, k] * ik
+        g0 = gamma[i] + a0 * tau_inv[i]
+        g1 = gamma[r1] + a1 * tau_inv[r1]
+        g2 = gamma[r2] + a2 * tau_inv[r2]
+        g3 = gamma[r3] + a3 * tau_inv[r3]
+        gamma[i] = g0
+        gamma[r1] = g1
+        gamma[r2] = g2
+        gamma[r3] = g3
     for i in range(n):
         if clamp_mask[i]:
             gamma[i] = clamp_val[i]
@@ -425,7 +458,7 @@ def run_batch(tau_inv, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val, s
     """
     n_trials = genome_of.shape[0]
     n = gamma0.shape[1]
-    n_sens = sensors.shape[0]
+    n_sens = sensors.shape[1]
     # Worker q runs trials q, q + n_workers, q + 2 n_workers, ...: numba hands each thread one
     # contiguous block of a prange (set_parallel_chunksize changes nothing with the omp and
     # workqueue layers), and a population's trials come ordered by individual, whose trials

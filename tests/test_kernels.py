@@ -151,12 +151,35 @@ def test_sense_ray_distance_and_collides_match_py_func(depth):
             a = K.ray_distance(xi, yi, dx, dy, 200.0, walls, cw, lo, hi_, use_list)
             b = K.ray_distance.py_func(xi, yi, dx, dy, 200.0, walls, cw, lo, hi_, use_list)
             assert a == b
+        # sense computes its 8 rays walls-outer; each reading is still the one ray_distance
+        # gives for that sensor's ray, bit for bit
+        for k in range(SENSORS.shape[1]):
+            fwd, left, ca, sa = SENSORS[:, k]
+            d = K.ray_distance(xi + c * fwd - s * left, yi + s * fwd + c * left,
+                               c * ca - s * sa, s * ca + c * sa, 50.0, walls, cw, lo, hi_, True)
+            assert jit_out[k] == max(0.0, 1.0 - d / 50.0)
     assert hits > 1000  # many rays do see a wall
 
 
 # --- network -------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("n", [2, 9, 11])
+def _one_row_at_a_time(gamma, act, tau_inv, theta, w, ws, inputs, mask, val):
+    """Eq. 1, one forward-Euler step, summed in the order of its terms."""
+    new = gamma.copy()
+    for i in range(len(gamma)):
+        acc = -gamma[i]
+        for j in range(len(gamma)):
+            acc += w[i, j] * act[j]
+        if i < ws.shape[0]:
+            for k in range(ws.shape[1]):
+                acc += ws[i, k] * inputs[k]
+        new[i] = gamma[i] + acc * tau_inv[i]
+    new[mask] = val[mask]
+    gamma[:] = new
+    act[:] = [1.0 / (1.0 + math.exp(-(g - t))) for g, t in zip(new, theta)]
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 9, 11])
 def test_network_step_matches_py_func(n):
     rng = np.random.default_rng(10 + n)
     for _ in range(200):
@@ -171,10 +194,14 @@ def test_network_step_matches_py_func(n):
         mask = rng.random(n) < 0.2
         val = rng.uniform(-10, 10, n)
         g1, a1, g2, a2 = gamma.copy(), act.copy(), gamma.copy(), act.copy()
+        g3, a3 = gamma.copy(), act.copy()
         for _ in range(5):
             K.network_step(g1, a1, tau_inv, theta, w, ws, inputs, mask, val)
             K.network_step.py_func(g2, a2, tau_inv, theta, w, ws, inputs, mask, val)
+            _one_row_at_a_time(g3, a3, tau_inv, theta, w, ws, inputs, mask, val)
         assert np.array_equal(g1, g2) and np.array_equal(a1, a2)
+        # the kernel's four-row blocks add each row's terms in the definition's order
+        assert np.array_equal(g1, g3) and np.array_equal(a1, a3)
         assert np.all(g1[mask] == val[mask])
 
 
