@@ -78,6 +78,15 @@ def rng_uniform(rng):
     """Next uniform double in [0, 1) from the splitmix64 stream in ``rng[0]``."""
     s = rng[0] + _GOLDEN
     rng[0] = s
+    return uniform_of(s)
+
+
+@njit
+def uniform_of(s):
+    """The uniform double in [0, 1) of splitmix64 state ``s`` (the state after the step).
+
+    For loops that keep the state in a local and store it back once: ``rng_uniform`` reads
+    and writes ``rng[0]`` on every draw, a chain through memory."""
     return float(splitmix64(s) >> _S11) * _INV53
 
 
@@ -100,8 +109,12 @@ def sigmoid(x):
 @njit_leaf
 def cell_range(x, y, grid, cell_start):
     """(lo, hi, use_list): the culling-grid entries for position (x, y), or all walls."""
-    ci = int(math.floor((x - grid[0]) / grid[2]))
-    cj = int(math.floor((y - grid[1]) / grid[2]))
+    # times the reciprocal, not divided by the cell size: off the critical path of a step. A
+    # point within rounding of a cell edge may land in the neighbouring cell; each cell lists
+    # every wall within reach + 1 mm of any point of it, so that cell sees the same walls.
+    inv = 1.0 / grid[2]
+    ci = int(math.floor((x - grid[0]) * inv))
+    cj = int(math.floor((y - grid[1]) * inv))
     nx = int(grid[3])
     ny = int(grid[4])
     if ci < 0 or cj < 0 or ci >= nx or cj >= ny:
@@ -408,9 +421,12 @@ def trial_advance(tau_inv, theta, w, ws, clamp_mask, clamp_val, sensors, walls, 
         smax = 0.0
         if flags[F_SENSOR_NOISE]:
             amp = cond[C_SENSOR_NOISE]
+            z = rng[0]  # the draws of rng_uniform, with the state kept in a local
             for k in range(n_sens):
-                v = inputs[k] * (1.0 + amp * (2.0 * rng_uniform(rng) - 1.0))
+                z += _GOLDEN
+                v = inputs[k] * (1.0 + amp * (2.0 * uniform_of(z) - 1.0))
                 inputs[k] = min(max(v, 0.0), 1.0)
+            rng[0] = z
         for k in range(n_sens):
             if inputs[k] > smax:
                 smax = inputs[k]
