@@ -42,6 +42,16 @@ def _read_history(folder: Path) -> list[dict]:
         return []
 
 
+def _conditions_label(config: dict) -> str | None:
+    """'default', or the run's conditions that differ from the defaults (k=v,...)."""
+    from engine.conditions import ConditionError, Conditions
+
+    try:
+        return Conditions.from_dict(config.get("conditions") or {}).label()
+    except (ConditionError, TypeError, ValueError):
+        return None
+
+
 def _read_config(folder: Path) -> dict | None:
     try:
         d = json.loads((folder / "config.json").read_text())
@@ -91,7 +101,8 @@ class EvolutionManager:
                                               "genome": f"run:{self.current['run']}:"
                                                         f"{h[-1]['generation']}"},
                      champion=(f"run:{self.current['run']}:champion"
-                               if self.current["status"] == "done" else None))
+                               if self.current["status"] == "done" else None),
+                     conditions=_conditions_label(self.current["config"]))
             return d
 
     def _emit(self, kind: str, **data) -> None:

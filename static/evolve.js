@@ -65,7 +65,8 @@ function renderEvolution() {
   let text = "no evolution yet";
   if (e && e.run) {
     const last = gens ? e.history[gens - 1] : null;
-    text = `${e.config.network} seed ${e.config.seed}: ${e.status}, generation ${gens} of ${e.generations}`;
+    const under = e.conditions && e.conditions !== "default" ? ` (${e.conditions})` : "";
+    text = `${e.config.network} seed ${e.config.seed}${under}: ${e.status}, generation ${gens} of ${e.generations}`;
     if (last) text += `; best F ${last.best_fitness.toFixed(2)}, goals ${last.best_goals}, motor noise ${last.motor_noise ? "on" : "off"}`;
     if (e.status === "done" && e.result) text += `; champion re-evaluated: ${e.result.goals_reevaluated_mean} goals`;
     if (e.status === "failed" && e.error) text += `: ${e.error}`;
@@ -108,7 +109,8 @@ async function evoAction(method, path, body, done) {
 function initEvolution() {
   $("evo-start").onclick = () => {
     const body = {network: $("evo-network").value, seed: Number($("evo-seed").value),
-                  generations: Number($("evo-generations").value)};
+                  generations: Number($("evo-generations").value),
+                  set: $("evo-set").value.split(/[\s,]+/).filter(Boolean)};
     evoAction("POST", "/api/evolution", body, (d) => { evo = d; evoMessage(""); renderEvolution(); });
   };
   $("evo-cancel").onclick = () => evoAction("POST", "/api/evolution/cancel", {});

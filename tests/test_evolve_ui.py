@@ -101,6 +101,31 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
     page.assert_clean()
 
 
+def test_evolve_under_other_conditions_from_the_page(page, server):
+    pg = page.page
+    runs_before = len(page.api.get("/api/evolution/runs").json()["runs"])
+    # a value out of range: the server's one-line reason, and no run started
+    pg.fill("#evo-generations", "1")
+    pg.fill("#evo-set", "slip=7")
+    pg.click("#evo-start")
+    pg.wait_for_function("document.getElementById('evo-message').textContent.includes('slip')",
+                         timeout=10000)
+    assert len(page.api.get("/api/evolution/runs").json()["runs"]) == runs_before
+    # two conditions, as on the command line: the run records them and the page says so
+    pg.fill("#evo-set", "slip=0.1, dt_ms=64")
+    pg.click("#evo-start")
+    pg.wait_for_function("document.getElementById('evo-status').textContent.includes('done')"
+                         " && document.getElementById('evo-status').textContent"
+                         ".includes('slip=0.1')", timeout=60000)
+    evo = page.api.get("/api/evolution").json()
+    assert evo["config"]["conditions"]["slip"] == 0.1
+    assert evo["config"]["conditions"]["dt_ms"] == 64.0
+    assert set(evo["conditions"].split(",")) == {"dt_ms=64", "slip=0.1"}
+    champion = load_genome(server.data_dir / "runs" / evo["run"] / "champion.json")
+    assert champion.conditions.slip == 0.1 and champion.conditions.dt_ms == 64.0
+    page.assert_clean(expected_refusals=1)
+
+
 def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     pg = page.page
     good = tmp_path / "uploaded-good.json"
