@@ -1,3 +1,4 @@
+import os
 import sys
 from pathlib import Path
 
@@ -10,6 +11,19 @@ sys.path.insert(0, str(ROOT))
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT
+
+
+@pytest.fixture
+def screenshot_dir(tmp_path) -> Path:
+    """Where the browser tests put the README's screenshots: a temporary folder, so a test run
+    leaves the checkout as it was, or the folder CTRNN_LAB_SCREENSHOTS names (``docs`` to
+    refresh the README's pictures)."""
+    d = os.environ.get("CTRNN_LAB_SCREENSHOTS")
+    if not d:
+        return tmp_path
+    path = Path(d) if Path(d).is_absolute() else ROOT / d
+    path.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 @pytest.fixture(scope="module")

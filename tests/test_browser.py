@@ -4,8 +4,8 @@
 error and no request leaving 127.0.0.1; the viser scene must connect; clicking the maps must
 replay trials in the server (checked through the API, the lab's own record). The issue's
 figures (click-to-first-frame latency, scene frames per second at 1x) are measured here from
-the browser's side: the viser websocket frames Chromium receives. The last test writes the
-README's screenshots into docs/.
+the browser's side: the viser websocket frames Chromium receives. The last test takes the
+README's screenshots (into docs/ with CTRNN_LAB_SCREENSHOTS=docs; conftest.py).
 """
 
 import shutil
@@ -338,7 +338,7 @@ def test_lesion_controls_are_disabled_for_a_fully_connected_genome(lab):
     lab.assert_clean()
 
 
-def test_screenshots_for_the_readme(lab):
+def test_screenshots_for_the_readme(lab, screenshot_dir):
     """docs/lab.png (the whole page) and docs/lab-scene.png (the 3-D scene), taken here."""
     lab.open()
     lab.compute_map("tn", 21)
@@ -354,8 +354,7 @@ def test_screenshots_for_the_readme(lab):
         " s.textContent = '.mantine-Notifications-root { display: none !important; }';"
         " b.appendChild(s); }")
     lab.pump(0.5)
-    docs = ROOT / "docs"
-    docs.mkdir(exist_ok=True)
+    docs = screenshot_dir
     lab.page.screenshot(path=str(docs / "lab.png"), full_page=True)
     lab.page.locator("#scene").screenshot(path=str(docs / "lab-scene.png"))
     for name in ("lab.png", "lab-scene.png"):

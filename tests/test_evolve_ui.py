@@ -41,7 +41,7 @@ def plot_points(page):
                               " goals: d[2].y} : null; })()")
 
 
-def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
+def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server, screenshot_dir):
     pg = page.page
     pg.select_option("#evo-network", "bottleneck")
     pg.fill("#evo-seed", "7")
@@ -94,10 +94,10 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
     scroll_y = pg.evaluate("window.scrollY")
     top = min(a["y"], b["y"]) + scroll_y
     bottom = max(a["y"] + a["height"], b["y"] + b["height"]) + scroll_y
-    pg.screenshot(path=str(ROOT / "docs" / "lab-evolve.png"), full_page=True,
+    pg.screenshot(path=str(screenshot_dir / "lab-evolve.png"), full_page=True,
                   clip={"x": a["x"], "y": top, "width": b["x"] + b["width"] - a["x"],
                         "height": bottom - top})
-    assert (ROOT / "docs" / "lab-evolve.png").stat().st_size > 10_000
+    assert (screenshot_dir / "lab-evolve.png").stat().st_size > 10_000
     page.assert_clean()
 
 
