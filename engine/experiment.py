@@ -160,11 +160,14 @@ def run_experiment(out_dir: str | Path, runs: int, generations: int,
     ordered = [results[t] for t in tasks]
     summary = summarise(ordered, cond, generations)
     summary["wall_s"] = round(wall, 1)
+    summary["runs_run_now"] = len(to_compute)  # the wall time covers these runs only
     previous = out / "summary.json"
     if not to_compute and previous.exists():
         # nothing was evolved this time: keep the wall time of the study that did the work
         try:
-            summary["wall_s"] = json.loads(previous.read_text()).get("wall_s", summary["wall_s"])
+            prev = json.loads(previous.read_text())
+            summary["wall_s"] = prev.get("wall_s", summary["wall_s"])
+            summary["runs_run_now"] = prev.get("runs_run_now", len(tasks))
         except (OSError, json.JSONDecodeError):
             pass
     summary["pairs_planned"] = summary["pairs_finished"] = runs
@@ -261,7 +264,14 @@ def summary_markdown(s: dict) -> str:
         "",
     ]
     if "wall_s" in s:
-        lines += [f"Wall time of the study: {s['wall_s'] / 60:.1f} min.", ""]
+        total = 2 * s["runs"]
+        now = s.get("runs_run_now", total)
+        if now >= total:
+            lines += [f"Wall time of the study: {s['wall_s'] / 60:.1f} min.", ""]
+        else:  # resumed: the wall time is that of the last invocation only
+            lines += [f"Wall time of the last invocation: {s['wall_s'] / 60:.1f} min, for {now} "
+                      f"of the {total} runs (the others were finished before; resumed study).",
+                      ""]
     return "\n".join(lines)
 
 

@@ -125,6 +125,10 @@ def test_a_study_can_grow_and_a_partial_study_is_summarised(tmp_path):
     grown = run_experiment(out, runs=2, generations=1, workers=2)
     assert (out / "bottleneck-01" / "champion.json").stat().st_mtime_ns == stamp
     assert grown["runs"] == 2 and (out / "full-02" / "champion.json").exists()
+    # its wall time is that of the 2 runs evolved now, and the summary says so
+    assert grown["runs_run_now"] == 2
+    assert "Wall time of the last invocation" in (out / "summary.md").read_text()
+    assert "for 2 of the 4 runs" in (out / "summary.md").read_text()
     # a study planned larger than what has finished: only finished pairs count, and say so
     config = json.loads((out / "experiment.json").read_text())
     config["runs"] = 5
