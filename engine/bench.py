@@ -23,6 +23,9 @@ Figures per workload:
   outcomes must equal the engine's (``python_reference_identical``).
 - ``pymunk_reference_steps_per_s``: ``engine.reference`` (pymunk + numpy) on a shuffled prefix
   of the trials; ``pymunk_reference_agree`` is the share with the engine's outcome and steps.
+- Both references are timed as the engine is, best of several rounds (``best_of_rounds``: the
+  budget split into 4 rounds over the same trials; ``*_rounds_s`` lists them), so that a
+  moment of load from elsewhere on a shared machine moves neither side of a ratio alone.
 - ``speedup_vs_python`` / ``speedup_vs_pymunk``: the 1-thread engine over each reference (all
   three run on one thread).
 
@@ -158,59 +161,90 @@ def measure_evaluation(w: Workload, threads_all: int, repeats: int) -> dict:
     }, ev
 
 
-def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray) -> dict:
-    """engine.reference on trials in ``order`` until ``budget_s`` has passed (at least one)."""
+def best_of_rounds(order, budget_s: float, rounds: int, run) -> dict:
+    """Time ``run(k)`` (it returns (outcome, steps)) as the engine's figure is timed: best of
+    several rounds over the same trials. The first round takes trials from ``order`` until
+    ``budget_s / rounds`` has passed (at least one); the others repeat exactly those trials
+    (their results must repeat too). Only the calls are timed."""
+    def one_round(ks):
+        elapsed, res = 0.0, []
+        for k in ks:
+            t0 = time.perf_counter()
+            res.append(run(k))
+            elapsed += time.perf_counter() - t0
+            if ks is order and elapsed >= budget_s / rounds:
+                break
+        return elapsed, res
+
+    first, results = one_round(order)
+    picked = [int(k) for k in order[:len(results)]]
+    times = [first]
+    for _ in range(rounds - 1):
+        t, again = one_round(picked)
+        if again != results:
+            raise RuntimeError("a reference trial gave another result when repeated")
+        times.append(t)
+    return {"trials": picked, "results": results, "seconds": min(times), "rounds_s": times}
+
+
+def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray,
+                   rounds: int = 4) -> dict:
+    """engine.reference on trials in ``order``: best of ``rounds`` over ~``budget_s`` in all."""
     try:
         from .reference import ReferenceWorld, reference_trial
     except ImportError as e:  # pymunk is a test / bench dependency
         return {"pymunk_reference_steps_per_s": None, "pymunk_error": str(e)}
     world = ReferenceWorld(w.conditions)
     params = {}
-    steps = trials = agree = 0
-    elapsed = 0.0
-    for k in order:
+
+    def run(k):
         p, m, t, seed = w.trial(k)
         if p not in params:
             params[p] = decode(w.kind, w.bits[p])
-        t0 = time.perf_counter()
         r = reference_trial(params[p], w.conditions, session=m + 1, seed=seed, world=world,
                             sensor_noise=w.sensor_noise, motor_noise=w.motor_noise)
-        elapsed += time.perf_counter() - t0
-        steps += r.steps
-        trials += 1
-        agree += (r.outcome, r.steps) == (int(ev.trial_goals[p, m, t]),
-                                          int(ev.trial_steps[p, m, t]))
-        if elapsed >= budget_s:
-            break
-    return {"pymunk_reference_steps_per_s": steps / elapsed, "pymunk_reference_trials": trials,
-            "pymunk_reference_steps": steps, "pymunk_reference_agree": agree / trials}
+        return r.outcome, r.steps
+
+    for k in order[:1]:
+        run(k)  # warm-up: pymunk's space and numpy's first calls
+    out = best_of_rounds(order, budget_s, rounds, run)
+    agree = 0
+    for k, (o, st) in zip(out["trials"], out["results"]):
+        p, m, t, _ = w.trial(k)
+        agree += (o, st) == (int(ev.trial_goals[p, m, t]), int(ev.trial_steps[p, m, t]))
+    steps = sum(st for _, st in out["results"])
+    n = len(out["trials"])
+    return {"pymunk_reference_steps_per_s": steps / out["seconds"],
+            "pymunk_reference_trials": n, "pymunk_reference_steps": steps,
+            "pymunk_reference_agree": agree / n, "pymunk_reference_rounds_s": out["rounds_s"]}
 
 
 def _python_worker(spec_path: str) -> None:
-    """Run in a NUMBA_DISABLE_JIT=1 process: trials one at a time until the budget is spent."""
+    """Run in a NUMBA_DISABLE_JIT=1 process: best of rounds over the same trials."""
     from .trial import run_trials
 
     np.seterr(over="ignore")  # splitmix64 wraps around in uint64 on purpose
     spec, w = _read_spec(spec_path)
     bits = w.bits
-    out = {"jit_disabled": bool(numba.config.DISABLE_JIT), "trials": [], "outcome": [],
-           "steps": [], "seconds": 0.0}
-    for k in spec["order"]:
+    params = {}
+
+    def run(k):
         p, m, t, seed = w.trial(k)
-        params = decode(w.kind, bits[p])
-        gamma0 = np.zeros((1, params.topology.n_neurons))
-        gamma0[0, list(params.topology.task)] = params.tn0[m]
-        t0 = time.perf_counter()
-        res = run_trials(params.tau, params.theta, params.w, params.ws, np.zeros(1, np.int64),
+        if p not in params:
+            params[p] = decode(w.kind, bits[p])
+        pr = params[p]
+        gamma0 = np.zeros((1, pr.topology.n_neurons))
+        gamma0[0, list(pr.topology.task)] = pr.tn0[m]
+        res = run_trials(pr.tau, pr.theta, pr.w, pr.ws, np.zeros(1, np.int64),
                          gamma0, np.array([seed], np.uint64), w.conditions,
                          sensor_noise=w.sensor_noise, motor_noise=w.motor_noise, threads=1)
-        out["seconds"] += time.perf_counter() - t0
-        out["trials"].append(int(k))
-        out["outcome"].append(int(res.outcome[0]))
-        out["steps"].append(int(res.steps[0]))
-        if out["seconds"] >= spec["budget_s"]:
-            break
-    print(json.dumps(out))
+        return int(res.outcome[0]), int(res.steps[0])
+
+    r = best_of_rounds(spec["order"], spec["budget_s"], spec["rounds"], run)
+    print(json.dumps({"jit_disabled": bool(numba.config.DISABLE_JIT), "trials": r["trials"],
+                      "outcome": [o for o, _ in r["results"]],
+                      "steps": [st for _, st in r["results"]], "seconds": r["seconds"],
+                      "rounds_s": r["rounds_s"]}))
 
 
 def _write_spec(w: Workload, tmp: str, **extra) -> str:
@@ -231,12 +265,15 @@ def _read_spec(spec_path: str) -> tuple[dict, Workload]:
     return spec, w
 
 
-def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray) -> dict:
-    """The same trials through the same code, interpreted (NUMBA_DISABLE_JIT=1)."""
+def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray,
+                   rounds: int = 4) -> dict:
+    """The same trials through the same code, interpreted (NUMBA_DISABLE_JIT=1): best of
+    ``rounds`` over ~``budget_s`` in all."""
     import subprocess
 
     with tempfile.TemporaryDirectory(prefix="ctrnn-bench-") as tmp:
-        spec = _write_spec(w, tmp, order=[int(k) for k in order[:5000]], budget_s=budget_s)
+        spec = _write_spec(w, tmp, order=[int(k) for k in order[:5000]], budget_s=budget_s,
+                           rounds=rounds)
         env = dict(os.environ, NUMBA_DISABLE_JIT="1")
         res = subprocess.run([sys.executable, "-m", "engine.bench", "--python-worker", spec],
                              env=env, capture_output=True, text=True, cwd=_repo_root(),
@@ -253,7 +290,7 @@ def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray) -> dict:
     return {"python_reference_steps_per_s": steps / out["seconds"],
             "python_reference_trials": n, "python_reference_steps": steps,
             "python_reference_identical": same / n, "python_reference_jit_disabled":
-            out["jit_disabled"]}
+            out["jit_disabled"], "python_reference_rounds_s": out["rounds_s"]}
 
 
 def _process_worker(spec_path: str) -> None:
@@ -348,7 +385,7 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
     """All figures of the module docstring, as one JSON-ready dict."""
     say = progress or (lambda msg: None)
     size = size or (8 if quick else 80)
-    repeats = repeats or (1 if quick else 3)
+    repeats = repeats or (1 if quick else 7)
     python_budget_s = python_budget_s or (1.0 if quick else 10.0)
     pymunk_budget_s = pymunk_budget_s or (1.0 if quick else 8.0)
     process_s = 1.0 if quick else 5.0

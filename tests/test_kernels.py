@@ -11,6 +11,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -397,6 +398,28 @@ def test_bench_quick_writes_every_figure(root, tmp_path):
     if (root / "genomes" / "bottleneck-best.json").exists():
         assert report["workloads"]["champion"]["steps_per_s_1_thread"] > 0
         assert report["tn_map"]["tn_map_21_s"] > 0 and report["tn_map"]["tn_map_51_s"] > 0
+
+
+def test_reference_timing_is_best_of_rounds_over_the_same_trials():
+    from engine.bench import best_of_rounds
+
+    calls = []
+
+    def run(k):
+        calls.append(int(k))
+        time.sleep(0.002)
+        return (int(k) % 3, int(k))
+
+    order = np.array([5, 1, 4, 2, 8, 7, 3, 6] * 50)
+    out = best_of_rounds(order, 0.04, 4, run)
+    n = len(out["trials"])
+    assert 1 <= n < len(order) and out["trials"] == [int(k) for k in order[:n]]
+    assert calls == out["trials"] * 4  # rounds 2-4 repeat round 1's trials exactly
+    assert out["results"] == [(k % 3, k) for k in out["trials"]]
+    assert len(out["rounds_s"]) == 4 and out["seconds"] == min(out["rounds_s"])
+    flaky = iter(range(10**6))
+    with pytest.raises(RuntimeError, match="another result"):
+        best_of_rounds(order, 0.01, 2, lambda k: next(flaky))
 
 
 _REFCOUNT_SCRIPT = r"""

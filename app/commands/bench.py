@@ -29,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("--genomes", type=int, default=None,
                    help="population size (default 80; --quick 8)")
     p.add_argument("--repeats", type=int, default=None,
-                   help="timed evaluations per thread count, the best counts (default 3)")
+                   help="timed evaluations per thread count, the best counts (default 7)")
     p.add_argument("--threads", type=int, default=None,
                    help="the 'all threads' figure uses this many (default: every numba thread)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random population")
