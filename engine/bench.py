@@ -24,8 +24,9 @@ Figures per workload:
 - ``pymunk_reference_steps_per_s``: ``engine.reference`` (pymunk + numpy) on a shuffled prefix
   of the trials; ``pymunk_reference_agree`` is the share with the engine's outcome and steps.
 - Both references are timed as the engine is, best of several rounds (``best_of_rounds``: the
-  budget split into 4 rounds over the same trials; ``*_rounds_s`` lists them), so that a
-  moment of load from elsewhere on a shared machine moves neither side of a ratio alone.
+  budget split into 4 rounds over the same trials, the first of which picks them and warms up;
+  ``*_rounds_s`` lists them), so that a moment of load from elsewhere on a shared machine
+  moves neither side of a ratio alone.
 - ``speedup_vs_python`` / ``speedup_vs_pymunk``: the 1-thread engine over each reference (all
   three run on one thread).
 
@@ -163,20 +164,21 @@ def measure_evaluation(w: Workload, threads_all: int, repeats: int) -> dict:
 
 def best_of_rounds(order, budget_s: float, rounds: int, run) -> dict:
     """Time ``run(k)`` (it returns (outcome, steps)) as the engine's figure is timed: best of
-    several rounds over the same trials. The first round takes trials from ``order`` until
-    ``budget_s / rounds`` has passed (at least one); the others repeat exactly those trials
-    (their results must repeat too). Only the calls are timed."""
-    def one_round(ks):
+    several rounds over the same trials. The first round picks the trials, from ``order``
+    until ``budget_s / rounds`` has passed (at least one), and warms what ``run`` caches; the
+    ``rounds - 1`` others repeat exactly those trials (their results must repeat too), and the
+    fastest of them counts. Only the calls are timed."""
+    def one_round(ks, budget=None):
         elapsed, res = 0.0, []
         for k in ks:
             t0 = time.perf_counter()
             res.append(run(k))
             elapsed += time.perf_counter() - t0
-            if ks is order and elapsed >= budget_s / rounds:
+            if budget is not None and elapsed >= budget:
                 break
         return elapsed, res
 
-    first, results = one_round(order)
+    first, results = one_round(order, budget_s / rounds)
     picked = [int(k) for k in order[:len(results)]]
     times = [first]
     for _ in range(rounds - 1):
@@ -184,7 +186,8 @@ def best_of_rounds(order, budget_s: float, rounds: int, run) -> dict:
         if again != results:
             raise RuntimeError("a reference trial gave another result when repeated")
         times.append(t)
-    return {"trials": picked, "results": results, "seconds": min(times), "rounds_s": times}
+    return {"trials": picked, "results": results, "seconds": min(times[1:] or times),
+            "rounds_s": times}
 
 
 def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray,

@@ -416,7 +416,9 @@ def test_reference_timing_is_best_of_rounds_over_the_same_trials():
     assert 1 <= n < len(order) and out["trials"] == [int(k) for k in order[:n]]
     assert calls == out["trials"] * 4  # rounds 2-4 repeat round 1's trials exactly
     assert out["results"] == [(k % 3, k) for k in out["trials"]]
-    assert len(out["rounds_s"]) == 4 and out["seconds"] == min(out["rounds_s"])
+    # the first round picks the trials (and warms caches); the best of the others counts
+    assert len(out["rounds_s"]) == 4 and out["seconds"] == min(out["rounds_s"][1:])
+    assert best_of_rounds(order, 0.01, 1, run)["seconds"] > 0
     flaky = iter(range(10**6))
     with pytest.raises(RuntimeError, match="another result"):
         best_of_rounds(order, 0.01, 2, lambda k: next(flaky))
