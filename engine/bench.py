@@ -190,6 +190,15 @@ def best_of_rounds(order, budget_s: float, rounds: int, run) -> dict:
             "rounds_s": times}
 
 
+def _share_as_engine(w: Workload, ev, trials, results) -> float:
+    """The share of (outcome, steps) ``results`` of ``trials`` equal to the engine's own."""
+    same = 0
+    for k, (o, st) in zip(trials, results):
+        p, m, t, _ = w.trial(k)
+        same += (o, st) == (int(ev.trial_goals[p, m, t]), int(ev.trial_steps[p, m, t]))
+    return same / len(trials)
+
+
 def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray,
                    rounds: int = 4) -> dict:
     """engine.reference on trials in ``order``: best of ``rounds`` over ~``budget_s`` in all."""
@@ -211,15 +220,11 @@ def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray,
     for k in order[:1]:
         run(k)  # warm-up: pymunk's space and numpy's first calls
     out = best_of_rounds(order, budget_s, rounds, run)
-    agree = 0
-    for k, (o, st) in zip(out["trials"], out["results"]):
-        p, m, t, _ = w.trial(k)
-        agree += (o, st) == (int(ev.trial_goals[p, m, t]), int(ev.trial_steps[p, m, t]))
     steps = sum(st for _, st in out["results"])
-    n = len(out["trials"])
     return {"pymunk_reference_steps_per_s": steps / out["seconds"],
-            "pymunk_reference_trials": n, "pymunk_reference_steps": steps,
-            "pymunk_reference_agree": agree / n, "pymunk_reference_rounds_s": out["rounds_s"]}
+            "pymunk_reference_trials": len(out["trials"]), "pymunk_reference_steps": steps,
+            "pymunk_reference_agree": _share_as_engine(w, ev, out["trials"], out["results"]),
+            "pymunk_reference_rounds_s": out["rounds_s"]}
 
 
 def _python_worker(spec_path: str) -> None:
@@ -284,16 +289,13 @@ def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray,
     if res.returncode != 0:
         raise RuntimeError(f"python reference worker failed:\n{res.stderr[-3000:]}")
     out = json.loads(res.stdout.strip().splitlines()[-1])
-    same = 0
-    for k, o, s in zip(out["trials"], out["outcome"], out["steps"]):
-        p, m, t, _ = w.trial(k)
-        same += (o, s) == (int(ev.trial_goals[p, m, t]), int(ev.trial_steps[p, m, t]))
-    n = len(out["trials"])
     steps = sum(out["steps"])
     return {"python_reference_steps_per_s": steps / out["seconds"],
-            "python_reference_trials": n, "python_reference_steps": steps,
-            "python_reference_identical": same / n, "python_reference_jit_disabled":
-            out["jit_disabled"], "python_reference_rounds_s": out["rounds_s"]}
+            "python_reference_trials": len(out["trials"]), "python_reference_steps": steps,
+            "python_reference_identical": _share_as_engine(
+                w, ev, out["trials"], list(zip(out["outcome"], out["steps"]))),
+            "python_reference_jit_disabled": out["jit_disabled"],
+            "python_reference_rounds_s": out["rounds_s"]}
 
 
 def _process_worker(spec_path: str) -> None:
