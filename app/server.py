@@ -128,9 +128,9 @@ class MapRequest(_Body):
 
 class EvolutionStart(_Body):
     network: Literal["bottleneck", "full"] = "bottleneck"
-    seed: int = Field(1, description="the run's seed (SPEC section 6)")
+    seed: int = Field(1, description="the run's seed (MODEL.md section 6)")
     generations: int = Field(200, description="generations to evolve (the paper: 200)")
-    set: list[str] = Field([], description="conditions other than the spec's default, "
+    set: list[str] = Field([], description="conditions other than the model's default, "
                                            "as NAME=VALUE (as evolve --set)")
 
 

@@ -13,7 +13,7 @@ Job kinds (``JOB_KINDS``):
 - ``bn_map``: ``engine.analysis.bn_clamp_map`` (Fig. 4) and ``app.figures.bn_map_figure``;
 - ``batch``: the genome re-evaluated ``repeats`` times with fresh noise, 12 sessions x 2 trials
   each (``engine.evaluate.evaluate_population`` with the re-evaluation seed stream), the
-  spec's measure of a genome's goals (SPEC section 5);
+  model's measure of a genome's goals (MODEL.md section 5);
 - ``evolve``: an ``engine.evolution.EvolutionRun`` in a run folder, one generation at a time.
   Between two generations the worker runs any other job that is waiting (a map clicked while
   evolution goes on is computed within about a generation), so the worker's cores never run

@@ -1,4 +1,4 @@
-"""The analyses of paper section 3.2 (SPEC section 7): numbers only, no figures.
+"""The analyses of paper section 3.2 (MODEL.md section 7): numbers only, no figures.
 
 - ``trace_trial``: one trial with every neuron's gamma and A, the inputs, the wheel commands,
   the pose and the events (Fig. 3).
@@ -512,7 +512,7 @@ def cut_lower_comparison(params: NetworkParams, conditions: Conditions | None = 
 
     Once cut, the BNs and the upper level get no input from the robot, so their traces are run
     on for as many steps as the intact trial ran, even where the cut robot collides earlier
-    (SPEC section 7). Similarity: per neuron the correlation of gamma and the RMS difference
+    (MODEL.md section 7). Similarity: per neuron the correlation of gamma and the RMS difference
     of A over those steps; ``mean_corr_gamma`` is the mean over the 4 neurons.
     """
     top = params.topology

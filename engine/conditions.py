@@ -1,7 +1,7 @@
 """Conditions: every parameter the paper leaves unstated, as one validated object.
 
-SPEC section 8. A ``Conditions`` value is passed to every trial, saved in every run's config
-and in every genome file, and replayed as saved. The defaults are the spec's.
+MODEL.md section 8. A ``Conditions`` value is passed to every trial, saved in every run's config
+and in every genome file, and replayed as saved. The defaults are the model's.
 
 Each field is described once in ``CONDITION_TABLE`` (name, type, default, allowed range,
 unit, meaning); parsing of ``--set key=value``, validation and the docs read that table.
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 #: Default segment lengths per maze depth (home-J1, J1-J2, ..., last junction-goal centre).
-#: Depth 3 is SPEC section 1; depth 4 (16 goals, the paper's proposed extension) is this
+#: Depth 3 is MODEL.md section 1; depth 4 (16 goals, the paper's proposed extension) is this
 #: project's choice: the same H-tree with the lower levels halved every two levels, leaving
 #: at least 190 mm of wall between corridors.
 DEFAULT_SEGMENT_LENGTHS_MM = {
@@ -71,7 +71,7 @@ _FIELDS = {f.name: f for f in CONDITION_TABLE}
 
 @dataclass(frozen=True)
 class Conditions:
-    """The unstated parameters of one run (SPEC section 8), validated on construction."""
+    """The unstated parameters of one run (MODEL.md section 8), validated on construction."""
 
     dt_ms: float = 32.0
     cmd_max: int = 10

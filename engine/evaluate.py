@@ -2,7 +2,7 @@
 
 Trial (individual p, session m, trial t) of generation ``generation`` in run ``run_seed`` gets
 the noise seed ``derive_seeds(TAG_TRIAL, run_seed, generation, p, m, t)``: results do not depend
-on the thread count or the order the trials run in (SPEC section 6).
+on the thread count or the order the trials run in (MODEL.md section 6).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""One evolutionary run: the GA loop, motor-noise schedule, checkpoints, result (SPEC 5, 6).
+"""One evolutionary run (MODEL.md sections 5, 6): the GA loop, noise schedule, checkpoints, result.
 
 A run directory holds:
 

@@ -1,4 +1,4 @@
-"""The replication study: N paired runs per network kind, and its statistics (SPEC 5, 6).
+"""The replication study (MODEL.md sections 5, 6): N paired runs per network kind, and statistics.
 
 Run i of both kinds shares seed i, so a paired t-test (scipy.stats.ttest_rel) pairs them, as
 in the paper (5.1 vs 2.3 goals, p = 0.015; >= 5 goals in 14/20 vs 6/20 runs). Each run is a

@@ -1,4 +1,4 @@
-"""Fitness F = F_OA + F_goal (paper Eqs. 4-6, SPEC section 5).
+"""Fitness F = F_OA + F_goal (paper Eqs. 4-6, MODEL.md section 5).
 
 - F_OA: the per-step term Vbar (1 - sqrt(dV)) (1 - Smax), summed in the kernel over every step
   of all 24 trials (the colliding step included), divided by 24 * 2000: crashing early does not

@@ -1,4 +1,4 @@
-"""The genetic algorithm of the paper (section 2.1, SPEC section 6), as plain operators.
+"""The genetic algorithm of the paper (section 2.1, MODEL.md section 6), as plain operators.
 
 A population matrix in, fitness in, next population out (evosax style); evaluation lives in
 ``engine.evaluate``. Population 80 random bit strings; the 20 best are parents (stable sort by

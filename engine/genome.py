@@ -1,4 +1,4 @@
-"""The genome: one table, and encode / decode over it (paper section 2.1, SPEC section 4).
+"""The genome: one table, and encode / decode over it (paper section 2.1, MODEL.md section 4).
 
 Fields in order: tau (N), theta (N), w (the topology's allowed (i, j) pairs, row-major: the
 receiving neuron i outer), ws (5 x 8: receiving neuron outer, sensor inner), tn0 (12 x 2:

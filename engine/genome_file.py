@@ -1,4 +1,4 @@
-"""Versioned genome files (SPEC section 4).
+"""Versioned genome files (MODEL.md section 4).
 
 A genome file is JSON::
 

@@ -5,7 +5,7 @@ helper edited in another file could leave a stale compiled caller behind. They a
 functions over flat float64 / int64 arrays; the caller allocates every output. The thin,
 checked layer around them is ``engine.trial``.
 
-One control step (SPEC section 2), in this order:
+One control step (MODEL.md section 2), in this order:
 
 1. read the 8 IR sensors: one ray each from its pose; d = distance to the first wall along the
    ray (only the walls the culling grid lists for the robot's cell are tested);
@@ -437,7 +437,7 @@ def trial_advance(tau_inv, theta, w, ws, clamp_mask, clamp_val, sensors, walls, 
             p = cond[C_MOTOR_NOISE_P]
             cl = motor_noise(cl, p, cmd_max, rng)
             cr = motor_noise(cr, p, cmd_max, rng)
-        # Floreano-Mondada obstacle-avoidance term of this step (Eq. 5, SPEC section 5)
+        # Floreano-Mondada obstacle-avoidance term of this step (Eq. 5, MODEL.md section 5)
         vbar = (abs(cl) + abs(cr)) / (2.0 * cmd_max)
         dv = abs(cl - cr) / (2.0 * cmd_max)
         fs[S_FSUM] += vbar * (1.0 - math.sqrt(dv)) * (1.0 - smax)

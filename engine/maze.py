@@ -1,9 +1,9 @@
-"""The maze: an H-tree of T-junctions built from the conditions (SPEC section 1).
+"""The maze: an H-tree of T-junctions built from the conditions (MODEL.md section 1).
 
 Free space is the union of axis-aligned corridor rectangles; the walls are the boundary of that
 union, found by coordinate compression (a cell of the compressed grid is free when its centre
 is in a corridor; a cell edge between a free and a walled cell is wall; collinear edges merge).
-Depth 3 with the default lengths gives the spec's 8 goals and 32 wall segments; depth 4 is the
+Depth 3 with the default lengths gives the model's 8 goals and 32 wall segments; depth 4 is the
 same code with other numbers.
 
 Tree: the stem runs from home (0, 0) along +y to J1. A junction at level k (1..depth) is reached

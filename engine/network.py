@@ -1,4 +1,4 @@
-"""The two CTRNN topologies and their decoded parameters (paper Eqs. 1-3, SPEC section 3).
+"""The two CTRNN topologies and their decoded parameters (paper Eqs. 1-3, MODEL.md section 3).
 
     tau_i d(gamma_i)/dt = -gamma_i + sum_j w_ij A_j + sum_k ws_ik I_k
     A_j = sigma(gamma_j - theta_j),  sigma(x) = 1 / (1 + exp(-x))

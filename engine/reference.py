@@ -1,6 +1,6 @@
 """An independent reference implementation of one trial: pymunk geometry, numpy network.
 
-It runs the same trial as ``engine.trial.run_trial`` (SPEC sections 1-3) without any of the
+It runs the same trial as ``engine.trial.run_trial`` (MODEL.md sections 1-3) without any of the
 numba kernels, so that the kernels can be checked against code that shares none of their
 geometry or arithmetic:
 

@@ -3,7 +3,7 @@
 ``derive_seeds(tag, *keys)`` chains ``h = splitmix64((h ^ k) + GOLDEN)`` over the tag and the
 keys, broadcasting over arrays. Tags separate the streams (trials, the initial population, the
 mutation masks), so results do not depend on thread count, evaluation order, or whether a run
-was resumed: SPEC section 6.
+was resumed: MODEL.md section 6.
 """
 
 from __future__ import annotations

@@ -152,7 +152,7 @@ def initial_gamma(params: NetworkParams, session: int | None = None, tn0=None) -
 
 @dataclass
 class Trace:
-    """Per-step record of one trial (SPEC section 7, paper Fig. 3)."""
+    """Per-step record of one trial (MODEL.md section 7, paper Fig. 3)."""
 
     gamma: np.ndarray  # (T, N)
     act: np.ndarray  # (T, N)

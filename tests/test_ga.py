@@ -1,4 +1,4 @@
-"""GA operators (paper section 2.1, SPEC section 6)."""
+"""GA operators (paper section 2.1, MODEL.md section 6)."""
 
 import numpy as np
 

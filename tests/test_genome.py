@@ -1,4 +1,4 @@
-"""Genome encode / decode (SPEC section 4): property tests over the one genome table."""
+"""Genome encode / decode (MODEL.md section 4): property tests over the one genome table."""
 
 import numpy as np
 import pytest

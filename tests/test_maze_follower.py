@@ -1,4 +1,4 @@
-"""A scripted centreline follower drives the kernel robot to every goal (SPEC section 1).
+"""A scripted centreline follower drives the kernel robot to every goal (MODEL.md section 1).
 
 The follower is test code: it reads the pose and sends integer wheel commands through
 ``engine.kernels.robot_step`` (the same motion, collision, goal and turn bookkeeping as a
@@ -111,7 +111,7 @@ def all_sequences(depth):
 def test_follower_reaches_every_goal_of_the_default_maze(sequence):
     cond = Conditions()
     robot = follow(cond, sequence)
-    # SPEC: g = 1 + 4 b1 + 2 b2 + b3, L = 0, R = 1
+    # MODEL.md section 1: g = 1 + 4 b1 + 2 b2 + b3, L = 0, R = 1
     b = [1 if t == "R" else 0 for t in sequence]
     number = 1 + 4 * b[0] + 2 * b[1] + b[2]
     assert robot.outcome == number, f"{sequence}: outcome {robot.outcome} at {robot.pose}"
@@ -120,7 +120,7 @@ def test_follower_reaches_every_goal_of_the_default_maze(sequence):
     maze = robot.maze
     assert [maze.junctions[j].path for j, _ in robot.exit_list()] == \
         [sequence[:k] for k in range(3)]
-    # SPEC: about 715 steps at 80 mm/s (pure path length 645)
+    # MODEL.md section 1: about 715 steps at 80 mm/s (pure path length 645)
     assert 0.9 * 715 <= robot.steps <= 1.1 * 715
     # it ended inside goal arm ``number``, 200 mm or more past its last junction
     goal = maze.goals[number - 1]

@@ -10,7 +10,7 @@ from app.commands import CommandError
 def add_condition_args(p) -> None:
     p.add_argument("--set", dest="assignments", action="append", default=[],
                    metavar="NAME=VALUE",
-                   help="a condition other than the spec's default (repeatable), e.g. "
+                   help="a condition other than the model's default (repeatable), e.g. "
                         "--set slip=0.1 --set dt_ms=64")
 
 
