@@ -33,6 +33,11 @@ OUTCOME_NAMES = {K.OUT_TIMEOUT: "timeout", K.OUT_COLLISION: "collision",
                  K.OUT_CHECKPOINT: "checkpoint"}
 
 
+def outcome_name(outcome: int) -> str:
+    """"goal g", "timeout", "collision" or "checkpoint" (stopped at P1 / P2)."""
+    return f"goal {outcome}" if outcome > 0 else OUTCOME_NAMES[outcome]
+
+
 def condition_vector(cond: Conditions) -> np.ndarray:
     v = np.empty(K.N_COND)
     v[K.C_DT_S] = cond.dt_s
@@ -183,7 +188,7 @@ class TrialResult:
 
     @property
     def outcome_name(self) -> str:
-        return f"goal {self.outcome}" if self.outcome > 0 else OUTCOME_NAMES[self.outcome]
+        return outcome_name(self.outcome)
 
     def to_dict(self, with_trace: bool = True) -> dict:
         d = {"outcome": self.outcome, "outcome_name": self.outcome_name, "goal": self.goal,
@@ -291,6 +296,37 @@ class LiveTrial:
     def pose(self) -> tuple[float, float, float]:
         return float(self.fs[K.S_X]), float(self.fs[K.S_Y]), float(self.fs[K.S_H])
 
+    @property
+    def outcome(self) -> int:
+        """As ``TrialResult.outcome``; ``kernels.OUT_RUNNING`` while the trial runs."""
+        return int(self.ist[K.I_OUTCOME])
+
+    @property
+    def p_first(self) -> str:
+        """"L" (P1), "R" (P2) or "" (neither reached yet)."""
+        return {0: "", 1: "L", 2: "R"}[int(self.ist[K.I_PFIRST])]
+
+    def record(self, lo: int = 0, hi: int | None = None) -> Trace:
+        """Steps ``lo``..``hi`` (default: up to the last step computed) of the per-step record,
+        copied, with the events of the whole trial so far."""
+        hi = self.steps if hi is None else min(hi, self.steps)
+        lo = min(max(lo, 0), hi)
+        return Trace(self.tr_gamma[lo:hi].copy(), self.tr_act[lo:hi].copy(),
+                     self.tr_inputs[lo:hi].copy(), self.tr_cmd[lo:hi].copy(),
+                     self.tr_pose[lo:hi].copy(), self.events())
+
+    def poses(self, upto: int | None = None) -> np.ndarray:
+        """(k, 3) x, y, heading after each of the first ``upto`` steps (a read-only view)."""
+        upto = self.steps if upto is None else min(upto, self.steps)
+        v = self.tr_pose[:upto]
+        v.flags.writeable = False
+        return v
+
+    def events(self) -> list[dict]:
+        """The trial's events so far: turns, P1 / P2 and its end (goal, collision, timeout)."""
+        return _events(self.cond, self.outcome, self.steps, self.p_first, self.exit_list(),
+                       self._p_step)
+
     def advance(self, n_steps: int = 1) -> int:
         had_p = int(self.ist[K.I_PFIRST])
         K.trial_advance(self._tau_inv, self.params.theta, self._w, self._ws, self.clamp_mask,
@@ -317,17 +353,10 @@ class LiveTrial:
         return [(int(j), "LR"[int(s)], int(t)) for j, s, t in self.exits[:n]]
 
     def result(self) -> TrialResult:
-        outcome = int(self.ist[K.I_OUTCOME])
-        steps = self.steps
+        outcome = self.outcome
         exits = self.exit_list()
-        p = {0: "", 1: "L", 2: "R"}[int(self.ist[K.I_PFIRST])]
-        trace = None
-        if self.tr_gamma.shape[0]:
-            trace = Trace(self.tr_gamma[:steps].copy(), self.tr_act[:steps].copy(),
-                          self.tr_inputs[:steps].copy(), self.tr_cmd[:steps].copy(),
-                          self.tr_pose[:steps].copy(),
-                          _events(self.cond, outcome, steps, p, exits, self._p_step))
-        return TrialResult(outcome, steps, p, exits, float(self.fs[K.S_FSUM]),
+        trace = self.record() if self.tr_gamma.shape[0] else None
+        return TrialResult(outcome, self.steps, self.p_first, exits, float(self.fs[K.S_FSUM]),
                            sequence_of(self.cond, outcome, exits), trace)
 
 
