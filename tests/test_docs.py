@@ -1,0 +1,175 @@
+"""The repository documents its own model.
+
+- No tracked text file points outside the repository: the model is ``docs/MODEL.md`` and is
+  cited as "MODEL.md section N" (issue 11, item 2).
+- Every such citation names a section that ``docs/MODEL.md`` has, and the README's first
+  paragraph points at it.
+
+Each checker is a plain function over text, tested here on a small planted bad case as well as
+on the repository, so that a checker that could not fail would be caught.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = ROOT / "docs" / "MODEL.md"
+
+# Spelled in pieces so that this file does not match itself.
+SPEC = "SPEC"
+OUTSIDE_REFERENCES = ("../" + "shared", SPEC + ".md", SPEC + " section")
+
+MODEL_SECTIONS = 11
+
+
+# --- checkers --------------------------------------------------------------------------------
+
+def outside_references(text: str) -> list[str]:
+    """The lines of ``text`` that point at the model spec outside the repository."""
+    needles = [n.lower() for n in OUTSIDE_REFERENCES]
+    return [line.strip() for line in text.splitlines()
+            if any(n in line.lower() for n in needles)]
+
+
+_HEADING = re.compile(r"^#{2,3}[ \t]+(\d+(?:\.\d+)*)\.?[ \t]+\S", re.MULTILINE)
+_NUMBER = r"\d+(?:\.\d+)*"
+_CITATION = re.compile(
+    rf"MODEL\.md\s+sections?\s+({_NUMBER}(?:\s*(?:-|,|and|or)\s*{_NUMBER})*)")
+_BARE_NUMBER = re.compile(rf"MODEL\.md\s+({_NUMBER})\b")
+
+
+def model_sections(model_text: str) -> list[str]:
+    """Section numbers of ``## N. Title`` / ``### N.M Title`` headings, in order."""
+    return _HEADING.findall(model_text)
+
+
+def top_level_sections(model_text: str) -> list[int]:
+    """The numbers of the ``## N. Title`` headings, in order."""
+    return [int(n) for n in re.findall(r"^##[ \t]+(\d+)\.[ \t]+\S", model_text, re.MULTILINE)]
+
+
+def cited_sections(text: str) -> list[str]:
+    """Every section number cited as "MODEL.md section N" (or "sections N, M", "N-M")."""
+    out = []
+    for m in _CITATION.finditer(text):
+        for part in re.split(r"\s*(?:,|and|or)\s*", m.group(1)):
+            if "-" in part:
+                lo, hi = (int(v) for v in part.split("-"))
+                out += [str(k) for k in range(lo, hi + 1)]
+            else:
+                out.append(part.strip())
+    return out
+
+
+def bad_citations(text: str, sections) -> list[str]:
+    """Citations of ``text`` that name no section in ``sections``, and citations of the form
+    "MODEL.md N" (without the word section)."""
+    known = set(sections)
+    bad = [f"section {n}" for n in cited_sections(text) if n not in known]
+    bad += [f"'MODEL.md {n}' (say 'MODEL.md section {n}')"
+            for n in _BARE_NUMBER.findall(text)]
+    return bad
+
+
+def first_paragraph(markdown: str) -> str:
+    """The first block of text after the title that is not a heading."""
+    blocks = [b.strip() for b in re.split(r"\n[ \t]*\n", markdown) if b.strip()]
+    for b in blocks:
+        if not b.startswith("#"):
+            return b
+    return ""
+
+
+# --- the checkers catch planted cases --------------------------------------------------------
+
+def test_outside_references_are_caught():
+    planted = ("see " + OUTSIDE_REFERENCES[0] + "/" + SPEC + ".md\n"
+               "fine line\n"
+               "(" + SPEC + " section 4)\n"
+               "lower case: spec" + ".md\n")
+    assert outside_references(planted) == [
+        "see " + OUTSIDE_REFERENCES[0] + "/" + SPEC + ".md", "(" + SPEC + " section 4)",
+        "lower case: spec" + ".md"]
+    assert outside_references("MODEL.md section 4; class MazeSpec; spec-1") == []
+
+
+def test_citations_are_parsed_and_bad_ones_caught():
+    sections = model_sections("# T\n\n## 1. Maze\n\n## 2. Robot\n\n### 2.1 Sensors\n\n"
+                              "## 3. Networks (paper Eqs. 1-3)\n")
+    assert sections == ["1", "2", "2.1", "3"]
+    text = ("(MODEL.md section 2) (MODEL.md sections 1, 3) (MODEL.md sections 1-3)\n"
+            "MODEL.md\n  section 2.1, and (MODEL.md sections 2 and 3)")
+    assert cited_sections(text) == ["2", "1", "3", "1", "2", "3", "2.1", "2", "3"]
+    assert bad_citations(text, sections) == []
+    assert bad_citations("(MODEL.md section 12)", sections) == ["section 12"]
+    assert bad_citations("(MODEL.md sections 2-4)", sections) == ["section 4"]
+    assert bad_citations("(MODEL.md section 2.2)", sections) == ["section 2.2"]
+    assert len(bad_citations("statistics (MODEL.md 5, 6)", sections)) == 1
+
+
+def test_first_paragraph_is_found():
+    text = "# title\n\nFirst paragraph,\non two lines.\n\n## Next\n\nSecond.\n"
+    assert first_paragraph(text) == "First paragraph,\non two lines."
+    assert first_paragraph("# only a title\n") == ""
+
+
+# --- the repository ----------------------------------------------------------------------
+
+def tracked_text_files() -> list[Path]:
+    """Every file git tracks outside ``genomes/`` that is UTF-8 text (no NUL byte)."""
+    try:
+        out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, check=True,
+                             capture_output=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout: the tracked files are unknown")
+    files = []
+    for name in out.decode().split("\0"):
+        if not name or name.startswith("genomes/"):
+            continue
+        path = ROOT / name
+        if not path.is_file():
+            continue  # deleted in the working tree
+        data = path.read_bytes()
+        if b"\0" in data:
+            continue
+        try:
+            data.decode("utf-8")
+        except UnicodeDecodeError:
+            continue
+        files.append(path)
+    return files
+
+
+def test_nothing_points_outside_the_repository():
+    files = tracked_text_files()
+    assert any(p.name == "README.md" for p in files) and len(files) > 20
+    bad = {str(p.relative_to(ROOT)): lines for p in files
+           if (lines := outside_references(p.read_text(encoding="utf-8")))}
+    assert not bad, f"cite docs/MODEL.md instead: {bad}"
+
+
+def test_model_has_the_numbered_sections():
+    text = MODEL.read_text(encoding="utf-8")
+    assert top_level_sections(text) == list(range(1, MODEL_SECTIONS + 1))
+
+
+def test_every_citation_names_a_section_of_the_model():
+    sections = model_sections(MODEL.read_text(encoding="utf-8"))
+    cited, bad = 0, {}
+    for p in tracked_text_files():
+        text = p.read_text(encoding="utf-8")
+        cited += len(cited_sections(text))
+        if problems := bad_citations(text, sections):
+            bad[str(p.relative_to(ROOT))] = problems
+    assert cited >= 20  # code, README and docs do cite it
+    assert not bad, f"citations of sections docs/MODEL.md does not have: {bad}"
+
+
+def test_readme_first_paragraph_points_at_the_model():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert "docs/MODEL.md" in first_paragraph(readme)
