@@ -23,6 +23,7 @@ MODEL = ROOT / "docs" / "MODEL.md"
 # Spelled in pieces so that this file does not match itself.
 SPEC = "SPEC"
 OUTSIDE_REFERENCES = ("../" + "shared", SPEC + ".md", SPEC + " section")
+MODEL_MD = "MODEL" + ".md"
 
 MODEL_SECTIONS = 11
 
@@ -102,14 +103,16 @@ def test_citations_are_parsed_and_bad_ones_caught():
     sections = model_sections("# T\n\n## 1. Maze\n\n## 2. Robot\n\n### 2.1 Sensors\n\n"
                               "## 3. Networks (paper Eqs. 1-3)\n")
     assert sections == ["1", "2", "2.1", "3"]
-    text = ("(MODEL.md section 2) (MODEL.md sections 1, 3) (MODEL.md sections 1-3)\n"
-            "MODEL.md\n  section 2.1, and (MODEL.md sections 2 and 3)")
+    # The planted citations are spelled with a placeholder, so that this file itself cites
+    # only sections that exist.
+    text = ("(@ section 2) (@ sections 1, 3) (@ sections 1-3)\n"
+            "@\n  section 2.1, and (@ sections 2 and 3)").replace("@", MODEL_MD)
     assert cited_sections(text) == ["2", "1", "3", "1", "2", "3", "2.1", "2", "3"]
     assert bad_citations(text, sections) == []
-    assert bad_citations("(MODEL.md section 12)", sections) == ["section 12"]
-    assert bad_citations("(MODEL.md sections 2-4)", sections) == ["section 4"]
-    assert bad_citations("(MODEL.md section 2.2)", sections) == ["section 2.2"]
-    assert len(bad_citations("statistics (MODEL.md 5, 6)", sections)) == 1
+    assert bad_citations(f"({MODEL_MD} section 12)", sections) == ["section 12"]
+    assert bad_citations(f"({MODEL_MD} sections 2-4)", sections) == ["section 4"]
+    assert bad_citations(f"({MODEL_MD} section 2.2)", sections) == ["section 2.2"]
+    assert len(bad_citations(f"statistics ({MODEL_MD} 5, 6)", sections)) == 1
 
 
 def test_first_paragraph_is_found():
