@@ -35,11 +35,11 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app.errors import TooLarge
 from app.library import MAX_UPLOAD_BYTES, GenomeLibrary, check_file_name, default_data_dir
+from app.resources import shipped_genomes_dir, static_dir
 from app.state import Lab, LabError, NotFound
 
-ROOT = Path(__file__).resolve().parent.parent
-STATIC_DIR = ROOT / "static"
-DEFAULT_GENOME_DIR = ROOT / "genomes"
+STATIC_DIR = static_dir()
+DEFAULT_GENOME_DIR = shipped_genomes_dir()
 DEFAULT_GENOME = "bottleneck-best"
 
 

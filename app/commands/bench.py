@@ -12,10 +12,11 @@ from pathlib import Path
 
 from app.commands import CommandError
 
-DEFAULT_CHAMPION = "genomes/bottleneck-best.json"
+DEFAULT_CHAMPION = "bottleneck-best.json"  # one of the shipped genomes
 
 
 def register(sub) -> None:
+    """Add ``bench`` and its options to the sub-command parsers ``sub``."""
     p = sub.add_parser(
         "bench", help="steps/s on 1 and all threads, vs the python and pymunk references",
         description="Evaluate a fixed-seed random population (and the shipped champion's, if "
@@ -34,8 +35,8 @@ def register(sub) -> None:
                    help="the 'all threads' figure uses this many (default: every numba thread)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random population")
     p.add_argument("--champion", default=None, metavar="GENOME.json",
-                   help=f"champion genome for the second workload (default {DEFAULT_CHAMPION} "
-                        "when it exists)")
+                   help=f"champion genome for the second workload (default: the shipped "
+                        f"{DEFAULT_CHAMPION})")
     p.add_argument("--python-seconds", type=float, default=None,
                    help="time budget of the NUMBA_DISABLE_JIT reference (default 10 s)")
     p.add_argument("--pymunk-seconds", type=float, default=None,
@@ -50,14 +51,14 @@ def _champion_path(arg: str | None) -> str | None:
         if not Path(arg).exists():
             raise CommandError(f"{arg} does not exist")
         return arg
-    for base in (Path.cwd(), Path(__file__).resolve().parents[2]):
-        cand = base / DEFAULT_CHAMPION
-        if cand.exists():
-            return str(cand)
-    return None
+    from app.resources import shipped_genomes_dir
+
+    cand = shipped_genomes_dir() / DEFAULT_CHAMPION
+    return str(cand) if cand.exists() else None
 
 
 def run(args) -> int:
+    """Measure, print the table and write the JSON report; the exit status."""
     import numba
 
     from engine.bench import format_table, run_benchmark
