@@ -67,16 +67,19 @@ class AnalysisError(ValueError):
 
 
 class GridError(AnalysisError):
+    """A grid size that is not a whole number of cells per side in 1..MAX_GRID."""
     pass
 
 
 class WindowError(AnalysisError):
+    """A map window that is not four finite numbers with X0 < X1, Y0 < Y1."""
     pass
 
 
 # --- grids -------------------------------------------------------------------------------------
 
 def check_grid(grid) -> int:
+    """The grid size as an int: a whole number in 1..MAX_GRID, else GridError."""
     try:
         n = int(grid)
     except (TypeError, ValueError):
@@ -87,6 +90,7 @@ def check_grid(grid) -> int:
 
 
 def check_window(window) -> tuple[float, float, float, float]:
+    """The window as (x0, x1, y0, y1) floats, finite and non-empty, else WindowError."""
     try:
         x0, x1, y0, y1 = (float(v) for v in window)
     except (TypeError, ValueError):
@@ -212,6 +216,7 @@ def pick_session(params: NetworkParams, conditions: Conditions | None = None) ->
 
 @dataclass
 class BnMap:
+    """A BN clamp map (paper Fig. 4): one outcome code per (BN1, BN2) cell."""
     x: np.ndarray  # (N,) BN1 gamma per column
     y: np.ndarray  # (N,) BN2 gamma per row (ascending)
     window: tuple[float, float, float, float]
@@ -222,6 +227,7 @@ class BnMap:
 
     @property
     def grid(self) -> int:
+        """Cells per side."""
         return int(self.x.size)
 
     def labels(self) -> list[list[str]]:
@@ -229,9 +235,11 @@ class BnMap:
         return [[BN_LABELS[int(v)] for v in row] for row in self.outcome]
 
     def counts(self) -> dict[str, int]:
+        """Number of cells per label: L, R, C (collision) and - (neither)."""
         return {BN_LABELS[c]: int(np.sum(self.outcome == c)) for c in BN_LABELS}
 
     def to_dict(self) -> dict:
+        """The map as JSON-ready values: axes, window, labels, steps, counts."""
         return {"grid": self.grid, "window": list(self.window), "x": self.x.tolist(),
                 "y": self.y.tolist(), "outcome": self.labels(), "steps": self.steps.tolist(),
                 "counts": self.counts(), "session": self.session, "seconds": self.seconds}
@@ -278,6 +286,7 @@ def bn_clamp_map(params: NetworkParams, grid: int = 21, window=BN_DEFAULT_WINDOW
 
 @dataclass
 class PointOutcomes:
+    """Outcome, steps and turn sequence of one trial per TN initial pair."""
     points: np.ndarray  # (K, 2) TN1, TN2 initial gamma
     outcome: np.ndarray  # (K,) goal 1.., 0 timeout, -1 collision
     steps: np.ndarray  # (K,)
@@ -285,6 +294,7 @@ class PointOutcomes:
 
     @property
     def goals_found(self) -> list[int]:
+        """The distinct goal numbers reached, ascending."""
         return sorted({int(o) for o in self.outcome if o > 0})
 
 
@@ -313,6 +323,7 @@ def tn_points(params: NetworkParams, points, conditions: Conditions | None = Non
 
 @dataclass
 class TnMap:
+    """A TN initial-state map (paper Fig. 6): goal, steps and turn sequence per cell."""
     x: np.ndarray  # (N,) TN1 gamma(0) per column
     y: np.ndarray  # (N,) TN2 gamma(0) per row (ascending)
     window: tuple[float, float, float, float]
@@ -324,17 +335,21 @@ class TnMap:
 
     @property
     def grid(self) -> int:
+        """Cells per side."""
         return int(self.x.size)
 
     @property
     def goals_found(self) -> list[int]:
+        """The distinct goal numbers reached from some cell, ascending."""
         return sorted({int(o) for o in self.outcome.ravel() if o > 0})
 
     def goal_sequences(self) -> dict[int, str]:
+        """Goal number -> its canonical turn sequence, for the goals the map reaches."""
         return {int(o): s for row_o, row_s in zip(self.outcome, self.sequence)
                 for o, s in zip(row_o, row_s) if o > 0}
 
     def to_dict(self) -> dict:
+        """The map as JSON-ready values: axes, window, outcomes, sequences, steps, noise."""
         return {"grid": self.grid, "window": list(self.window), "x": self.x.tolist(),
                 "y": self.y.tolist(), "outcome": self.outcome.tolist(),
                 "sequence": self.sequence, "steps": self.steps.tolist(),
@@ -426,6 +441,7 @@ def map_clusters(outcome: np.ndarray, goal_sequences: dict[int, str]) -> list[di
 
 @dataclass
 class CutLowerComparison:
+    """BN and TN traces intact and with the lower level cut (Fig. 5), and their similarity."""
     neurons: tuple[int, ...]  # BN1, BN2, TN1, TN2
     labels: tuple[str, ...]
     session: int | None
@@ -441,6 +457,7 @@ class CutLowerComparison:
 
     @property
     def mean_corr_gamma(self) -> float:
+        """Mean over the 4 neurons of the correlation of gamma, intact vs cut."""
         return float(np.mean(self.corr_gamma))
 
     @property
@@ -449,6 +466,7 @@ class CutLowerComparison:
         return float(np.sqrt(np.mean((self.intact_act - self.cut_act) ** 2)))
 
     def to_dict(self, with_traces: bool = True) -> dict:
+        """The comparison as JSON-ready values; the four traces unless ``with_traces`` is false."""
         d = {"neurons": list(self.neurons), "labels": list(self.labels), "session": self.session,
              "steps": self.steps, "intact": self.intact.to_dict(with_trace=False),
              "cut": self.cut.to_dict(with_trace=False),

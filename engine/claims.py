@@ -28,6 +28,7 @@ TURN_WINDOW_STEPS = 30  # BN activity "at a turn": mean over the 30 steps (~1 s)
 
 @dataclass
 class Claim:
+    """One claim of the paper judged on a genome or a set of genomes, with its figure."""
     key: str
     section: str  # paper section and figure
     text: str  # the paper's statement, paraphrased
@@ -37,6 +38,7 @@ class Claim:
     values: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """The claim as a JSON-ready dict."""
         return asdict(self)
 
 
@@ -57,6 +59,7 @@ class GenomeAnalyses:
 
     @property
     def has_levels(self) -> bool:
+        """True for a network with levels (the bottleneck network)."""
         return self.params.topology.has_levels
 
 
@@ -64,6 +67,7 @@ def analyse_genome(params: NetworkParams, conditions: Conditions | None = None, 
                    name: str = "", tn_grid: int = 21, bn_grid: int = 21,
                    threads: int | None = None, progress: Progress | None = None
                    ) -> GenomeAnalyses:
+    """The analyses of MODEL.md section 7 that concern one genome, noise off."""
     cond = conditions or Conditions()
     top = params.topology
     intact = tn_points(params, params.tn0, cond, threads=threads)
@@ -145,6 +149,7 @@ def _fmt_goals(goals) -> str:
 
 
 def genome_claims(an: GenomeAnalyses) -> list[Claim]:
+    """The per-genome claims of paper section 3.2, judged on the analyses ``an``."""
     p, top = an.params, an.params.topology
     claims: list[Claim] = []
     levels = top.has_levels

@@ -114,20 +114,24 @@ class Conditions:
     # --- derived quantities -----------------------------------------------------------
     @property
     def dt_s(self) -> float:
+        """The control step in seconds."""
         return self.dt_ms / 1000.0
 
     @property
     def n_goals(self) -> int:
+        """Number of goals of the maze: 2 ** depth."""
         return 2 ** self.depth
 
     # --- (de)serialisation ----------------------------------------------------------
     def to_dict(self) -> dict:
+        """The conditions as a JSON-ready dict of name -> value (lengths as a list)."""
         d = dataclasses.asdict(self)
         d["segment_lengths_mm"] = list(self.segment_lengths_mm)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "Conditions":
+        """Conditions from a dict of name -> value; ConditionError on a bad name or value."""
         if not isinstance(d, dict):
             raise ConditionError("conditions must be a JSON object of name: value")
         unknown = sorted(set(d) - set(_FIELDS))
@@ -158,10 +162,12 @@ class Conditions:
         return {k: v for k, v in self.to_dict().items() if base[k] != v}
 
     def label(self) -> str:
+        """``default``, or the conditions that differ from the defaults: ``slip=0.1,...``."""
         diff = self.differences()
         return "default" if not diff else ",".join(f"{k}={_fmt(v)}" for k, v in diff.items())
 
     def to_json(self) -> str:
+        """The conditions as JSON with sorted keys."""
         return json.dumps(self.to_dict(), sort_keys=True)
 
 

@@ -22,6 +22,7 @@ from .trial import BatchResult, run_trials
 
 @dataclass
 class PopulationEval:
+    """Fitness and trial outcomes of one population's evaluation (12 sessions x 2 trials)."""
     fitness: np.ndarray  # (P,) F = F_OA + F_goal
     f_oa: np.ndarray  # (P,)
     f_goal: np.ndarray  # (P,)
@@ -32,6 +33,7 @@ class PopulationEval:
 
     @property
     def total_steps(self) -> int:
+        """Steps run by all trials of the evaluation."""
         return int(self.trial_steps.sum())
 
 
@@ -39,6 +41,7 @@ def evaluate_population(kind: str, bits: np.ndarray, conditions: Conditions | No
                         run_seed: int = 0, generation: int = 0, motor_noise: bool = True,
                         sensor_noise: bool = True, threads: int | None = None,
                         seed_tag: int = TAG_TRIAL, max_steps: int = MAX_STEPS) -> PopulationEval:
+    """F, F_OA, F_goal and goals of every genome of ``bits`` (P, n_bits), in parallel."""
     cond = conditions or Conditions()
     top = topology(kind)
     bits = np.atleast_2d(np.asarray(bits, dtype=np.uint8))

@@ -52,6 +52,7 @@ class RunError(ValueError):
 
 @dataclass(frozen=True)
 class RunConfig:
+    """The settings of one run: network kind, generations, seed, conditions, population."""
     network: str
     generations: int
     seed: int
@@ -70,12 +71,14 @@ class RunConfig:
             raise RunError("population must be a positive multiple of 4")
 
     def to_dict(self) -> dict:
+        """The config as ``config.json`` holds it, with the model version."""
         return {"network": self.network, "generations": int(self.generations),
                 "seed": int(self.seed), "population": int(self.population),
                 "conditions": self.conditions.to_dict(), "model_version": MODEL_VERSION}
 
     @classmethod
     def from_dict(cls, d: dict) -> "RunConfig":
+        """A config read from ``config.json``; RunError on another model version or bad fields."""
         if d.get("model_version") != MODEL_VERSION:
             raise RunError(f"run was made with model version {d.get('model_version')!r}, "
                            f"this lab is {MODEL_VERSION!r}")
@@ -88,6 +91,7 @@ class RunConfig:
 
 @dataclass
 class GenerationReport:
+    """One generation's figures: a row of ``history.jsonl``."""
     generation: int
     best_fitness: float
     mean_fitness: float
@@ -100,6 +104,7 @@ class GenerationReport:
     steps: int
 
     def to_dict(self) -> dict:
+        """The report as a JSON-ready dict."""
         return dict(self.__dict__)
 
 
@@ -199,6 +204,7 @@ class EvolutionRun:
     # --- the loop -------------------------------------------------------------------------
     @property
     def finished(self) -> bool:
+        """True once every generation has been evaluated."""
         return self.generation >= self.config.generations
 
     def step(self) -> GenerationReport:
@@ -231,6 +237,7 @@ class EvolutionRun:
         return rep
 
     def run(self, progress: Callable[[GenerationReport], None] | None = None) -> dict:
+        """Evolve to the end (``progress`` after each generation); returns the champion's result."""
         while not self.finished:
             rep = self.step()
             if progress is not None:

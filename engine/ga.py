@@ -20,6 +20,7 @@ MUTATION_RATE = 0.02
 
 
 def initial_population(kind: str, run_seed: int, size: int = POPULATION) -> np.ndarray:
+    """(size, n_bits) uint8 random bits from the run seed's population stream."""
     rng = numpy_rng(TAG_POPULATION, run_seed)
     return rng.integers(0, 2, size=(size, n_bits(kind)), dtype=np.uint8)
 

@@ -25,6 +25,7 @@ LEVELS = (1 << BITS_PER_PARAM) - 1  # 31
 
 @dataclass(frozen=True)
 class GenomeField:
+    """One field of the genome table: name, shape, range, role, first parameter's index."""
     name: str
     shape: tuple[int, ...]
     lo: float
@@ -34,6 +35,7 @@ class GenomeField:
 
     @property
     def count(self) -> int:
+        """Number of parameters in the field."""
         return int(np.prod(self.shape))
 
     @property
@@ -44,18 +46,22 @@ class GenomeField:
 
 @dataclass(frozen=True)
 class GenomeTable:
+    """The genome layout of one network kind: its fields in order (MODEL.md section 4)."""
     kind: str
     fields: tuple[GenomeField, ...]
 
     @property
     def n_params(self) -> int:
+        """Number of parameters in the genome."""
         return sum(f.count for f in self.fields)
 
     @property
     def n_bits(self) -> int:
+        """Number of bits in the genome (5 per parameter)."""
         return self.n_params * BITS_PER_PARAM
 
     def field(self, name: str) -> GenomeField:
+        """The field called ``name`` (KeyError if there is none)."""
         for f in self.fields:
             if f.name == name:
                 return f
@@ -63,15 +69,18 @@ class GenomeTable:
 
     @property
     def lo(self) -> np.ndarray:
+        """(n_params,) lower end of each parameter's range, in table order."""
         return np.concatenate([np.full(f.count, f.lo) for f in self.fields])
 
     @property
     def hi(self) -> np.ndarray:
+        """(n_params,) upper end of each parameter's range, in table order."""
         return np.concatenate([np.full(f.count, f.hi) for f in self.fields])
 
 
 @lru_cache(maxsize=None)
 def genome_table(kind: str) -> GenomeTable:
+    """The genome table of network ``kind`` (cached)."""
     top = topology(kind)
     n = top.n_neurons
     spec = [
@@ -91,6 +100,7 @@ def genome_table(kind: str) -> GenomeTable:
 
 
 def n_bits(kind: str) -> int:
+    """Number of bits in a genome of network ``kind``."""
     return genome_table(kind).n_bits
 
 
@@ -104,6 +114,7 @@ def bits_to_levels(bits: np.ndarray) -> np.ndarray:
 
 
 def levels_to_bits(levels: np.ndarray) -> np.ndarray:
+    """(..., n_params) levels 0..31 -> (..., n_bits) uint8 bits, most significant first."""
     levels = np.asarray(levels, dtype=np.int64)
     b = (levels[..., None] >> np.arange(BITS_PER_PARAM - 1, -1, -1)) & 1
     return b.reshape(*levels.shape[:-1], -1).astype(np.uint8)
@@ -157,6 +168,7 @@ def encode(params: NetworkParams) -> np.ndarray:
 
 
 def bits_from_string(text: str, kind: str) -> np.ndarray:
+    """A genome's bits from a string of 0 and 1; ValueError on other characters or length."""
     text = "".join(text.split())
     bad = set(text) - {"0", "1"}
     if bad:
@@ -168,8 +180,10 @@ def bits_from_string(text: str, kind: str) -> np.ndarray:
 
 
 def bits_to_string(bits: np.ndarray) -> str:
+    """The bits as a string of 0 and 1."""
     return "".join("1" if b else "0" for b in np.asarray(bits).ravel())
 
 
 def random_population(kind: str, size: int, rng: np.random.Generator) -> np.ndarray:
+    """(size, n_bits) uint8 uniformly random bits drawn from ``rng``."""
     return rng.integers(0, 2, size=(size, n_bits(kind)), dtype=np.uint8)

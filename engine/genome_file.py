@@ -41,6 +41,7 @@ class GenomeFileError(ValueError):
 
 @dataclass
 class Genome:
+    """A genome: network kind, bits, the conditions it belongs to, origin and result."""
     network: str
     bits: np.ndarray  # (n_bits,) uint8
     conditions: Conditions = field(default_factory=Conditions)
@@ -50,9 +51,11 @@ class Genome:
 
     @property
     def params(self) -> NetworkParams:
+        """The decoded parameters."""
         return decode(self.network, self.bits)
 
     def to_dict(self) -> dict:
+        """The genome file's JSON object, decoded parameters included."""
         p = self.params
         return {
             "format": FORMAT, "format_version": FORMAT_VERSION, "model_version": MODEL_VERSION,
@@ -69,6 +72,7 @@ def _r(a: np.ndarray):
 
 
 def save_genome(genome: Genome, path: str | os.PathLike) -> Path:
+    """Write ``genome`` to ``path`` as a genome file, atomically; returns the path."""
     path = Path(path)
     text = json.dumps(genome.to_dict(), indent=1, sort_keys=False, default=_json_default) + "\n"
     atomic_write_text(path, text)
@@ -84,6 +88,7 @@ def _json_default(o):
 
 
 def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` via a temporary file, fsync and rename: a cut write leaves the old file."""
     path = Path(path)
     if not path.parent.exists():
         raise OSError(f"folder {path.parent} does not exist")
@@ -103,6 +108,7 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 def genome_from_dict(d, expect_network: str | None = None, where: str = "genome") -> Genome:
+    """A Genome from a genome file's JSON object, every field checked (GenomeFileError)."""
     if not isinstance(d, dict):
         raise GenomeFileError(f"{where}: a genome file is a JSON object")
     if d.get("format") != FORMAT:
@@ -165,6 +171,7 @@ def _check_parameters(g: Genome, params, where: str) -> None:
 
 
 def load_genome(path: str | os.PathLike, expect_network: str | None = None) -> Genome:
+    """Load a genome file, checked; GenomeFileError names the problem."""
     path = Path(path)
     try:
         size = path.stat().st_size
@@ -196,6 +203,7 @@ def genome_from_bytes(data: bytes, expect_network: str | None = None, where: str
 
 def genome_from_text(text: str, expect_network: str | None = None, where: str = "genome",
                      name: str = "") -> Genome:
+    """A Genome from a genome file's text, checked as ``load_genome`` checks a file."""
     try:
         d = json.loads(text)
     except json.JSONDecodeError as e:

@@ -92,6 +92,7 @@ def uniform_of(s):
 
 @njit
 def round_half_even(v):
+    """``v`` rounded to the nearest integer, halves to even (as numpy's rint)."""
     r = math.floor(v)
     d = v - r
     if d > 0.5 or (d == 0.5 and (r - 2.0 * math.floor(0.5 * r)) != 0.0):
@@ -101,6 +102,7 @@ def round_half_even(v):
 
 @njit
 def sigmoid(x):
+    """The logistic function 1 / (1 + exp(-x))."""
     return 1.0 / (1.0 + math.exp(-x))
 
 
@@ -219,6 +221,7 @@ def collides(x, y, radius, walls, grid, cell_start, cell_walls):
 
 @njit_leaf
 def in_rect(x, y, r):
+    """True when (x, y) lies in r = (x0, x1, y0, y1), edges included."""
     return x >= r[0] and x <= r[1] and y >= r[2] and y <= r[3]
 
 
@@ -288,6 +291,7 @@ def wheel_command(a, cmd_max):
 
 @njit_leaf
 def motor_noise(cmd, p, cmd_max, rng):
+    """``cmd`` moved by +-1 with probability ``p``, then clipped to [-cmd_max, cmd_max]."""
     if rng_uniform(rng) < p:
         cmd += 1.0 if rng_uniform(rng) < 0.5 else -1.0
     return min(max(cmd, -cmd_max), cmd_max)

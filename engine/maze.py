@@ -32,6 +32,7 @@ CULL_CELL_MM = 20.0
 
 @dataclass(frozen=True)
 class Junction:
+    """A T-junction: level, centre, arrival and left directions, the turns that lead to it."""
     index: int
     level: int  # 1..depth
     centre: tuple[float, float]
@@ -42,6 +43,7 @@ class Junction:
 
 @dataclass(frozen=True)
 class Goal:
+    """A goal: number, canonical turn sequence, centre, last junction, region where it counts."""
     number: int  # 1..2**depth
     sequence: str  # canonical turn sequence, e.g. "RLR"
     centre: tuple[float, float]
@@ -51,6 +53,7 @@ class Goal:
 
 @dataclass(frozen=True)
 class MazeSpec:
+    """The maze of some conditions: corridors, walls, junctions, goals, P1 / P2, home pose."""
     conditions: Conditions
     corridors: tuple[tuple[float, float, float, float], ...]  # x0, x1, y0, y1
     walls: np.ndarray  # (W, 4) x0, y0, x1, y1 with x0 <= x1, y0 <= y1, axis-aligned
@@ -61,19 +64,23 @@ class MazeSpec:
 
     @property
     def n_goals(self) -> int:
+        """Number of goals (2 ** depth)."""
         return len(self.goals)
 
     def goal_of_sequence(self, seq: str) -> int:
+        """The goal whose canonical turn sequence is ``seq`` (ValueError if none)."""
         for g in self.goals:
             if g.sequence == seq:
                 return g.number
         raise ValueError(f"no goal has the turn sequence {seq!r}")
 
     def bounds(self) -> tuple[float, float, float, float]:
+        """(x0, x1, y0, y1) in mm of the union of the corridors."""
         c = np.array(self.corridors)
         return float(c[:, 0].min()), float(c[:, 1].max()), float(c[:, 2].min()), float(c[:, 3].max())
 
     def is_free(self, x: float, y: float) -> bool:
+        """True when (x, y) lies in some corridor, edges included."""
         return any(x0 <= x <= x1 and y0 <= y <= y1 for x0, x1, y0, y1 in self.corridors)
 
 
@@ -93,6 +100,7 @@ def _rect_along(c, d, lo, hi, half):
 
 @lru_cache(maxsize=32)
 def build_maze(conditions: Conditions | None = None) -> MazeSpec:
+    """The maze of MODEL.md section 1 for ``conditions`` (cached)."""
     cond = conditions or Conditions()
     w = cond.corridor_width_mm
     half = w / 2.0
@@ -195,6 +203,7 @@ def union_boundary(rects) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MazeArrays:
+    """The maze as flat arrays for the kernels, with the wall-culling grid."""
     walls: np.ndarray  # (W, 4) float64
     grid: np.ndarray  # (5,) float64: x0, y0, cell_mm, nx, ny
     cell_start: np.ndarray  # (nx*ny + 1,) int64
@@ -206,6 +215,7 @@ class MazeArrays:
     home: np.ndarray  # (3,) x, y, heading
 
     def as_tuple(self):
+        """The arrays in the kernels' argument order (walls ... checkpoints, home)."""
         return (self.walls, self.grid, self.cell_start, self.cell_walls, self.junctions,
                 self.goals, self.checkpoints, self.home)
 
@@ -217,6 +227,7 @@ def reach_mm(conditions: Conditions) -> float:
 
 @lru_cache(maxsize=32)
 def maze_arrays(conditions: Conditions | None = None) -> MazeArrays:
+    """The kernels' read-only arrays of the maze for ``conditions`` (cached)."""
     cond = conditions or Conditions()
     maze = build_maze(cond)
     walls = maze.walls

@@ -34,6 +34,7 @@ from .constants import N_MOTOR_INPUT_NEURONS, N_SENSORS
 
 @dataclass(frozen=True)
 class Topology:
+    """A network kind: its neurons' roles and the allowed (receiving, sending) pairs."""
     kind: str
     n_neurons: int
     roles: tuple[str, ...]  # role of each neuron
@@ -41,28 +42,34 @@ class Topology:
 
     @cached_property
     def weight_mask(self) -> np.ndarray:
+        """(N, N) bool: True where w_ij may be non-zero."""
         m = np.zeros((self.n_neurons, self.n_neurons), dtype=bool)
         for i, j in self.allowed:
             m[i, j] = True
         return m
 
     def neurons(self, role: str) -> tuple[int, ...]:
+        """Indices of the neurons with ``role``, ascending."""
         return tuple(i for i, r in enumerate(self.roles) if r == role)
 
     @property
     def motor(self) -> tuple[int, int]:
+        """The motor neurons (left, right)."""
         return self.neurons("motor")  # type: ignore[return-value]
 
     @property
     def task(self) -> tuple[int, int]:
+        """The task neurons (TN1, TN2)."""
         return self.neurons("task")  # type: ignore[return-value]
 
     @property
     def bottleneck(self) -> tuple[int, ...]:
+        """The bottleneck neurons (none in a network without levels)."""
         return self.neurons("bottleneck")
 
     @property
     def has_levels(self) -> bool:
+        """True when the network has bottleneck neurons, hence levels to cut."""
         return bool(self.bottleneck)
 
     @property
@@ -76,6 +83,7 @@ class Topology:
         return self.neurons("upper") + self.neurons("task")
 
     def neuron_label(self, i: int) -> str:
+        """A readable name of neuron ``i``: ``motor L``, ``BN1``, ``TN2``, ``lower 3``, ..."""
         role = self.roles[i]
         same = self.neurons(role)
         names = {"motor": ("motor L", "motor R"), "task": ("TN1", "TN2"),
@@ -104,10 +112,12 @@ NETWORK_KINDS = tuple(TOPOLOGIES)
 
 
 class NetworkKindError(ValueError):
+    """A network kind that does not exist."""
     pass
 
 
 def topology(kind: str) -> Topology:
+    """The Topology of network ``kind``; NetworkKindError if there is none."""
     try:
         return TOPOLOGIES[kind]
     except KeyError:
@@ -146,4 +156,5 @@ class NetworkParams:
 
     @property
     def topology(self) -> Topology:
+        """The Topology of the network's kind."""
         return topology(self.kind)

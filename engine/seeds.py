@@ -45,6 +45,7 @@ def derive_seeds(tag: int, *keys) -> np.ndarray:
 
 
 def derive_seed(tag: int, *keys) -> int:
+    """One derived seed as a Python int (``derive_seeds`` for scalar keys)."""
     return int(derive_seeds(tag, *keys))
 
 

@@ -39,6 +39,7 @@ def outcome_name(outcome: int) -> str:
 
 
 def condition_vector(cond: Conditions) -> np.ndarray:
+    """The kernels' float64 conditions vector (``C_*`` indices), axle and body radius included."""
     v = np.empty(K.N_COND)
     v[K.C_DT_S] = cond.dt_s
     v[K.C_CMD_MAX] = cond.cmd_max
@@ -54,6 +55,7 @@ def condition_vector(cond: Conditions) -> np.ndarray:
 
 
 def flag_vector(sensor_noise: bool, motor_noise: bool, stop_at_checkpoint: bool = False):
+    """The kernels' int64 flags: sensor noise, motor noise, stop at P1 / P2."""
     f = np.zeros(K.N_FLAGS, dtype=np.int64)
     f[K.F_SENSOR_NOISE] = bool(sensor_noise)
     f[K.F_MOTOR_NOISE] = bool(motor_noise)
@@ -85,6 +87,7 @@ class Lesion:
 
     @property
     def any(self) -> bool:
+        """True when the lesion cuts something."""
         return self.cut_upper or self.cut_lower or bool(self.neurons) or bool(self.connections)
 
 
@@ -121,6 +124,7 @@ def lesion_masks(top: Topology, lesion: Lesion) -> tuple[np.ndarray, np.ndarray]
 
 
 def clamp_arrays(top: Topology, bn_clamp) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) clamp mask and values that hold the two BNs at ``bn_clamp`` (None: none held)."""
     n = top.n_neurons
     mask = np.zeros(n, dtype=np.bool_)
     val = np.zeros(n)
@@ -167,6 +171,7 @@ class Trace:
     events: list[dict] = field(default_factory=list)
 
     def to_dict(self) -> dict:
+        """The trace as JSON-ready lists."""
         return {"gamma": self.gamma.tolist(), "act": self.act.tolist(),
                 "inputs": self.inputs.tolist(), "commands": self.commands.tolist(),
                 "pose": self.pose.tolist(), "events": self.events}
@@ -174,6 +179,7 @@ class Trace:
 
 @dataclass
 class TrialResult:
+    """One trial's end: outcome, steps, first checkpoint, exits, F_OA sum, sequence, trace."""
     outcome: int  # goal number 1.., 0 timeout, -1 collision, -2 stopped at P1/P2
     steps: int
     p_first: str  # "L" (P1), "R" (P2) or "" (neither reached)
@@ -184,13 +190,16 @@ class TrialResult:
 
     @property
     def goal(self) -> int:
+        """The goal reached, 0 if none."""
         return self.outcome if self.outcome > 0 else 0
 
     @property
     def outcome_name(self) -> str:
+        """``goal g``, ``timeout``, ``collision`` or ``checkpoint``."""
         return outcome_name(self.outcome)
 
     def to_dict(self, with_trace: bool = True) -> dict:
+        """The result as a JSON-ready dict (with the trace unless ``with_trace`` is false)."""
         d = {"outcome": self.outcome, "outcome_name": self.outcome_name, "goal": self.goal,
              "steps": self.steps, "p_first": self.p_first, "sequence": self.sequence,
              "exits": [list(e) for e in self.exits], "f_oa_sum": self.f_oa_sum}
@@ -200,6 +209,7 @@ class TrialResult:
 
 
 def sequence_of(cond: Conditions, outcome: int, exits) -> str:
+    """A goal's canonical turn sequence; otherwise the sides of the raw exits, in order."""
     maze = build_maze(cond)
     if outcome > 0:
         return maze.goals[outcome - 1].sequence
@@ -270,6 +280,7 @@ class LiveTrial:
                      self.ist, self.rng)
 
     def set_lesion(self, lesion: Lesion) -> None:
+        """Cut the lesion's weights from the next step on (it replaces the previous one)."""
         wm, sm = lesion_masks(self.top, lesion)
         self.lesion = lesion
         self._w = np.ascontiguousarray(self.params.w * wm)
@@ -281,19 +292,23 @@ class LiveTrial:
         self.flags[K.F_MOTOR_NOISE] = bool(motor_noise)
 
     def set_clamp(self, bn_clamp) -> None:
+        """Hold the BNs at ``bn_clamp`` from the next step on (None frees them)."""
         self.clamp_mask, self.clamp_val = clamp_arrays(self.top, bn_clamp)
         self.bn_clamp = None if bn_clamp is None else tuple(float(v) for v in bn_clamp)
 
     @property
     def done(self) -> bool:
+        """True once the trial has ended."""
         return int(self.ist[K.I_OUTCOME]) != K.OUT_RUNNING
 
     @property
     def steps(self) -> int:
+        """Steps run so far."""
         return int(self.ist[K.I_STEP])
 
     @property
     def pose(self) -> tuple[float, float, float]:
+        """(x mm, y mm, heading rad) after the last step."""
         return float(self.fs[K.S_X]), float(self.fs[K.S_Y]), float(self.fs[K.S_H])
 
     @property
@@ -328,6 +343,7 @@ class LiveTrial:
                        self._p_step)
 
     def advance(self, n_steps: int = 1) -> int:
+        """Run up to ``n_steps`` more steps (fewer if the trial ends); returns the outcome code."""
         had_p = int(self.ist[K.I_PFIRST])
         K.trial_advance(self._tau_inv, self.params.theta, self._w, self._ws, self.clamp_mask,
                         self.clamp_val, SENSORS, *self._maze, self._condv, self.flags,
@@ -339,6 +355,7 @@ class LiveTrial:
         return int(self.ist[K.I_OUTCOME])
 
     def run(self) -> "TrialResult":
+        """Run the trial to its end and return its result."""
         had_p = int(self.ist[K.I_PFIRST])
         while not self.done:
             if had_p:
@@ -349,10 +366,12 @@ class LiveTrial:
         return self.result()
 
     def exit_list(self) -> list[tuple[int, str, int]]:
+        """The junction exits so far: (junction index, "L" or "R", step)."""
         n = int(self.ist[K.I_NEXITS])
         return [(int(j), "LR"[int(s)], int(t)) for j, s, t in self.exits[:n]]
 
     def result(self) -> TrialResult:
+        """The trial's result so far, with its trace when recording."""
         outcome = self.outcome
         exits = self.exit_list()
         trace = self.record() if self.tr_gamma.shape[0] else None
@@ -370,6 +389,7 @@ def run_trial(params: NetworkParams, conditions: Conditions | None = None, *,
 
 @dataclass
 class BatchResult:
+    """Per-trial results of ``run_trials``: outcome, steps, first checkpoint, F_OA sum, exits."""
     outcome: np.ndarray  # (K,) int64
     steps: np.ndarray
     p_first: np.ndarray  # 0 none, 1 P1 (L), 2 P2 (R)
@@ -378,11 +398,13 @@ class BatchResult:
     exits: np.ndarray  # (K, MAX_EXITS, 3)
 
     def sequence(self, k: int, cond: Conditions) -> str:
+        """Trial ``k``'s turn sequence: a goal's canonical one, else its raw exits."""
         exits = [(int(j), "LR"[int(s)], int(t)) for j, s, t in self.exits[k, :self.n_exits[k]]]
         return sequence_of(cond, int(self.outcome[k]), exits)
 
 
 def resolve_threads(threads: int | None) -> int:
+    """``threads``, else $CTRNN_LAB_THREADS, else numba's count; ValueError outside 1..max."""
     if threads is None:
         env = os.environ.get("CTRNN_LAB_THREADS")
         threads = int(env) if env else numba.config.NUMBA_NUM_THREADS

@@ -1,9 +1,10 @@
-"""The repository documents its own model.
+"""The repository documents its own model and its public names.
 
 - No tracked text file points outside the repository: the model is ``docs/MODEL.md`` and is
   cited as "MODEL.md section N" (issue 11, item 2).
 - Every such citation names a section that ``docs/MODEL.md`` has, and the README's first
   paragraph points at it.
+- Public functions, classes and methods of ``engine`` have docstrings (at least 70 %).
 
 Each checker is a plain function over text, tested here on a small planted bad case as well as
 on the repository, so that a checker that could not fail would be caught.
@@ -11,6 +12,7 @@ on the repository, so that a checker that could not fail would be caught.
 
 from __future__ import annotations
 
+import ast
 import re
 import subprocess
 from pathlib import Path
@@ -26,6 +28,8 @@ OUTSIDE_REFERENCES = ("../" + "shared", SPEC + ".md", SPEC + " section")
 MODEL_MD = "MODEL" + ".md"
 
 MODEL_SECTIONS = 11
+DOCSTRING_TARGETS = {"engine": 0.70}  # package -> least share of public names with a docstring
+DOCSTRING_PACKAGES = ("engine", "app")
 
 
 # --- checkers --------------------------------------------------------------------------------
@@ -68,8 +72,10 @@ def cited_sections(text: str) -> list[str]:
 
 
 def bad_citations(text: str, sections) -> list[str]:
-    """Citations of ``text`` that name no section in ``sections``, and citations of the form
-    "MODEL.md N" (without the word section)."""
+    """Citations of ``text`` that name no section in ``sections``.
+
+    Also every citation of the form "MODEL.md N", without the word section.
+    """
     known = set(sections)
     bad = [f"section {n}" for n in cited_sections(text) if n not in known]
     bad += [f"'MODEL.md {n}' (say 'MODEL.md section {n}')"
@@ -84,6 +90,50 @@ def first_paragraph(markdown: str) -> str:
         if not b.startswith("#"):
             return b
     return ""
+
+
+def public_docstrings(source: str) -> tuple[int, int, list[str]]:
+    """(public names with a docstring, public names, names without one) of a module's source.
+
+    Public: module-level functions and classes, and the methods (properties included) and
+    nested classes of public classes, whose names do not start with an underscore.
+    """
+    documented, total, missing = 0, 0, []
+
+    def visit(body, prefix: str) -> None:
+        nonlocal documented, total
+        for node in body:
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                continue
+            if node.name.startswith("_"):
+                continue
+            total += 1
+            if ast.get_docstring(node):
+                documented += 1
+            else:
+                missing.append(prefix + node.name)
+            if isinstance(node, ast.ClassDef):
+                visit(node.body, f"{prefix}{node.name}.")
+
+    visit(ast.parse(source).body, "")
+    return documented, total, missing
+
+
+def package_docstrings(package: Path) -> tuple[int, int, list[str]]:
+    """``public_docstrings`` summed over the public modules of a package and its sub-packages.
+
+    Public modules: file names that do not start with an underscore.
+    """
+    documented, total, missing = 0, 0, []
+    for path in sorted(package.rglob("*.py")):
+        if path.name.startswith("_"):
+            continue
+        d, t, m = public_docstrings(path.read_text(encoding="utf-8"))
+        documented += d
+        total += t
+        rel = path.relative_to(package.parent).with_suffix("")
+        missing += [f"{'.'.join(rel.parts)}.{name}" for name in m]
+    return documented, total, missing
 
 
 # --- the checkers catch planted cases --------------------------------------------------------
@@ -119,6 +169,42 @@ def test_first_paragraph_is_found():
     text = "# title\n\nFirst paragraph,\non two lines.\n\n## Next\n\nSecond.\n"
     assert first_paragraph(text) == "First paragraph,\non two lines."
     assert first_paragraph("# only a title\n") == ""
+
+
+def test_docstring_counter_counts_public_names_only():
+    source = '''
+def documented():
+    """Yes."""
+
+def bare():
+    pass
+
+def _private():
+    pass
+
+class Public:
+    """A class."""
+
+    def method(self):
+        pass
+
+    @property
+    def prop(self):
+        """A property."""
+
+    def _helper(self):
+        pass
+
+    def __init__(self):
+        pass
+
+class _Private:
+    def method(self):
+        pass
+'''
+    documented, total, missing = public_docstrings(source)
+    assert (documented, total) == (3, 5)
+    assert missing == ["bare", "Public.method"]
 
 
 # --- the repository ----------------------------------------------------------------------
@@ -176,3 +262,17 @@ def test_every_citation_names_a_section_of_the_model():
 def test_readme_first_paragraph_points_at_the_model():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert "docs/MODEL.md" in first_paragraph(readme)
+
+
+def test_public_docstrings(capsys):
+    figures = {package: package_docstrings(ROOT / package) for package in DOCSTRING_PACKAGES}
+    with capsys.disabled():
+        for package, (documented, total, _) in figures.items():
+            print(f"\npublic docstrings, {package}: {documented} of {total} "
+                  f"({100 * documented / max(total, 1):.0f} %)")
+    for package, target in DOCSTRING_TARGETS.items():
+        documented, total, missing = figures[package]
+        assert total > 0
+        share = documented / total
+        assert share >= target, (f"{package}: {100 * share:.0f} % of public names have a "
+                                 f"docstring, below {100 * target:.0f} %; missing: {missing}")
