@@ -7,28 +7,49 @@ from plotly.subplots import make_subplots
 
 from engine.network import topology
 
-COLOURS = {"bottleneck": "#1f77b4", "full": "#d62728"}
-LABELS = {"bottleneck": "bottleneck (11)", "full": "fully connected (9)"}
+COLOURS = {"bottleneck": "#1f77b4", "full": "#d62728", "full11": "#ff7f0e",
+           "masked": "#2ca02c", "three-level": "#9467bd"}
+LABELS = {"bottleneck": "bottleneck (11)", "full": "fully connected (9)",
+          "full11": "fully connected (11)", "masked": "evolvable connections (11)",
+          "three-level": "three levels"}
+
+
+def _kinds(runs: list[dict]) -> list[str]:
+    """The network kinds of a study's runs, in the engine's order."""
+    from engine.network import NETWORK_KINDS
+
+    present = {r["kind"] for r in runs}
+    return [k for k in NETWORK_KINDS if k in present] or ["bottleneck", "full"]
+
+
+def _label(kind: str) -> str:
+    return LABELS.get(kind, kind)
+
+
+def _colour(kind: str) -> str:
+    return COLOURS.get(kind, "#7f7f7f")
 
 
 def goals_per_run(summary: dict) -> go.Figure:
     fig = go.Figure()
     for kind, k in summary["kinds"].items():
-        fig.add_trace(go.Bar(x=k["seeds"], y=k["goals_reevaluated"]["values"], name=LABELS[kind],
-                             marker_color=COLOURS[kind]))
+        fig.add_trace(go.Bar(x=k["seeds"], y=k["goals_reevaluated"]["values"], name=_label(kind),
+                             marker_color=_colour(kind)))
     fig.update_layout(title=f"Goals per run (champion re-evaluated 10x), {summary['condition_label']}",
                       xaxis_title="run seed", yaxis_title="goals reached (mean of 10)",
-                      barmode="group", yaxis_range=[0, 8])
+                      barmode="group",
+                      yaxis_range=[0, 2 ** summary["conditions"].get("depth", 3)])
     return fig
 
 
 def fitness_curves(runs: list[dict]) -> go.Figure:
-    fig = make_subplots(rows=1, cols=2, subplot_titles=[LABELS["bottleneck"], LABELS["full"]],
+    kinds = _kinds(runs)
+    fig = make_subplots(rows=1, cols=len(kinds), subplot_titles=[_label(k) for k in kinds],
                         shared_yaxes=True)
-    for col, kind in enumerate(("bottleneck", "full"), start=1):
+    for col, kind in enumerate(kinds, start=1):
         for r in (r for r in runs if r["kind"] == kind):
             fig.add_trace(go.Scatter(y=r["best_fitness"], mode="lines", name=f"{kind} {r['seed']}",
-                                     line=dict(color=COLOURS[kind], width=1), opacity=0.6,
+                                     line=dict(color=_colour(kind), width=1), opacity=0.6,
                                      showlegend=False), row=1, col=col)
     fig.update_layout(title="Best fitness per generation, every run")
     fig.update_xaxes(title_text="generation")
@@ -40,9 +61,10 @@ def tau_per_neuron(runs: list[dict]) -> go.Figure:
     """Fig. 7 look: mean +- sd of tau per neuron across runs, one panel per network."""
     import numpy as np
 
-    fig = make_subplots(rows=1, cols=2, subplot_titles=[LABELS["bottleneck"], LABELS["full"]],
+    kinds = _kinds(runs)
+    fig = make_subplots(rows=1, cols=len(kinds), subplot_titles=[_label(k) for k in kinds],
                         shared_yaxes=True)
-    for col, kind in enumerate(("bottleneck", "full"), start=1):
+    for col, kind in enumerate(kinds, start=1):
         taus = np.array([r["tau"] for r in runs if r["kind"] == kind])
         if taus.size == 0:
             continue
@@ -50,8 +72,8 @@ def tau_per_neuron(runs: list[dict]) -> go.Figure:
         x = [f"{i + 1}: {top.neuron_label(i)}" for i in range(top.n_neurons)]
         fig.add_trace(go.Scatter(x=x, y=taus.mean(0), error_y=dict(array=taus.std(0)),
                                  mode="markers", marker=dict(symbol="square", size=10,
-                                                             color=COLOURS[kind]),
-                                 name=LABELS[kind]), row=1, col=col)
+                                                             color=_colour(kind)),
+                                 name=_label(kind)), row=1, col=col)
         fig.add_trace(go.Scatter(x=x, y=np.median(taus, 0), mode="markers",
                                  marker=dict(symbol="x", size=8, color="black"),
                                  name="median", showlegend=col == 1), row=1, col=col)

@@ -488,7 +488,8 @@ def _correlation(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def run_upper_level(params: NetworkParams, w: np.ndarray, gamma0: np.ndarray,
-                    n_steps: int) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+                    n_steps: int, substeps: int = 1
+                    ) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
     """Run the BNs and the upper level on their own for ``n_steps`` steps.
 
     Valid only where they get no input from the robot: no sensor weights and every weight from
@@ -511,11 +512,12 @@ def run_upper_level(params: NetworkParams, w: np.ndarray, gamma0: np.ndarray,
     out_a = np.empty((n_steps, len(idx)))
     m = len(idx)
     for t in range(n_steps):
-        acc = -g
-        for jj in range(m):  # summed in the kernel's order: j ascending
-            acc = acc + wb[:, jj] * a[jj]
-        g = g + acc * tau_inv
-        a = np.array([1.0 / (1.0 + math.exp(-(g[i] - theta[i]))) for i in range(m)])
+        for _sub in range(substeps):  # net_substeps Euler steps per control step
+            acc = -g
+            for jj in range(m):  # summed in the kernel's order: j ascending
+                acc = acc + wb[:, jj] * a[jj]
+            g = g + acc * tau_inv
+            a = np.array([1.0 / (1.0 + math.exp(-(g[i] - theta[i]))) for i in range(m)])
         out_g[t] = g
         out_a[t] = a
     return out_g, out_a, idx
@@ -543,7 +545,9 @@ def cut_lower_comparison(params: NetworkParams, conditions: Conditions | None = 
     intact = trace_trial(params, conditions, **opts)
     cut = trace_trial(params, conditions, lesion=lesion, **opts)
     t = intact.steps
-    cg, ca, idx = run_upper_level(params, params.w * wm, initial_gamma(params, session, tn0), t)
+    substeps = (conditions or Conditions()).net_substeps
+    cg, ca, idx = run_upper_level(params, params.w * wm, initial_gamma(params, session, tn0), t,
+                                  substeps)
     neurons = tuple(top.bottleneck) + tuple(top.task)
     cols = [idx.index(i) for i in neurons]
     ig, ia = intact.trace.gamma[:, neurons], intact.trace.act[:, neurons]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,13 +34,35 @@ class ConditionError(ValueError):
 
 @dataclass(frozen=True)
 class ConditionField:
+    """One condition: its name, type, default, allowed range (or choices), unit and meaning.
+
+    ``kind`` is ``float``, ``int``, ``tuple`` (a list of numbers, each in [lo, hi]) or ``str``
+    (one of ``choices``, or a value that ``pattern`` accepts).
+    """
+
     name: str
     kind: type
     default: Any
-    lo: float
-    hi: float
+    lo: float | None
+    hi: float | None
     unit: str
     doc: str
+    choices: tuple[str, ...] = ()
+    pattern: str = ""  # a regular expression a str value may match instead of a choice
+    section: str = "8"  # the MODEL.md section that defines it
+
+    @property
+    def range_text(self) -> str:
+        """The allowed values, as the docs, the CLI help and the API error messages say them."""
+        if self.kind is str:
+            text = ", ".join(self.choices)
+            return text + (f", {self.pattern_doc}" if self.pattern else "")
+        return f"[{_fmt(self.lo)}, {_fmt(self.hi)}]"
+
+    @property
+    def pattern_doc(self) -> str:
+        return {r"mvg:[1-9][0-9]{0,3}": "mvg:N (N = 1..9999 generations)"}.get(self.pattern,
+                                                                                self.pattern)
 
 
 CONDITION_TABLE: tuple[ConditionField, ...] = (
@@ -65,24 +88,37 @@ CONDITION_TABLE: tuple[ConditionField, ...] = (
                    "default depends on depth)"),
     ConditionField("depth", int, 3, 1, 4, "levels",
                    "number of T-junctions on every path (3: 8 goals, 4: 16 goals)"),
+    ConditionField("net_substeps", int, 1, 1, 20, "sub-steps",
+                   "network Euler steps per control step, the inputs held; the wheel commands "
+                   "come from the last; tau is then counted in sub-steps", section="9"),
+    ConditionField("f_oa_norm", str, "trial_max", None, None, "",
+                   "F_OA divides the obstacle sum by 24 x 2000 steps (trial_max) or by the "
+                   "steps the 24 trials ran (steps_run)", ("trial_max", "steps_run"),
+                   section="9"),
+    ConditionField("motor_noise_schedule", str, "until_goals", None, None, "",
+                   "motor noise off from the generation after the best first has F_goal >= 20 "
+                   "(until_goals), or on for the whole run (always)", ("until_goals", "always"),
+                   section="9"),
+    ConditionField("weight_grid", str, "endpoints", None, None, "",
+                   "the 32 levels of a weight gene (w, ws): lo + (hi - lo) k / 31 (endpoints) "
+                   "or lo + (hi - lo) k / 32, which holds 0 (zero)", ("endpoints", "zero"),
+                   section="9"),
 )
 _FIELDS = {f.name: f for f in CONDITION_TABLE}
 
+# The dataclass's fields are made from the table, so the defaults live in one place.
+_ConditionsFields = dataclasses.make_dataclass(
+    "_ConditionsFields", [(f.name, Any, field(default=f.default)) for f in CONDITION_TABLE],
+    frozen=True)
+
 
 @dataclass(frozen=True)
-class Conditions:
-    """The unstated parameters of one run (MODEL.md section 8), validated on construction."""
+class Conditions(_ConditionsFields):
+    """The unstated parameters of one run (MODEL.md section 8), validated on construction.
 
-    dt_ms: float = 32.0
-    cmd_max: int = 10
-    mm_s_per_unit: float = 8.0
-    slip: float = 0.0
-    sensor_noise: float = 0.05
-    motor_noise_p: float = 0.2
-    sensor_range_mm: float = 50.0
-    corridor_width_mm: float = 160.0
-    segment_lengths_mm: tuple | None = field(default=None)
-    depth: int = 3
+    One field per row of ``CONDITION_TABLE``, with the table's default. Unknown names and
+    out-of-range values raise ``ConditionError``.
+    """
 
     def __post_init__(self) -> None:
         for f in CONDITION_TABLE:
@@ -171,6 +207,38 @@ class Conditions:
         return json.dumps(self.to_dict(), sort_keys=True)
 
 
+def conditions_markdown() -> str:
+    """The conditions table of MODEL.md section 8, rendered from ``CONDITION_TABLE``."""
+    rows = ["| name | default | allowed | unit | meaning | section |",
+            "|---|---|---|---|---|---|"]
+    for f in CONDITION_TABLE:
+        default = "by depth" if f.default is None else _fmt(f.default)
+        rows.append(f"| `{f.name}` | {default} | {f.range_text} | {f.unit} | {f.doc} | "
+                    f"{f.section} |")
+    return "\n".join(rows) + "\n"
+
+
+def help_text() -> str:
+    """One line per condition for ``--set`` help: name=default, allowed values, unit."""
+    return "; ".join(f"{f.name}={'by depth' if f.default is None else _fmt(f.default)} "
+                     f"{f.range_text} {f.unit}".rstrip() for f in CONDITION_TABLE)
+
+
+def api_limits() -> dict:
+    """Per condition: kind, default, bounds or choices (what /api/state.limits serves)."""
+    out = {}
+    for f in CONDITION_TABLE:
+        d = {"kind": f.kind.__name__, "default": f.default, "unit": f.unit, "doc": f.doc}
+        if f.kind is str:
+            d["choices"] = list(f.choices)
+            if f.pattern:
+                d["pattern"] = f.pattern
+        else:
+            d["lo"], d["hi"] = f.lo, f.hi
+        out[f.name] = d
+    return out
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, list):
         return ":".join(_fmt(x) for x in v)
@@ -191,6 +259,13 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
 
 def _coerce(f: ConditionField, value: Any) -> Any:
+    if f.kind is str:
+        if not isinstance(value, str):
+            raise ConditionError(f"{f.name} must be one of {f.range_text}, got {value!r}")
+        v = value.strip()
+        if v in f.choices or (f.pattern and re.fullmatch(f.pattern, v)):
+            return v
+        raise ConditionError(f"{f.name} = {v[:40]!r} is not one of {f.range_text}")
     if f.kind is tuple:
         if isinstance(value, str):
             parts = [p for p in value.replace(":", ",").split(",") if p.strip()]

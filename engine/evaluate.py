@@ -13,7 +13,7 @@ import numpy as np
 
 from .conditions import Conditions
 from .constants import MAX_STEPS, N_SESSIONS, N_TRIALS
-from .fitness import goal_fitness, obstacle_fitness
+from .fitness import goal_fitness, obstacle_fitness, obstacle_fitness_per_step
 from .genome import decode_population
 from .network import topology
 from .seeds import TAG_TRIAL, derive_seeds
@@ -45,7 +45,7 @@ def evaluate_population(kind: str, bits: np.ndarray, conditions: Conditions | No
     cond = conditions or Conditions()
     top = topology(kind)
     bits = np.atleast_2d(np.asarray(bits, dtype=np.uint8))
-    d = decode_population(kind, bits)
+    d = decode_population(kind, bits, cond.weight_grid)
     p = bits.shape[0]
     m, t, n = N_SESSIONS, N_TRIALS, top.n_neurons
     pi, mi, ti = np.indices((p, m, t))
@@ -58,9 +58,12 @@ def evaluate_population(kind: str, bits: np.ndarray, conditions: Conditions | No
                      threads=threads, max_steps=max_steps)
     goals = res.outcome.reshape(p, m, t)
     f_goal, reached = goal_fitness(goals, cond.n_goals)
-    f_oa = obstacle_fitness(res.f_oa_sum.reshape(p, m, t), max_steps)
-    return PopulationEval(f_oa + f_goal, f_oa, f_goal, reached, goals,
-                          res.steps.reshape(p, m, t), res)
+    steps = res.steps.reshape(p, m, t)
+    if cond.f_oa_norm == "steps_run":  # a reading of MODEL.md section 9
+        f_oa = obstacle_fitness_per_step(res.f_oa_sum.reshape(p, m, t), steps)
+    else:
+        f_oa = obstacle_fitness(res.f_oa_sum.reshape(p, m, t), max_steps)
+    return PopulationEval(f_oa + f_goal, f_oa, f_goal, reached, goals, steps, res)
 
 
 def session_outcomes(params, conditions: Conditions | None = None, *, sensor_noise: bool = False,

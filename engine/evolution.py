@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -229,7 +230,8 @@ class EvolutionRun:
                             "motor_noise": self.motor_noise}),
                     self.dir / "best" / f"gen-{g:04d}.json")
         self.history.append(rep.to_dict())
-        if self.motor_noise and ev.f_goal[best] >= 2 * GOAL_REWARD:
+        if (self.motor_noise and ev.f_goal[best] >= 2 * GOAL_REWARD
+                and cfg.conditions.motor_noise_schedule == "until_goals"):
             self.motor_noise = False  # off from the next generation on
         self.population = next_population(self.population, ev.fitness, cfg.seed, g)
         self.generation = g + 1
@@ -271,7 +273,8 @@ class EvolutionRun:
             "fitness_last_generation": float(self.history[-1]["best_fitness"]),
             "motor_noise_at_end": self.motor_noise,
             "motor_noise_off_from": next((h["generation"] + 1 for h in self.history
-                                          if h["best_f_goal"] >= 2 * GOAL_REWARD), None),
+                                          if h["best_f_goal"] >= 2 * GOAL_REWARD), None)
+            if cfg.conditions.motor_noise_schedule == "until_goals" else None,
             "generations": cfg.generations,
             "seconds": round(sum(h["seconds"] for h in self.history), 2),
         }
@@ -279,3 +282,178 @@ class EvolutionRun:
         origin.update({"source": "evolve", "seed": cfg.seed, "generation": last})
         save_genome(Genome(cfg.network, best.bits, cfg.conditions, origin, result), champion_path)
         return result
+
+
+# --- run folders: names, listing and reading ---------------------------------------------------
+# The lab (app.evolution_job, app.library) and the command line read run folders only through
+# these functions, so the layout described at the top of this module lives here alone.
+
+#: The one rule for run names (a folder's name under the runs folder, and the RUN of a
+#: ``run:RUN:GEN`` genome name): letters, digits, '.', '_', '-', starting with a letter or digit.
+RUN_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,119}$")
+CHAMPION = "champion"
+
+
+class RunNameError(RunError):
+    """A string that cannot be a run's name."""
+
+
+class RunNotFound(RunError):
+    """No run (or no such generation of it) where one was asked for."""
+
+
+def check_run_name(name) -> str:
+    """``name`` if it is a run name (``RUN_NAME_RE``, no '..'), else ``RunNameError``."""
+    if not isinstance(name, str) or not RUN_NAME_RE.match(name) or ".." in name:
+        raise RunNameError(f"{name!r} is not a run name")
+    return name
+
+
+def find_run(runs_dir: str | Path, name: str) -> Path:
+    """The folder of run ``name`` under ``runs_dir`` (``RunNameError``, ``RunNotFound``)."""
+    folder = Path(runs_dir) / check_run_name(name)
+    if not folder.is_dir():
+        raise RunNotFound(f"no run {name!r} in {runs_dir}")
+    return folder
+
+
+def create_run_folder(runs_dir: str | Path, network: str, seed: int,
+                      when: float | None = None) -> Path:
+    """A new, empty folder ``NETWORK-sSEED-YYYYmmdd-HHMMSS`` (``-2``, ``-3``... if taken) for a
+    run started at ``when`` (seconds since the epoch; default now, local time)."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(time.time() if when is None else when))
+    base = check_run_name(f"{network}-s{int(seed)}-{stamp}")
+    runs_dir = Path(runs_dir)
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    k = 1
+    while True:
+        folder = runs_dir / (base if k == 1 else f"{base}-{k}")
+        try:
+            folder.mkdir()
+            return folder
+        except FileExistsError:
+            k += 1
+
+
+def run_genome_file(run_dir: str | Path, which) -> Path:
+    """The genome file of a run: its champion (``which == "champion"``) or the best of
+    generation ``which`` (it may not exist yet)."""
+    run_dir = Path(run_dir)
+    if which == CHAMPION:
+        return run_dir / "champion.json"
+    return run_dir / "best" / f"gen-{int(which):04d}.json"
+
+
+def best_generations(run_dir: str | Path) -> list[int]:
+    """The generations whose best genome is written so far, in order."""
+    out = []
+    for p in (Path(run_dir) / "best").glob("gen-*.json"):
+        digits = p.stem[len("gen-"):]
+        if digits.isdigit():
+            out.append(int(digits))
+    return sorted(out)
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a run folder holds, as read (leniently: a run being written may be half-way)."""
+
+    name: str
+    dir: Path
+    config: dict  # config.json as written (RunConfig.to_dict)
+    history: list  # the generation reports of the last checkpoint
+    finished: bool  # champion.json is written
+    result: dict | None  # the champion's result, once finished
+    modified: float  # the folder's mtime (seconds since the epoch)
+
+    @property
+    def generations(self):
+        """Generations the run was configured for."""
+        return self.config.get("generations")
+
+    @property
+    def generations_done(self) -> int:
+        """Generations evaluated and checkpointed."""
+        return len(self.history)
+
+    @property
+    def conditions_label(self) -> str | None:
+        """'default' or the conditions that differ from it (None: unreadable conditions)."""
+        return conditions_label(self.config)
+
+
+def conditions_label(config: dict) -> str | None:
+    """'default', or a run config's conditions that differ from the defaults (k=v,...); None
+    if they cannot be read."""
+    try:
+        return Conditions.from_dict(config.get("conditions") or {}).label()
+    except (ConditionError, TypeError, ValueError, AttributeError):
+        return None
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def read_history(run_dir: str | Path) -> list[dict]:
+    """A run's generation reports from its checkpoint (what a resume continues from)."""
+    d = _read_json(Path(run_dir) / "checkpoint.json")
+    try:
+        return list(d["body"]["history"])
+    except (KeyError, TypeError):
+        return []
+
+
+def read_run(run_dir: str | Path) -> RunInfo | None:
+    """The run in ``run_dir``; None if it is not a run folder (no readable config.json)."""
+    run_dir = Path(run_dir)
+    config = _read_json(run_dir / "config.json") if run_dir.is_dir() else None
+    if not isinstance(config, dict):
+        return None
+    champion = run_genome_file(run_dir, CHAMPION)
+    finished = champion.is_file()
+    result = None
+    if finished:
+        d = _read_json(champion)
+        result = d.get("result") if isinstance(d, dict) else None
+    try:
+        modified = run_dir.stat().st_mtime
+    except OSError:
+        return None
+    return RunInfo(run_dir.name, run_dir, config, read_history(run_dir), finished, result,
+                   modified)
+
+
+def list_runs(runs_dir: str | Path) -> list[RunInfo]:
+    """Every run in ``runs_dir``, newest (last modified) first."""
+    runs_dir = Path(runs_dir)
+    found = [read_run(p) for p in runs_dir.iterdir()] if runs_dir.is_dir() else []
+    return sorted((r for r in found if r is not None), key=lambda r: r.modified, reverse=True)
+
+
+class RunLock:
+    """An exclusive lock on ``RUN/.lock`` while a process evolves the run: a second process is
+    refused (``RunError``), and the OS drops the lock when its holder dies, however it dies."""
+
+    def __init__(self, run_dir: str | Path):
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        self._file = open(run_dir / ".lock", "w")
+        try:
+            import fcntl
+        except ImportError:  # not on Linux/macOS: no lock, one process per runs folder then
+            return
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._file.close()
+            raise RunError(f"run {run_dir.name} is being evolved by another process") from None
+
+    def release(self) -> None:
+        """Drop the lock (idempotent)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None

@@ -48,3 +48,15 @@ def reached_goals(goals: np.ndarray, n_goals: int) -> list[list[int]]:
     """Which goals each individual reached repeatedly (scored 20)."""
     best = session_rewards(goals, n_goals).max(axis=1)
     return [list(np.nonzero(row >= 2 * GOAL_REWARD)[0] + 1) for row in best]
+
+
+def obstacle_fitness_per_step(fsum: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """(P, M, T) per-trial sums of f_t and steps run -> F_OA (P,) over the steps run.
+
+    The ``f_oa_norm = steps_run`` reading: the mean of f_t over every step the trials ran, in
+    [0, 1]; an individual that ran no step at all scores 0."""
+    fsum = np.asarray(fsum, dtype=np.float64)
+    steps = np.asarray(steps)
+    total = steps.reshape(steps.shape[0], -1).sum(axis=1)
+    s = fsum.reshape(fsum.shape[0], -1).sum(axis=1)
+    return np.where(total > 0, s / np.maximum(total, 1), 0.0)

@@ -21,6 +21,9 @@ from .constants import (BITS_PER_PARAM, N_MOTOR_INPUT_NEURONS, N_SENSORS, N_SESS
 from .network import NetworkParams, topology
 
 LEVELS = (1 << BITS_PER_PARAM) - 1  # 31
+#: The fields that the ``weight_grid`` condition applies to (MODEL.md section 9).
+WEIGHT_FIELDS = ("w", "ws")
+WEIGHT_GRIDS = ("endpoints", "zero")
 
 
 @dataclass(frozen=True)
@@ -39,9 +42,19 @@ class GenomeField:
         return int(np.prod(self.shape))
 
     @property
-    def values(self) -> np.ndarray:
+    def is_weight(self) -> bool:
+        """A synaptic or sensor weight (the genes that ``weight_grid`` applies to)."""
+        return self.name in WEIGHT_FIELDS
+
+    def denominator(self, weight_grid: str = "endpoints") -> int:
+        """Level k means lo + (hi - lo) k / denominator: 31, or 32 for a weight on the
+        ``zero`` grid (which then holds 0 and stops one step short of hi)."""
+        return LEVELS + 1 if (weight_grid == "zero" and self.is_weight) else LEVELS
+
+    def values(self, weight_grid: str = "endpoints") -> np.ndarray:
         """The 32 values a parameter of this field can take."""
-        return self.lo + (self.hi - self.lo) * np.arange(LEVELS + 1) / LEVELS
+        return self.lo + (self.hi - self.lo) * np.arange(LEVELS + 1) / self.denominator(
+            weight_grid)
 
 
 @dataclass(frozen=True)
@@ -76,6 +89,13 @@ class GenomeTable:
     def hi(self) -> np.ndarray:
         """(n_params,) upper end of each parameter's range, in table order."""
         return np.concatenate([np.full(f.count, f.hi) for f in self.fields])
+
+    def denominators(self, weight_grid: str = "endpoints") -> np.ndarray:
+        """(n_params,) the denominator of each parameter's grid (see ``GenomeField``)."""
+        if weight_grid not in WEIGHT_GRIDS:
+            raise ValueError(f"unknown weight grid {weight_grid!r}; one of {WEIGHT_GRIDS}")
+        return np.concatenate([np.full(f.count, float(f.denominator(weight_grid)))
+                               for f in self.fields])
 
 
 @lru_cache(maxsize=None)
@@ -120,22 +140,25 @@ def levels_to_bits(levels: np.ndarray) -> np.ndarray:
     return b.reshape(*levels.shape[:-1], -1).astype(np.uint8)
 
 
-def decode_flat(kind: str, bits: np.ndarray) -> np.ndarray:
+def decode_flat(kind: str, bits: np.ndarray, weight_grid: str = "endpoints") -> np.ndarray:
     """(..., n_bits) -> (..., n_params) parameter values in table order."""
     t = genome_table(kind)
     bits = np.asarray(bits)
     if bits.shape[-1] != t.n_bits:
         raise ValueError(f"a {kind} genome has {t.n_bits} bits, got {bits.shape[-1]}")
     k = bits_to_levels(bits)
-    return t.lo + (t.hi - t.lo) * k / LEVELS
+    if weight_grid == "endpoints":  # today's reading: exactly the historical expression
+        return t.lo + (t.hi - t.lo) * k / LEVELS
+    return t.lo + (t.hi - t.lo) * k / t.denominators(weight_grid)
 
 
-def decode_population(kind: str, bits: np.ndarray) -> dict[str, np.ndarray]:
+def decode_population(kind: str, bits: np.ndarray,
+                      weight_grid: str = "endpoints") -> dict[str, np.ndarray]:
     """(P, n_bits) -> dict of tau (P,N), theta (P,N), w (P,N,N), ws (P,5,8), tn0 (P,12,2)."""
     t = genome_table(kind)
     top = topology(kind)
     bits = np.atleast_2d(bits)
-    vals = decode_flat(kind, bits)
+    vals = decode_flat(kind, bits, weight_grid)
     p = vals.shape[0]
     out = {}
     for f in t.fields:
@@ -149,12 +172,13 @@ def decode_population(kind: str, bits: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def decode(kind: str, bits: np.ndarray) -> NetworkParams:
-    d = decode_population(kind, np.asarray(bits)[None, :])
+def decode(kind: str, bits: np.ndarray, weight_grid: str = "endpoints") -> NetworkParams:
+    """One genome's bits -> its ``NetworkParams`` (on the given weight grid)."""
+    d = decode_population(kind, np.asarray(bits)[None, :], weight_grid)
     return NetworkParams(kind, d["tau"][0], d["theta"][0], d["w"][0], d["ws"][0], d["tn0"][0])
 
 
-def encode(params: NetworkParams) -> np.ndarray:
+def encode(params: NetworkParams, weight_grid: str = "endpoints") -> np.ndarray:
     """Parameters -> bits, each value rounded to its nearest grid level (clipped to range)."""
     t = genome_table(params.kind)
     top = params.topology
@@ -163,7 +187,8 @@ def encode(params: NetworkParams) -> np.ndarray:
                            params.tn0.ravel()])
     if flat.size != t.n_params:
         raise ValueError(f"expected {t.n_params} parameters, got {flat.size}")
-    k = np.clip(np.rint((flat - t.lo) / (t.hi - t.lo) * LEVELS), 0, LEVELS).astype(np.int64)
+    k = np.clip(np.rint((flat - t.lo) / (t.hi - t.lo) * t.denominators(weight_grid)), 0,
+                LEVELS).astype(np.int64)
     return levels_to_bits(k)
 
 

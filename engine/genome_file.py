@@ -52,7 +52,7 @@ class Genome:
     @property
     def params(self) -> NetworkParams:
         """The decoded parameters."""
-        return decode(self.network, self.bits)
+        return decode(self.network, self.bits, self.conditions.weight_grid)
 
     def to_dict(self) -> dict:
         """The genome file's JSON object, decoded parameters included."""

@@ -11,7 +11,8 @@ One control step (MODEL.md section 2), in this order:
    ray (only the walls the culling grid lists for the robot's cell are tested);
    value = max(0, 1 - d / range); with sensor noise value * (1 + u), u ~ U[-n, n], clipped to
    [0, 1];
-2. one forward-Euler network step with those inputs (``network_step``);
+2. one forward-Euler network step with those inputs (``network_step``), or ``net_substeps``
+   of them with the inputs held (a reading of MODEL.md section 9; default 1);
 3. wheel commands from the updated motor activities, cmd = rint((2A - 1) * cmd_max) rounding
    half to even; with motor noise each wheel's command moves by +-1 with probability p;
    clipped to [-cmd_max, cmd_max];
@@ -37,8 +38,8 @@ from ._jit import njit, njit_leaf, njit_parallel
 
 # conditions vector (engine.trial.condition_vector)
 C_DT_S, C_CMD_MAX, C_MM_S_PER_UNIT, C_SLIP, C_SENSOR_NOISE, C_MOTOR_NOISE_P, C_RANGE_MM, \
-    C_HALF_WIDTH_MM, C_AXLE_MM, C_RADIUS_MM = range(10)
-N_COND = 10
+    C_HALF_WIDTH_MM, C_AXLE_MM, C_RADIUS_MM, C_NET_SUBSTEPS = range(11)
+N_COND = 11
 # flags vector
 F_SENSOR_NOISE, F_MOTOR_NOISE, F_STOP_AT_CHECKPOINT = range(3)
 N_FLAGS = 3
@@ -413,6 +414,7 @@ def trial_advance(tau_inv, theta, w, ws, clamp_mask, clamp_val, sensors, walls, 
     """
     record = tr_gamma.shape[0] > 0
     cmd_max = cond[C_CMD_MAX]
+    n_sub = max(1, int(cond[C_NET_SUBSTEPS]))
     n_sens = inputs.shape[0]
     for _ in range(n_steps):
         if ist[I_OUTCOME] != OUT_RUNNING:
@@ -434,7 +436,8 @@ def trial_advance(tau_inv, theta, w, ws, clamp_mask, clamp_val, sensors, walls, 
         for k in range(n_sens):
             if inputs[k] > smax:
                 smax = inputs[k]
-        network_step(gamma, act, tau_inv, theta, w, ws, inputs, clamp_mask, clamp_val)
+        for _sub in range(n_sub):  # the inputs held over the sub-steps (net_substeps)
+            network_step(gamma, act, tau_inv, theta, w, ws, inputs, clamp_mask, clamp_val)
         cl = wheel_command(act[0], cmd_max)
         cr = wheel_command(act[1], cmd_max)
         if flags[F_MOTOR_NOISE]:

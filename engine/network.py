@@ -1,4 +1,4 @@
-"""The two CTRNN topologies and their decoded parameters (paper Eqs. 1-3, MODEL.md section 3).
+"""The CTRNN topologies and their decoded parameters (paper Eqs. 1-3, MODEL.md section 3).
 
     tau_i d(gamma_i)/dt = -gamma_i + sum_j w_ij A_j + sum_k ws_ik I_k
     A_j = sigma(gamma_j - theta_j),  sigma(x) = 1 / (1 + exp(-x))
@@ -15,11 +15,13 @@ network    motor L, R   other lower  BN1, BN2 upper hidden TN1, TN2
 ========== ============ =========== ======== ============ ========
 bottleneck 0, 1         2, 3, 4      5, 6     7, 8         9, 10
 full       0, 1         2-6 hidden   --       --           7, 8
+full11     0, 1         2-8 hidden   --       --           9, 10
 ========== ============ =========== ======== ============ ========
 
 Bottleneck: the lower block {0..6} and the upper block {5..10} are each fully connected
 (self-connections included); they share the BN-BN weights; no weight joins lower and upper
-directly: 49 + 36 - 4 = 81 weights. Fully connected: all 81. Sensors feed neurons 0-4 in both.
+directly: 49 + 36 - 4 = 81 weights. Fully connected: all 81; full11: all 121. Sensors feed
+neurons 0-4 in every network.
 """
 
 from __future__ import annotations
@@ -101,13 +103,16 @@ def _bottleneck() -> Topology:
     return Topology("bottleneck", 11, roles, tuple(allowed))
 
 
-def _full() -> Topology:
-    allowed = [(i, j) for i in range(9) for j in range(9)]
-    roles = ("motor",) * 2 + ("hidden",) * 5 + ("task",) * 2
-    return Topology("full", 9, roles, tuple(allowed))
+def _full(kind: str = "full", n: int = 9) -> Topology:
+    """Every pair connected (self-connections included): motors 0-1, TNs the last two."""
+    allowed = [(i, j) for i in range(n) for j in range(n)]
+    roles = ("motor",) * 2 + ("hidden",) * (n - 4) + ("task",) * 2
+    return Topology(kind, n, roles, tuple(allowed))
 
 
-TOPOLOGIES = {"bottleneck": _bottleneck(), "full": _full()}
+#: ``full11`` is the paper's third network (Fig. 7, "similar results"): as many neurons as the
+#: bottleneck network, fully connected (121 weights); TNs 9-10, the rest hidden.
+TOPOLOGIES = {"bottleneck": _bottleneck(), "full": _full(), "full11": _full("full11", 11)}
 NETWORK_KINDS = tuple(TOPOLOGIES)
 
 

@@ -51,6 +51,7 @@ def condition_vector(cond: Conditions) -> np.ndarray:
     v[K.C_HALF_WIDTH_MM] = cond.corridor_width_mm / 2.0
     v[K.C_AXLE_MM] = AXLE_MM
     v[K.C_RADIUS_MM] = BODY_RADIUS_MM
+    v[K.C_NET_SUBSTEPS] = cond.net_substeps
     return v
 
 

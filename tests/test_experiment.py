@@ -2,11 +2,17 @@
 
 import json
 
+import numpy as np
 import pytest
 
+from app.executors import DaskRunExecutor, ProcessPoolRunExecutor
 from engine.conditions import Conditions
-from engine.experiment import run_experiment, summarise
 from engine.evolution import RunError
+from engine.experiment import run_experiment, summarise
+
+
+def _pool(n):
+    return ProcessPoolRunExecutor(n)
 
 
 def _runs(path):
@@ -20,11 +26,11 @@ def _runs(path):
 def test_dask_local_cluster_gives_the_same_results_as_local(tmp_path):
     from dask.distributed import LocalCluster
 
-    local = run_experiment(tmp_path / "local", runs=1, generations=2, workers=2)
+    local = run_experiment(tmp_path / "local", runs=1, generations=2, executor=_pool(2))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
         dask = run_experiment(tmp_path / "dask", runs=1, generations=2,
-                              scheduler=cluster.scheduler_address)
+                              executor=DaskRunExecutor(cluster.scheduler_address))
     assert _runs(tmp_path / "local") == _runs(tmp_path / "dask")
     def science(summary):
         return {kind: {k: v for k, v in d.items() if k != "run_seconds_mean"}
@@ -37,12 +43,12 @@ def test_dask_local_cluster_gives_the_same_results_as_local(tmp_path):
 
 def test_finished_runs_are_not_redone_and_settings_must_match(tmp_path):
     out = tmp_path / "s"
-    run_experiment(out, runs=1, generations=1, workers=1)
+    run_experiment(out, runs=1, generations=1, executor=_pool(1))
     stamp = (out / "full-01" / "champion.json").stat().st_mtime_ns
-    run_experiment(out, runs=1, generations=1, workers=1)
+    run_experiment(out, runs=1, generations=1, executor=_pool(1))
     assert (out / "full-01" / "champion.json").stat().st_mtime_ns == stamp
     with pytest.raises(RunError, match="other settings"):
-        run_experiment(out, runs=1, generations=2, workers=1)
+        run_experiment(out, runs=1, generations=2, executor=_pool(1))
 
 
 def test_summary_statistics():
@@ -74,7 +80,7 @@ def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
     from engine.genome_file import load_genome
 
     out = tmp_path / "work"
-    run_experiment(out, runs=1, generations=1, workers=1)
+    run_experiment(out, runs=1, generations=1, executor=_pool(1))
     genomes = tmp_path / "genomes"
     dest = genomes / "replication" / "default"
     ship(out, dest)
@@ -85,7 +91,7 @@ def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
         assert best.origin["shipped_from"] == f"replication/default/{kind}-01"
     stamp = (dest / "full-01" / "champion.json").stat().st_mtime_ns
     # the shipped folder is itself a finished study: nothing is recomputed
-    again = run_experiment(dest, runs=1, generations=1, workers=1)
+    again = run_experiment(dest, runs=1, generations=1, executor=_pool(1))
     assert (dest / "full-01" / "champion.json").stat().st_mtime_ns == stamp
     assert not (dest / "full-01" / "best").exists()
     first = json.loads((out / "summary.json").read_text())
@@ -120,9 +126,9 @@ def test_a_study_can_grow_and_a_partial_study_is_summarised(tmp_path):
     from engine.experiment import summarise_finished
 
     out = tmp_path / "s"
-    run_experiment(out, runs=1, generations=1, workers=2)
+    run_experiment(out, runs=1, generations=1, executor=_pool(2))
     stamp = (out / "bottleneck-01" / "champion.json").stat().st_mtime_ns
-    grown = run_experiment(out, runs=2, generations=1, workers=2)
+    grown = run_experiment(out, runs=2, generations=1, executor=_pool(2))
     assert (out / "bottleneck-01" / "champion.json").stat().st_mtime_ns == stamp
     assert grown["runs"] == 2 and (out / "full-02" / "champion.json").exists()
     # its wall time is that of the 2 runs evolved now, and the summary says so
@@ -138,3 +144,100 @@ def test_a_study_can_grow_and_a_partial_study_is_summarised(tmp_path):
     assert partial["pairs_finished"] == 1 and partial["pairs_planned"] == 5
     assert partial["kinds"]["bottleneck"]["seeds"] == [1]
     assert "1 of 5 planned pairs finished" in (out / "summary.md").read_text()
+
+
+def test_a_study_gains_a_kind_and_keeps_its_numbers(tmp_path):
+    out = tmp_path / "s"
+    first = run_experiment(out, runs=1, generations=1, executor=_pool(2))
+    stamp = (out / "full-01" / "champion.json").stat().st_mtime_ns
+    grown = run_experiment(out, runs=1, generations=1, kinds=["full11"], executor=_pool(1))
+    assert (out / "full-01" / "champion.json").stat().st_mtime_ns == stamp
+    assert (out / "full11-01" / "champion.json").exists()
+    for kind in ("bottleneck", "full"):
+        assert grown["kinds"][kind]["goals_reevaluated"] == first["kinds"][kind][
+            "goals_reevaluated"]
+    assert grown["paired_t_test"] == first["paired_t_test"]
+    assert set(grown["pairs"]) == {"bottleneck-full", "bottleneck-full11", "full-full11"}
+    assert json.loads((out / "experiment.json").read_text())["kinds"] == [
+        "bottleneck", "full", "full11"]
+    assert "| full11 | 1 |" in (out / "summary.md").read_text()
+    with pytest.raises(RunError, match="unknown network kind"):
+        run_experiment(out, runs=1, generations=1, kinds=["fully"])
+
+
+def test_paired_difference_interval():
+    from scipy import stats
+
+    from engine.experiment import generations_to_reach, paired_difference
+
+    a, b = [5.0, 6.0, 4.0, 7.0], [2.0, 3.0, 2.5, 1.0]
+    d = paired_difference(a, b)
+    diff = np.subtract(a, b)
+    half = stats.t.ppf(0.975, 3) * diff.std(ddof=1) / 2.0
+    assert d["mean"] == pytest.approx(diff.mean())
+    assert d["ci95"] == pytest.approx([diff.mean() - half, diff.mean() + half])
+    assert d["p"] == pytest.approx(stats.ttest_rel(a, b).pvalue)
+    assert paired_difference([1.0, 2.0], [1.0, 2.0])["p"] is None  # no difference: no test
+    assert generations_to_reach([0, 2, 3, 5], 3) == 3
+    assert generations_to_reach([0, 2], 3) == 3  # never: len + 1
+
+
+@pytest.mark.slow
+def test_a_dask_study_writes_every_run_on_the_client(tmp_path, monkeypatch):
+    """Workers started in another folder: every run still lands in the client's study."""
+    from dask.distributed import LocalCluster
+
+    elsewhere, home = tmp_path / "elsewhere", tmp_path / "home"
+    elsewhere.mkdir()
+    home.mkdir()
+    monkeypatch.chdir(elsewhere)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        monkeypatch.chdir(home)
+        run_experiment("study", runs=1, generations=2,
+                       executor=DaskRunExecutor(cluster.scheduler_address))
+    for kind in ("bottleneck", "full"):
+        run = home / "study" / f"{kind}-01"
+        for name in ("config.json", "history.jsonl", "champion.json", "best/gen-0001.json"):
+            assert (run / name).exists(), name
+    assert not list(elsewhere.rglob("champion.json"))
+
+
+def test_scheduler_addresses_are_checked():
+    import socket
+    import threading
+
+    from app.executors import ExecutorError, parse_scheduler, probe_scheduler
+
+    assert parse_scheduler("tcp://10.0.0.5:8786") == ("10.0.0.5", 8786)
+    for bad in ("10.0.0.5:8786", "tcp://host", "tcp://host:0", "http://h:1", "tcp://h:99999"):
+        with pytest.raises(ExecutorError, match="tcp://HOST:PORT"):
+            parse_scheduler(bad)
+    # something that is not Dask: a server that greets with a banner, one that says nothing
+    for greeting in (b"SSH-2.0-OpenSSH_9.2\r\n", None):
+        srv = socket.socket()
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(1)
+        port = srv.getsockname()[1]
+
+        def serve(srv=srv, greeting=greeting):
+            conn, _ = srv.accept()
+            if greeting:
+                conn.sendall(greeting)
+            try:
+                conn.recv(1)  # hold the connection until the client gives up
+            except OSError:
+                pass
+            conn.close()
+
+        t = threading.Thread(target=serve, daemon=True)
+        t.start()
+        with pytest.raises(ExecutorError, match="Dask"):
+            probe_scheduler(f"tcp://127.0.0.1:{port}", timeout_s=0.5)
+        srv.close()
+    free = socket.socket()
+    free.bind(("127.0.0.1", 0))
+    port = free.getsockname()[1]
+    free.close()
+    with pytest.raises(ExecutorError, match="cannot reach"):
+        probe_scheduler(f"tcp://127.0.0.1:{port}", timeout_s=0.5)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -16,8 +17,12 @@ def register(sub) -> None:
     p.add_argument("--runs", type=positive_int, default=20)
     p.add_argument("--generations", type=positive_int, default=200)
     p.add_argument("--out", required=True, help="study folder (one sub-folder per run)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--kinds", default=None, metavar="KIND,KIND",
+                   help="network kinds to evolve (default bottleneck,full; a study can gain a "
+                        "kind later, e.g. --kinds full11 on a finished study)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786. A Dask "
+                        "scheduler runs pickled code: use only one you trust")
     p.add_argument("--workers", type=positive_int, default=None,
                    help="local processes (default: one per core; each run is single-threaded)")
     p.add_argument("--summarise-only", action="store_true",
@@ -98,16 +103,25 @@ def run(args) -> int:
                             f"{r['result']['goals_reevaluated_mean']:.1f} goals")
         bar.update(1)
 
+    from app.executors import DaskRunExecutor, ExecutorError, ProcessPoolRunExecutor
+    from engine.experiment import KINDS
+
+    kinds = KINDS if args.kinds is None else [k.strip() for k in args.kinds.split(",")
+                                              if k.strip()]
     try:
         if args.summarise_only:
             from engine.experiment import summarise_finished
             bar.disable = True
             summary = summarise_finished(out)
         else:
-            summary = run_experiment(out, args.runs, args.generations, cond,
-                                     scheduler=args.scheduler, workers=args.workers,
-                                     progress=progress)
-    except RunError as e:
+            if args.scheduler:
+                executor = DaskRunExecutor(args.scheduler)
+            else:
+                executor = ProcessPoolRunExecutor(args.workers or os.cpu_count() or 1)
+            bar.total = 2 * args.runs if args.kinds is None else len(kinds) * args.runs
+            summary = run_experiment(out, args.runs, args.generations, cond, kinds=kinds,
+                                     executor=executor, progress=progress)
+    except (RunError, ExecutorError) as e:
         raise CommandError(str(e)) from None
     finally:
         bar.close()
