@@ -4,7 +4,7 @@ The kernels find walls with their own culling grid and axis-aligned ray arithmet
 (Chipmunk2D) holds the same wall segments in its own spatial index and answers segment and
 point queries with its own code. Readings must agree within 1e-6 on random poses, collision
 flags exactly (away from a 0.01 mm band around the body radius, where 1-ulp differences may
-decide). Last, whole trials of ``engine.reference`` (pymunk + numpy) against the engine.
+decide). Last, whole trials of ``app.bench.reference`` (pymunk + numpy) against the engine.
 """
 
 import math
@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
+from app.bench.reference import ReferenceWorld, reference_trial
 from engine import kernels as K
 from engine.conditions import Conditions
 from engine.constants import BODY_RADIUS_MM
 from engine.genome import decode, random_population
 from engine.maze import build_maze
-from engine.reference import ReferenceWorld, reference_trial
 from engine.trial import SENSORS, kernel_maze, run_trial
 
 BAND_MM = 0.01
@@ -212,17 +212,3 @@ def test_reference_follows_a_goal_reaching_champion(root):
         outcomes.append(a.outcome)
     assert same >= len(runs) - 1
     assert -2 in outcomes  # the checkpoint stop is exercised
-
-
-def test_pymunk_stays_out_of_the_engine(root):
-    """pymunk is a test / benchmark dependency: only engine.reference imports it."""
-    import json
-    import subprocess
-    import sys
-
-    code = ("import sys, json, engine, engine.trial, engine.evaluate, engine.genome_file, "
-            "engine.bench; a = 'pymunk' in sys.modules; import engine.reference; "
-            "print(json.dumps([a, 'pymunk' in sys.modules]))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
-                         check=True, timeout=300)
-    assert json.loads(out.stdout.strip().splitlines()[-1]) == [False, True]

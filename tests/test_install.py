@@ -44,11 +44,13 @@ def _package_folders() -> set[str]:
 
 def test_every_package_folder_is_in_the_wheel():
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
+    mapped = _pyproject()["tool"]["setuptools"]["package-dir"]
+    assert mapped == {"app.static": "static", "app.genomes": "genomes"}
     missing = _package_folders() - listed
     assert not missing, (f"add {sorted(missing)} to [tool.setuptools] packages in "
                          "pyproject.toml, or the wheel leaves them out")
-    mapped = _pyproject()["tool"]["setuptools"]["package-dir"]
-    assert mapped == {"app.static": "static", "app.genomes": "genomes"}
+    gone = listed - _package_folders() - set(mapped)
+    assert not gone, f"pyproject.toml lists packages that are not there: {sorted(gone)}"
     assert {"app.static", "app.genomes"} <= listed
 
 

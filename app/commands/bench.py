@@ -1,16 +1,20 @@
 """``ctrnn-lab bench``: how fast the engine runs trials, against its two references.
 
-The measuring lives in ``engine.bench``; this command picks the workloads, prints the table and
-writes the JSON report.
+The measuring lives in ``app.bench.bench``; this command picks the workloads, prints the table
+and writes the JSON report. The pymunk reference needs pymunk, the ``bench`` extra.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import sys
 from pathlib import Path
 
 from app.commands import CommandError
+
+PYMUNK_MISSING = ("the pymunk reference needs pymunk, which is not installed: "
+                  "pip install 'ctrnn-lab[bench]' (in a checkout: pip install -e '.[bench]')")
 
 DEFAULT_CHAMPION = "bottleneck-best.json"  # one of the shipped genomes
 
@@ -61,9 +65,11 @@ def run(args) -> int:
     """Measure, print the table and write the JSON report; the exit status."""
     import numba
 
-    from engine.bench import format_table, run_benchmark
+    from app.bench.bench import format_table, run_benchmark
     from engine.genome_file import GenomeFileError
 
+    if importlib.util.find_spec("pymunk") is None:
+        raise CommandError(PYMUNK_MISSING)
     for name in ("genomes", "repeats"):
         v = getattr(args, name)
         if v is not None and v < 1:

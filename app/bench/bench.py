@@ -21,7 +21,7 @@ Figures per workload:
 - ``python_reference_steps_per_s``: the same trials (a shuffled prefix of them) through the
   same code with NUMBA_DISABLE_JIT=1, in a subprocess, for about ``python_budget_s``; its
   outcomes must equal the engine's (``python_reference_identical``).
-- ``pymunk_reference_steps_per_s``: ``engine.reference`` (pymunk + numpy) on a shuffled prefix
+- ``pymunk_reference_steps_per_s``: ``app.bench.reference`` (pymunk + numpy) on a shuffled prefix
   of the trials; ``pymunk_reference_agree`` is the share with the engine's outcome and steps.
 - Both references are timed as the engine is, best of several rounds (``best_of_rounds``: the
   budget split into 4 rounds over the same trials, the first of which picks them and warms up;
@@ -36,8 +36,10 @@ And per run: ``compile_s``, the time from the first import to the end of the fir
 and first stepped trial in a fresh process with an empty ``NUMBA_CACHE_DIR``; ``cache_load_s``,
 the same in a second fresh process with that cache (numba's own import and start-up included).
 
-This module imports pymunk (through ``engine.reference``) only when the pymunk figure is asked
-for; nothing in ``engine`` imports it.
+This module imports pymunk (through ``app.bench.reference``) only when the pymunk figure is
+asked for; nothing in ``engine`` imports it. The reference runs that need a process of their own
+(the interpreted engine, the separate processes, the compile time) run this module with
+``python -m`` in subprocesses: the engine itself starts none.
 """
 
 from __future__ import annotations
@@ -53,11 +55,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from .conditions import Conditions
-from .constants import N_SESSIONS, N_TRIALS
-from .evaluate import evaluate_population
-from .genome import decode, random_population
-from .seeds import TAG_TRIAL, derive_seeds
+from engine.conditions import Conditions
+from engine.constants import N_SESSIONS, N_TRIALS
+from engine.evaluate import evaluate_population
+from engine.genome import decode, random_population
+from engine.seeds import TAG_TRIAL, derive_seeds
 
 TARGETS = {
     "steps_per_s_1_thread": ">= 2000000",
@@ -73,6 +75,8 @@ TARGETS = {
 
 @dataclass
 class Workload:
+    """A population evaluated as in evolution: every genome's 12 sessions x 2 trials."""
+
     name: str
     kind: str
     bits: np.ndarray  # (P, n_bits)
@@ -84,6 +88,7 @@ class Workload:
 
     @property
     def n_trials(self) -> int:
+        """Trials of one evaluation (genomes x sessions x trials)."""
         return self.bits.shape[0] * N_SESSIONS * N_TRIALS
 
     def trial(self, k: int) -> tuple[int, int, int, int]:
@@ -94,6 +99,7 @@ class Workload:
         return p, m, t, seed
 
     def evaluate(self, threads: int):
+        """One ``evaluate_population`` of the workload on ``threads`` numba threads."""
         return evaluate_population(self.kind, self.bits, self.conditions,
                                    run_seed=self.run_seed, generation=self.generation,
                                    motor_noise=self.motor_noise, sensor_noise=self.sensor_noise,
@@ -101,13 +107,14 @@ class Workload:
 
 
 def random_workload(size: int = 80, seed: int = 0, kind: str = "bottleneck") -> Workload:
+    """A fixed-seed population of ``size`` genomes of uniformly random bits."""
     bits = random_population(kind, size, np.random.default_rng(seed))
     return Workload("random", kind, bits, run_seed=seed)
 
 
 def champion_workload(path, size: int = 80) -> Workload | None:
     """``size`` copies of a shipped genome (each copy gets its own trial noise)."""
-    from .genome_file import load_genome
+    from engine.genome_file import load_genome
 
     path = Path(path)
     if not path.exists():
@@ -201,7 +208,7 @@ def _share_as_engine(w: Workload, ev, trials, results) -> float:
 
 def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray,
                    rounds: int = 4) -> dict:
-    """engine.reference on trials in ``order``: best of ``rounds`` over ~``budget_s`` in all."""
+    """app.bench.reference on trials in ``order``: best of ``rounds`` over ~``budget_s`` in all."""
     try:
         from .reference import ReferenceWorld, reference_trial
     except ImportError as e:  # pymunk is a test / bench dependency
@@ -229,7 +236,7 @@ def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray,
 
 def _python_worker(spec_path: str) -> None:
     """Run in a NUMBA_DISABLE_JIT=1 process: best of rounds over the same trials."""
-    from .trial import run_trials
+    from engine.trial import run_trials
 
     np.seterr(over="ignore")  # splitmix64 wraps around in uint64 on purpose
     spec, w = _read_spec(spec_path)
@@ -283,7 +290,7 @@ def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray,
         spec = _write_spec(w, tmp, order=[int(k) for k in order[:5000]], budget_s=budget_s,
                            rounds=rounds)
         env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-        res = subprocess.run([sys.executable, "-m", "engine.bench", "--python-worker", spec],
+        res = subprocess.run([sys.executable, "-m", "app.bench.bench", "--python-worker", spec],
                              env=env, capture_output=True, text=True, cwd=_repo_root(),
                              timeout=budget_s * 20 + 120)
     if res.returncode != 0:
@@ -325,7 +332,7 @@ def measure_processes(w: Workload, n_procs: int, duration_s: float) -> dict:
                            duration_s=duration_s)
         env = dict(os.environ, CTRNN_LAB_THREADS="1")
         env.pop("NUMBA_DISABLE_JIT", None)
-        procs = [subprocess.Popen([sys.executable, "-m", "engine.bench", "--process-worker",
+        procs = [subprocess.Popen([sys.executable, "-m", "app.bench.bench", "--process-worker",
                                    spec], env=env, cwd=_repo_root(), stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True) for _ in range(n_procs)]
         outs = [p.communicate(timeout=duration_s * 10 + 300) for p in procs]
@@ -380,7 +387,9 @@ def measure_startup() -> dict:
 
 
 def _repo_root() -> str:
-    return str(Path(__file__).resolve().parent.parent)
+    # the folder holding the ``app`` and ``engine`` packages this process runs (the checkout, or
+    # site-packages): a worker started there with ``python -m`` imports the same copies
+    return str(Path(__file__).resolve().parents[2])
 
 
 def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int | None = None,
@@ -441,8 +450,8 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
 
 def measure_tn_maps(champion: str, quick: bool, threads: int, say) -> dict:
     """Seconds for a 21 x 21 and a 201 x 201 TN map of the champion (noise off, warm cache)."""
-    from .analysis import bench_tn_map
-    from .genome_file import load_genome
+    from engine.analysis import bench_tn_map
+    from engine.genome_file import load_genome
 
     g = load_genome(champion)
     out = {"genome": Path(champion).name}
@@ -515,6 +524,6 @@ if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] in workers:
         workers[sys.argv[1]](sys.argv[2])
     else:
-        print("usage: python -m engine.bench --python-worker|--process-worker SPEC.json "
+        print("usage: python -m app.bench.bench --python-worker|--process-worker SPEC.json "
               "(this is ctrnn-lab bench's helper)", file=sys.stderr)
         sys.exit(2)

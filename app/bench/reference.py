@@ -21,7 +21,8 @@ Geometry agrees with the kernels to ~1e-12 mm, not bit for bit; a wheel command 
 rounding edge can therefore flip and a trial can diverge (the dynamics are chaotic). The tests
 compare per-step readings over the first few hundred steps and outcomes over many trials.
 
-pymunk is a test / benchmark dependency: nothing in ``engine`` imports this module.
+pymunk is a test / benchmark dependency (the ``bench`` extra, which ``test`` includes): it lives
+in ``app.bench`` so that the model, ``engine``, never imports it.
 """
 
 from __future__ import annotations
@@ -31,12 +32,11 @@ import math
 import numpy as np
 import pymunk
 
-from .conditions import Conditions
-from .constants import (AXLE_MM, BODY_RADIUS_MM, MAX_STEPS, N_MOTOR_INPUT_NEURONS,
-                        SENSOR_POSES)
-from .maze import MazeSpec, build_maze
-from .network import NetworkParams
-from .trial import Lesion, Trace, TrialResult, clamp_arrays, initial_gamma, lesion_masks
+from engine.conditions import Conditions
+from engine.constants import AXLE_MM, BODY_RADIUS_MM, MAX_STEPS, N_MOTOR_INPUT_NEURONS, SENSOR_POSES
+from engine.maze import MazeSpec, build_maze
+from engine.network import NetworkParams
+from engine.trial import Lesion, Trace, TrialResult, clamp_arrays, initial_gamma, lesion_masks
 
 _MASK64 = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
@@ -49,6 +49,7 @@ class SplitMix64:
         self.state = int(seed) & _MASK64
 
     def next_u64(self) -> int:
+        """The next 64-bit output (the state advances by the golden-ratio increment)."""
         self.state = (self.state + _GOLDEN) & _MASK64
         z = self.state
         z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
@@ -112,6 +113,7 @@ class ReferenceWorld:
         return math.inf if info is None else info.distance
 
     def collides(self, x: float, y: float) -> bool:
+        """Whether the body disc at (x, y) touches a wall (nearest wall within the radius)."""
         return self.wall_distance(x, y) < self.radius_mm
 
     def disc_overlaps(self, x: float, y: float) -> bool:
@@ -262,8 +264,9 @@ def reference_trial(params: NetworkParams, conditions: Conditions | None = None,
         side for _, side, _ in exits)
     tr = None
     if trace:
+        events = [] if p_step < 0 else [{"step": p_step, "kind": "P1" if p_first == "L" else "P2"}]
         tr = Trace(np.array(rec["gamma"]).reshape(-1, n), np.array(rec["act"]).reshape(-1, n),
                    np.array(rec["inputs"]).reshape(-1, len(world.rays)),
                    np.array(rec["commands"]).reshape(-1, 2), np.array(rec["pose"]).reshape(-1, 3),
-                   [] if p_step < 0 else [{"step": p_step, "kind": "P1" if p_first == "L" else "P2"}])
+                   events)
     return TrialResult(outcome, step, p_first, exits, f_sum, sequence, tr)

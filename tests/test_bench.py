@@ -1,0 +1,69 @@
+"""``ctrnn-lab bench`` and its helpers in ``app.bench``: engine speed beside its references."""
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+
+@pytest.mark.slow
+def test_bench_quick_writes_every_figure(root, tmp_path):
+    out = tmp_path / "bench.json"
+    res = subprocess.run([sys.executable, "-m", "app.cli", "bench", "--quick", "--json",
+                          str(out)], cwd=root, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "steps/s, 1 thread" in res.stdout
+    report = json.loads(out.read_text())
+    keys = ("steps_per_s_1_thread", "steps_per_s_all_threads", "thread_speedup",
+            "generation_s", "python_reference_steps_per_s", "pymunk_reference_steps_per_s",
+            "speedup_vs_python", "speedup_vs_pymunk", "compile_s", "cache_load_s")
+    for key in keys + ("threads",):
+        assert key in report, key
+    for key in keys:
+        assert isinstance(report[key], float) and report[key] > 0, key
+    random = report["workloads"]["random"]
+    for key in keys[:-2]:
+        assert random[key] == report[key]
+    # the interpreted engine ran the very same trials to the very same results
+    assert random["python_reference_jit_disabled"] is True
+    assert random["python_reference_identical"] == 1.0
+    assert random["trials"] == 8 * 24
+    if (root / "genomes" / "bottleneck-best.json").exists():
+        assert report["workloads"]["champion"]["steps_per_s_1_thread"] > 0
+        assert report["tn_map"]["tn_map_21_s"] > 0 and report["tn_map"]["tn_map_51_s"] > 0
+
+
+def test_reference_timing_is_best_of_rounds_over_the_same_trials():
+    from app.bench.bench import best_of_rounds
+
+    calls = []
+
+    def run(k):
+        calls.append(int(k))
+        time.sleep(0.002)
+        return (int(k) % 3, int(k))
+
+    order = np.array([5, 1, 4, 2, 8, 7, 3, 6] * 50)
+    out = best_of_rounds(order, 0.04, 4, run)
+    n = len(out["trials"])
+    assert 1 <= n < len(order) and out["trials"] == [int(k) for k in order[:n]]
+    assert calls == out["trials"] * 4  # rounds 2-4 repeat round 1's trials exactly
+    assert out["results"] == [(k % 3, k) for k in out["trials"]]
+    # the first round picks the trials (and warms caches); the best of the others counts
+    assert len(out["rounds_s"]) == 4 and out["seconds"] == min(out["rounds_s"][1:])
+    assert best_of_rounds(order, 0.01, 1, run)["seconds"] > 0
+    flaky = iter(range(10**6))
+    with pytest.raises(RuntimeError, match="another result"):
+        best_of_rounds(order, 0.01, 2, lambda k: next(flaky))
+
+
+def test_bench_without_pymunk_says_how_to_install_it(monkeypatch, capsys):
+    from app.cli import main
+
+    monkeypatch.setitem(sys.modules, "pymunk", None)  # as if it were not installed
+    assert main(["bench", "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert "pymunk" in err and "pip install 'ctrnn-lab[bench]'" in err
