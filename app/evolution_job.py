@@ -3,8 +3,9 @@
 ``EvolutionManager`` starts a run (``engine.evolution.EvolutionRun``) as an ``evolve`` job of the
 worker, in a folder of its own under the runs folder (``DATA/runs/RUN``), hears its generation
 reports and keeps them as an event log that the page follows (server-sent events, see
-``app.server``). One evolution at a time: a second start is refused with the running one's name
-(409), so the worker's cores never evolve two runs at once.
+``app.routes.evolution``). One evolution at a time: a second start is refused with the running
+one's name (409), so the worker's cores never evolve two runs at once. The run folders are read
+and written only by ``engine.evolution`` (``list_runs``, ``read_run``, ``create_run_folder``...).
 
 - cancel: the worker stops after the generation it is evaluating; the run folder keeps its
   last checkpoint, and ``resume`` continues from there, bit-identical to a run never stopped;
@@ -24,43 +25,30 @@ import threading
 import time
 from pathlib import Path
 
-from app.errors import BadRequest, Conflict, LabError, NotFound
-from app.library import GenomeLibrary, check_name
+from app.errors import Conflict, LabError, NotFound
+from app.library import GenomeLibrary, check_name, parse_run_genome_name, run_genome_name
+from app.limits import MAX_GENERATIONS
+from app.worker.kinds import EvolveJob
+from engine.evolution import (
+    CHAMPION,
+    RunConfig,
+    best_generations,
+    conditions_label,
+    create_run_folder,
+    find_run,
+    list_runs,
+    read_history,
+    read_run,
+    run_genome_file,
+)
 
 ACTIVE = ("queued", "running", "cancelling")
 KEEP_EVENTS = 2000
-RUN_ID_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-")
-MAX_GENERATIONS = 10_000
-
-
-def _read_history(folder: Path) -> list[dict]:
-    """A run's generation reports from its checkpoint (what a resume continues from)."""
-    try:
-        d = json.loads((folder / "checkpoint.json").read_text())
-        return list(d["body"]["history"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return []
-
-
-def _conditions_label(config: dict) -> str | None:
-    """'default', or the run's conditions that differ from the defaults (k=v,...)."""
-    from engine.conditions import ConditionError, Conditions
-
-    try:
-        return Conditions.from_dict(config.get("conditions") or {}).label()
-    except (ConditionError, TypeError, ValueError):
-        return None
-
-
-def _read_config(folder: Path) -> dict | None:
-    try:
-        d = json.loads((folder / "config.json").read_text())
-        return d if isinstance(d, dict) else None
-    except (OSError, ValueError):
-        return None
 
 
 class EvolutionManager:
+    """The lab's one evolution at a time: start, cancel, resume, its event log, its genomes."""
+
     def __init__(self, worker, runs_dir: str | Path, library: GenomeLibrary, clock=time.time):
         self.worker = worker
         self.runs_dir = Path(runs_dir)
@@ -75,34 +63,34 @@ class EvolutionManager:
 
     # --- the run shown ------------------------------------------------------------------------
     def _adopt_newest_run(self) -> None:
-        runs = self.runs()
+        runs = list_runs(self.runs_dir)
         if not runs:
             return
         r = runs[0]
-        folder = self.runs_dir / r["run"]
-        self.current = {"run": r["run"], "job": None, "config": r["config"],
-                        "status": "done" if r["finished"] else "stopped",
-                        "history": _read_history(folder), "generations": r["generations"],
-                        "error": None, "result": r.get("result"), "notes": [],
-                        "started": None}
+        self.current = {"run": r.name, "job": None, "config": r.config,
+                        "status": "done" if r.finished else "stopped",
+                        "history": list(r.history), "generations": r.generations,
+                        "error": None, "result": r.result, "notes": [], "started": None}
 
     def _active(self) -> bool:
         return self.current is not None and self.current["status"] in ACTIVE
 
     def status(self, with_history: bool = True) -> dict:
+        """The current (or last) run: status, config, progress, best and champion names."""
         with self.lock:
             if self.current is None:
                 return {"status": "none", "run": None, "seq": self._seq}
-            d = {k: v for k, v in self.current.items() if with_history or k != "history"}
+            c = self.current
+            d = {k: v for k, v in c.items() if with_history or k != "history"}
             d = json.loads(json.dumps(d))  # a copy the caller may keep
-            h = self.current["history"]
+            h = c["history"]
             d.update(seq=self._seq, generation=len(h),
                      best=None if not h else {"generation": h[-1]["generation"],
-                                              "genome": f"run:{self.current['run']}:"
-                                                        f"{h[-1]['generation']}"},
-                     champion=(f"run:{self.current['run']}:champion"
-                               if self.current["status"] == "done" else None),
-                     conditions=_conditions_label(self.current["config"]))
+                                              "genome": run_genome_name(c["run"],
+                                                                        h[-1]["generation"])},
+                     champion=(run_genome_name(c["run"], CHAMPION)
+                               if c["status"] == "done" else None),
+                     conditions=conditions_label(c["config"]))
             return d
 
     def _emit(self, kind: str, **data) -> None:
@@ -114,6 +102,7 @@ class EvolutionManager:
         del self._events[:-KEEP_EVENTS]
 
     def events_since(self, seq: int) -> list[dict]:
+        """The events after ``seq`` (the event stream's next ones)."""
         with self.lock:
             if not self._events or self._events[-1]["seq"] <= seq:
                 return []
@@ -121,6 +110,7 @@ class EvolutionManager:
 
     @property
     def seq(self) -> int:
+        """The number of the newest event."""
         return self._seq
 
     # --- start, cancel, resume ----------------------------------------------------------------
@@ -131,39 +121,24 @@ class EvolutionManager:
                            f"{len(c['history'])} of {c['generations']}); only one evolution "
                            "runs at a time: cancel it or wait for it to finish")
 
-    def start(self, network: str, seed: int, generations: int, assignments=()) -> dict:
-        from engine.conditions import ConditionError, Conditions
-        from engine.evolution import RunConfig, RunError
-
-        if isinstance(generations, int) and generations > MAX_GENERATIONS:
-            raise LabError(f"generations must be at most {MAX_GENERATIONS}, got {generations}")
-        try:
-            config = RunConfig(network, generations, seed,
-                               Conditions().with_overrides(list(assignments)))
-        except (RunError, ConditionError) as e:
-            raise LabError(str(e)) from None
+    def start(self, config: RunConfig) -> dict:
+        """Start ``config`` in a new run folder (409 while another evolution runs)."""
+        if config.generations > MAX_GENERATIONS:
+            raise LabError(f"generations must be at most {MAX_GENERATIONS}, "
+                           f"got {config.generations}")
         with self.lock:
             self._refuse_if_active("start an evolution")
-            run_id = self._new_run_id(network, seed)
-            (self.runs_dir / run_id).mkdir()
-            return self._submit(run_id, config.to_dict(), resume=False)
-
-    def _new_run_id(self, network: str, seed: int) -> str:
-        base = f"{network}-s{seed}-{time.strftime('%Y%m%d-%H%M%S', time.localtime(self.clock()))}"
-        run_id, k = base, 2
-        while (self.runs_dir / run_id).exists():
-            run_id, k = f"{base}-{k}", k + 1
-        return run_id
+            folder = create_run_folder(self.runs_dir, config.network, config.seed, self.clock())
+            return self._submit(folder.name, config.to_dict(), resume=False)
 
     def _submit(self, run_id: str, config: dict, resume: bool) -> dict:
         folder = self.runs_dir / run_id
-        history = _read_history(folder) if resume else []
+        history = read_history(folder) if resume else []
         self.current = {"run": run_id, "job": None, "config": config, "status": "queued",
                         "history": history, "generations": config["generations"],
                         "error": None, "result": None, "notes": [], "started": self.clock()}
         try:
-            job = self.worker.submit("evolve", {"run_dir": str(folder), "config": config,
-                                                "resume": resume},
+            job = self.worker.submit(EvolveJob(str(folder), config, resume),
                                      {"run": run_id, "network": config["network"],
                                       "seed": config["seed"],
                                       "generations": config["generations"]},
@@ -176,22 +151,23 @@ class EvolutionManager:
         return self.status()
 
     def resume(self, run_id: str | None = None) -> dict:
+        """Resume a run (default: the current one) from its last checkpoint."""
         with self.lock:
             self._refuse_if_active("resume")
             if run_id is None:
                 if self.current is None:
                     raise NotFound("there is no run to resume: start one")
                 run_id = self.current["run"]
-            folder = self.run_folder(run_id)
-            config = _read_config(folder)
-            if config is None:
+            info = read_run(find_run(self.runs_dir, run_id))
+            if info is None:
                 raise LabError(f"run {run_id} has no readable config.json; it cannot resume")
-            if (folder / "champion.json").exists():
-                raise Conflict(f"run {run_id} has finished (all {config.get('generations')} "
+            if info.finished:
+                raise Conflict(f"run {run_id} has finished (all {info.generations} "
                                "generations and its champion): nothing to resume")
-            return self._submit(run_id, config, resume=True)
+            return self._submit(run_id, info.config, resume=True)
 
     def cancel(self) -> dict:
+        """Cancel the running evolution after the generation it is evaluating."""
         with self.lock:
             if not self._active():
                 raise Conflict("no evolution is running")
@@ -243,34 +219,16 @@ class EvolutionManager:
                 self._emit("status", note=note)
 
     # --- runs on disk ---------------------------------------------------------------------------
-    def run_folder(self, run_id: str) -> Path:
-        if not isinstance(run_id, str) or not run_id or set(run_id) - RUN_ID_CHARS \
-                or run_id.startswith(".") or ".." in run_id:
-            raise BadRequest(f"{run_id!r} is not a run name")
-        folder = self.runs_dir / run_id
-        if not folder.is_dir():
-            raise NotFound(f"no run {run_id!r} in {self.runs_dir}")
-        return folder
-
     def runs(self) -> list[dict]:
-        """The runs folder, newest first."""
+        """The runs folder, newest first (the current run with its live status)."""
         out = []
-        for folder in self.runs_dir.iterdir() if self.runs_dir.is_dir() else ():
-            config = _read_config(folder) if folder.is_dir() else None
-            if config is None:
-                continue
-            history = _read_history(folder)
-            champion = folder / "champion.json"
-            item = {"run": folder.name, "config": config, "generations": config.get("generations"),
-                    "generations_done": len(history), "finished": champion.exists(),
-                    "modified": folder.stat().st_mtime}
-            if champion.exists():
-                try:
-                    item["result"] = json.loads(champion.read_text()).get("result")
-                except (OSError, ValueError):
-                    pass
+        for r in list_runs(self.runs_dir):
+            item = {"run": r.name, "config": r.config, "generations": r.generations,
+                    "generations_done": r.generations_done, "finished": r.finished,
+                    "modified": r.modified}
+            if r.finished and r.result is not None:
+                item["result"] = r.result
             out.append(item)
-        out.sort(key=lambda r: r["modified"], reverse=True)
         with self.lock:
             if self.current is not None:
                 for r in out:
@@ -287,30 +245,31 @@ class EvolutionManager:
                 if self.current is None:
                     raise NotFound("no evolution run yet: start one")
                 run_id = self.current["run"]
-        folder = self.run_folder(run_id)
-        if champion or (generation is None and (folder / "champion.json").exists()):
-            if not (folder / "champion.json").exists():
+        folder = find_run(self.runs_dir, run_id)
+        has_champion = run_genome_file(folder, CHAMPION).exists()
+        if champion or (generation is None and has_champion):
+            if not has_champion:
                 raise Conflict(f"run {run_id} has no champion yet (it is written when the last "
                                "generation ends); save the best of a generation instead")
-            return f"run:{run_id}:champion"
+            return run_genome_name(run_id, CHAMPION)
         if generation is None:
-            done = sorted((folder / "best").glob("gen-*.json"))
+            done = best_generations(folder)
             if not done:
                 raise Conflict(f"run {run_id} has not finished a generation yet")
-            generation = int(done[-1].stem.split("-")[1])
+            generation = done[-1]
         if isinstance(generation, bool) or not isinstance(generation, int) or generation < 0:
             raise LabError(f"generation must be a whole number >= 0, got {generation!r}")
-        if not (folder / "best" / f"gen-{generation:04d}.json").is_file():
+        if not run_genome_file(folder, generation).is_file():
             raise NotFound(f"run {run_id} has no generation {generation} (yet)")
-        return f"run:{run_id}:{generation}"
+        return run_genome_name(run_id, generation)
 
     def save(self, name: str | None, run_id: str | None = None,
              generation: int | None = None) -> dict:
         """Copy a run's champion (or the best of a generation) into the library."""
         source = self.genome_name(run_id, generation)
-        _, run, which = source.split(":")
+        run, which = parse_run_genome_name(source)
         if name is None:
-            name = f"{run}-{'champion' if which == 'champion' else f'gen{int(which)}'}"
+            name = f"{run}-{'champion' if which == CHAMPION else f'gen{int(which)}'}"
         check_name(name)
         entry = self.library.save(name, self.library.file_path(source))
         with self.lock:

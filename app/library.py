@@ -28,13 +28,39 @@ from pathlib import Path
 
 from app.errors import BadRequest, Conflict, Forbidden, LabError, NotFound, TooLarge
 from engine.constants import MODEL_VERSION
-from engine.genome_file import (MAX_FILE_BYTES, Genome, GenomeFileError, atomic_write_text,
-                                genome_from_bytes, load_genome)
+from engine.evolution import CHAMPION, RunNameError, check_run_name, run_genome_file
+from engine.genome_file import (
+    MAX_FILE_BYTES,
+    Genome,
+    GenomeFileError,
+    atomic_write_text,
+    genome_from_bytes,
+    load_genome,
+)
 
 MAX_UPLOAD_BYTES = MAX_FILE_BYTES  # the loader's own limit: an upload is a file to load
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
-RUN_NAME_RE = re.compile(r"^run:([A-Za-z0-9][A-Za-z0-9._-]{0,119}):(\d{1,6}|champion)$")
+# run:RUN:GEN or run:RUN:champion; RUN follows the engine's one rule for run names
+RUN_GENOME_RE = re.compile(r"^run:([^:]+):(\d{1,6}|champion)$")
 STALE_TMP_S = 60.0
+
+
+def run_genome_name(run: str, which) -> str:
+    """The library name of a run's champion (``which == "champion"``) or of the best of
+    generation ``which``."""
+    return f"run:{run}:{which}"
+
+
+def parse_run_genome_name(name) -> tuple[str, str] | None:
+    """(RUN, GEN or "champion") of a ``run:RUN:GEN`` name; None if ``name`` is not one."""
+    m = RUN_GENOME_RE.match(name) if isinstance(name, str) else None
+    if m is None:
+        return None
+    try:
+        check_run_name(m.group(1))
+    except RunNameError:
+        return None
+    return m.group(1), m.group(2)
 
 
 def default_data_dir() -> Path:
@@ -59,6 +85,7 @@ def check_file_name(filename: str) -> str:
 
 
 def check_name(name: str, what: str | None = None) -> str:
+    """The name if it is a genome name (1-100 letters, digits, '.', '_', '-'), else BadRequest."""
     if not isinstance(name, str) or not NAME_RE.match(name) or ".." in name:
         what = what or f"genome name {name!r}"
         raise BadRequest(f"{what}: a genome name is 1-100 letters, digits, '.', '_' or '-', "
@@ -109,7 +136,7 @@ class GenomeLibrary:
 
     # --- where the files are ---------------------------------------------------------------
     def sources(self) -> dict[str, tuple[Path, str]]:
-        """name -> (path, source); a shipped name hides a saved file of the same name."""
+        """Name -> (path, source); a shipped name hides a saved file of the same name."""
         found: dict[str, tuple[Path, str]] = {}
         if self.saved is not None and self.saved.is_dir():
             found.update({p.stem: (p, "saved") for p in self.saved.glob("*.json")
@@ -121,21 +148,23 @@ class GenomeLibrary:
         return dict(sorted(found.items()))
 
     def paths(self) -> dict[str, Path]:
+        """Every genome of the library: name -> file."""
         return {name: p for name, (p, _) in self.sources().items()}
 
     def names(self) -> list[str]:
+        """The genome names of the library, sorted."""
         return list(self.sources())
 
     def run_genome_path(self, name: str) -> Path | None:
         """The file a ``run:RUN:GEN`` name stands for (None: not such a name)."""
-        m = RUN_NAME_RE.match(name) if isinstance(name, str) else None
-        if m is None or self.runs is None:
+        parsed = parse_run_genome_name(name)
+        if parsed is None or self.runs is None:
             return None
-        run, gen = m.groups()
-        folder = self.runs / run
-        return folder / ("champion.json" if gen == "champion" else f"best/gen-{int(gen):04d}.json")
+        run, which = parsed
+        return run_genome_file(self.runs / run, CHAMPION if which == CHAMPION else int(which))
 
     def locate(self, name: str) -> tuple[Path, str]:
+        """(file, source) of genome name (NotFound if there is none)."""
         path = self.run_genome_path(name)
         if path is not None:
             if not path.is_file():
@@ -170,6 +199,7 @@ class GenomeLibrary:
         return g
 
     def get(self, name: str) -> Genome:
+        """The loaded genome name (LabError if its file cannot be used)."""
         path, _ = self.locate(name)
         g = self._load_path(path)
         if isinstance(g, GenomeFileError):
@@ -181,6 +211,7 @@ class GenomeLibrary:
         return self.locate(name)[0]
 
     def entry(self, name: str) -> dict:
+        """One genome's metadata (network, goals, seed, generation...) or why it is unusable."""
         path, source = self.locate(name)
         g = self._load_path(path)
         base = {"name": name, "source": source, "read_only": source != "saved"}
@@ -196,6 +227,7 @@ class GenomeLibrary:
                 "origin": origin}
 
     def listing(self) -> list[dict]:
+        """Every genome's entry, by name."""
         out = []
         for name in self.names():
             try:
@@ -257,6 +289,7 @@ class GenomeLibrary:
         _fsync_dir(path.parent)  # the rename itself survives a power cut
 
     def delete(self, name: str) -> None:
+        """Delete a saved genome (shipped and command-line ones are read-only: Forbidden)."""
         path, source = self.locate(name)
         if source != "saved":
             raise Forbidden(f"{name!r} is a {source} genome and read-only; only saved genomes "

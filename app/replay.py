@@ -16,6 +16,7 @@ from engine.maze import build_maze
 
 
 class ReplayLoop:
+    """Advances the lab's playing trial to its clock and draws each frame in the scene."""
     def __init__(self, lab, scene, fps: float = 60.0):
         self.lab = lab
         self.scene = scene
@@ -25,10 +26,12 @@ class ReplayLoop:
         self.errors = 0
 
     def start(self) -> None:
+        """Start the loop's thread."""
         self._thread = threading.Thread(target=self._run, name="lab-replay", daemon=True)
         self._thread.start()
 
     def stop(self, timeout: float = 2.0) -> None:
+        """Stop the loop (and wait for its thread up to ``timeout`` seconds)."""
         self._stop.set()
         self.lab.changed.set()
         if self._thread is not None:

@@ -94,6 +94,7 @@ def wall_blocks(maze: MazeSpec, thickness_mm: float = WALL_THICKNESS_MM):
 
 
 def heading_wxyz(heading_rad: float) -> tuple[float, float, float, float]:
+    """The quaternion (w, x, y, z) of a turn by ``heading_rad`` about +z."""
     return (math.cos(heading_rad / 2), 0.0, 0.0, math.sin(heading_rad / 2))
 
 
@@ -224,7 +225,7 @@ class LabScene:
 
     # --- frames ------------------------------------------------------------------------------
     def update(self, frame) -> None:
-        """Show ``frame`` (an ``app.state.Frame``): robot pose, rays and trail, atomically."""
+        """Show ``frame`` (an ``app.lab.Frame``): robot pose, rays and trail, atomically."""
         with self._lock:
             x, y, h = frame.pose
             pts, cols = ray_segments(frame.readings, self.sensor_range_mm)

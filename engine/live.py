@@ -32,8 +32,17 @@ from .conditions import Conditions
 from .constants import BN_CLAMP_RANGE, MAX_STEPS
 from .genome import genome_table
 from .network import NetworkParams, Topology
-from .trial import (SENSORS, LiveTrial, Lesion, LesionError, Trace, TrialResult, kernel_maze,
-                    lesion_masks, outcome_name)
+from .trial import (
+    SENSORS,
+    Lesion,
+    LesionError,
+    LiveTrial,
+    Trace,
+    TrialResult,
+    kernel_maze,
+    lesion_masks,
+    outcome_name,
+)
 
 #: Seeds of the noise streams: what splitmix64 and the JSON of a URL both carry exactly.
 SEED_RANGE = (0, 2 ** 63)  # lo included, hi excluded

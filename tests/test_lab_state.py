@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from app.state import Lab
+from app.lab import Lab
 from engine.genome import random_population
 from engine.genome_file import Genome, save_genome
 

@@ -6,10 +6,19 @@ import pytest
 
 from engine.genome import random_population
 from engine.genome_file import Genome
-from engine.live import (BnClamp, LevelCut, ScheduledTrial, TrialSetup, TrialSetupError,
-                         event_from_dict, levels_unavailable, schedule_from_dicts, sense_at)
+from engine.live import (
+    BnClamp,
+    LevelCut,
+    ScheduledTrial,
+    TrialSetup,
+    TrialSetupError,
+    event_from_dict,
+    levels_unavailable,
+    schedule_from_dicts,
+    sense_at,
+)
 from engine.maze import maze_arrays
-from engine.trial import LiveTrial, Lesion
+from engine.trial import Lesion, LiveTrial
 
 
 @pytest.fixture(scope="module")

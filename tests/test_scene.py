@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from app.lab import Frame
 from app.scene import TRAIL_CHUNK, LabScene, heading_wxyz, ray_segments, wall_blocks
-from app.state import Frame
 from engine.constants import SENSOR_POSES
 from engine.maze import build_maze
 

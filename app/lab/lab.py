@@ -1,0 +1,453 @@
+"""The lab's state: one lock-protected object that every request and the replay loop share.
+
+``Lab`` holds the loaded genome, the controls (speed, noise, seed, TN sliders), the current
+trial (an ``engine.live.ScheduledTrial`` with its ``Pacer``), the finished trials and the maps
+(``MapCache``). Every method takes the lock, so several browser tabs (or scripts) can drive the
+same lab without corrupting it; the browser only reads and asks, it never holds the only copy
+of anything.
+
+The running trial owns its levels: a cut or clamp asked for while it runs goes to the trial
+(``change_levels`` / ``change_clamp``) and is recorded there, and what the lab shows of its
+levels is read from the trial. Only a change asked for when no trial runs (none yet, or it has
+ended) is kept here, as the levels the next trial starts with.
+
+Time: a playing trial advances in the server, paced by the lab's clock (``app.lab.pacing``);
+the scene's frames interpolate between steps (``app.lab.frames``). JSON views of the state are
+built by ``app.lab.views``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from app.errors import Conflict, LabError, NotFound
+from app.lab import views
+from app.lab.frames import Frame, FrameBuilder
+from app.lab.maps import MapCache
+from app.lab.pacing import Clock, Pacer, check_speed, steps_to_show
+from app.library import GenomeLibrary
+from app.limits import MAX_STEP_REQUEST
+from engine.constants import MAX_STEPS
+from engine.genome_file import Genome
+from engine.live import (
+    ScheduledTrial,
+    TrialSetup,
+    check_bn_clamp,
+    check_seed,
+    check_session,
+    check_tn0,
+    levels_unavailable,
+    schedule_from_dicts,
+)
+
+FAST_BUDGET_S = 0.004  # compute time per frame at "as fast as possible"
+HISTORY = 50  # finished trials kept
+
+
+@dataclass
+class Controls:
+    """The lab's controls that are not the trial's: speed, noise and seed of the next trial,
+    and the TN pair (a session's, or the sliders') it starts from."""
+
+    speed: float | None = 1.0
+    sensor_noise: bool = False
+    motor_noise: bool = False
+    seed: int = 0
+    session: int | None = 1
+    tn0: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Levels:
+    """Level cuts and BN clamp (of a trial now, or for the next trial)."""
+
+    cut_upper: bool = False
+    cut_lower: bool = False
+    bn_clamp: tuple[float, float] | None = None
+
+
+@dataclass
+class Run:
+    """The current trial: its setup, where it came from, the engine trial and its clock."""
+
+    id: int
+    setup: TrialSetup
+    origin: str  # controls, session, tn-map, bn-map, url, script
+    trial: ScheduledTrial
+    pacer: Pacer
+    result: dict | None = None  # once done and shown to the end
+
+
+class Lab:
+    """The one lab state object. All methods are thread-safe."""
+
+    def __init__(self, genome_dir: str | Path, genome: str | None = None, *,
+                 extra_genomes: tuple = (), library: GenomeLibrary | None = None,
+                 clock: Clock = time.monotonic):
+        self.lock = threading.RLock()
+        self.changed = threading.Event()  # set on every change (wakes the replay loop)
+        self.library = library or GenomeLibrary(genome_dir, extra_genomes)
+        self.clock = clock
+        self.version = 0
+        self.controls = Controls()
+        self.genome: Genome | None = None
+        self.genome_name = ""
+        self.run: Run | None = None
+        self._next_id = 1
+        self._next_levels: Levels | None = None  # asked for while no trial ran
+        self.history: list[dict] = []
+        self.maps = MapCache()
+        self._frames: FrameBuilder | None = None
+        # ``genome`` is a preference: where that file is absent or unusable (the shipped
+        # champion not there yet, a test folder, another model version) the first usable
+        # genome of the folder loads instead, and ``note`` says why.
+        self.note = ""
+        if genome is not None:
+            try:
+                self.select_genome(genome)
+            except LabError as e:
+                self.note = f"{e.message}; opened the folder's first usable genome instead"
+        if self.genome is None:
+            for item in self.library.listing():
+                if item["usable"]:
+                    self.select_genome(item["name"])
+                    break
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _touch(self, wake: bool = True) -> None:
+        self.version += 1
+        if wake:  # the replay loop's own ticks must not wake it (it would spin)
+            self.changed.set()
+
+    def _need_genome(self) -> Genome:
+        if self.genome is None:
+            raise Conflict(f"no genome is loaded: put a genome file in {self.library.folder} "
+                           "and select it")
+        return self.genome
+
+    def lesion_unavailable(self) -> str | None:
+        """Why level cuts and BN clamps cannot be used on this genome (None: they can)."""
+        if self.genome is None:
+            return "no genome is loaded"
+        return levels_unavailable(self.genome.params.topology)
+
+    def _check_levels(self, what: str) -> None:
+        reason = self.lesion_unavailable()
+        if reason is not None:
+            raise Conflict(f"{what} is not available for genome {self.genome_name!r}: {reason}")
+
+    def levels(self) -> Levels:
+        """The levels the next trial starts with: those asked for since the last trial ended,
+        else the current trial's own levels now."""
+        with self.lock:
+            if self._next_levels is not None:
+                return self._next_levels
+            if self.run is None:
+                return Levels()
+            t = self.run.trial
+            return Levels(t.lesion.cut_upper, t.lesion.cut_lower, t.bn_clamp)
+
+    def warm_up(self) -> None:
+        """Load the compiled kernels (numba's cache) now, so the first click is fast."""
+        with self.lock:
+            if self.genome is not None:
+                g = self.genome
+                t = ScheduledTrial(g.params, g.conditions, TrialSetup(self.controls.tn0),
+                                   max_steps=2)
+                t.advance_to(1)
+                self._frames.sensing.readings(t.view().pose)
+
+    # --- genome ----------------------------------------------------------------------------
+    def select_genome(self, name: str) -> None:
+        """Load genome ``name`` of the library; a paused session-1 trial of it is ready."""
+        genome = self.library.get(name)  # outside the lock: file I/O
+        params = genome.params
+        with self.lock:
+            self.genome = genome
+            self.genome_name = name
+            self.maps.clear()
+            c = self.controls
+            c.session = 1
+            c.tn0 = tuple(float(v) for v in params.tn0[0])
+            self._frames = FrameBuilder(genome.conditions)
+            plain = {} if params.topology.has_levels else {
+                "bn_clamp": None, "cut_upper": False, "cut_lower": False}
+            self._new_run(self._setup_from_controls(session=1, **plain), "session", play=False)
+
+    # --- controls --------------------------------------------------------------------------
+    def update_controls(self, *, speed=..., sensor_noise=None, motor_noise=None, seed=None,
+                        tn0=None) -> None:
+        """Change settings; speed applies at once, the others from the next trial."""
+        with self.lock:
+            if speed is not ...:
+                speed = check_speed(speed)
+                self._catch_up_and_anchor()
+                self.controls.speed = speed
+            if sensor_noise is not None:
+                self.controls.sensor_noise = bool(sensor_noise)
+            if motor_noise is not None:
+                self.controls.motor_noise = bool(motor_noise)
+            if seed is not None:
+                self.controls.seed = check_seed(seed)
+            if tn0 is not None:
+                self.controls.tn0 = check_tn0(tn0)
+                self.controls.session = None
+            self._touch()
+
+    def _running_trial(self) -> ScheduledTrial | None:
+        run = self.run
+        return run.trial if run is not None and not run.trial.done else None
+
+    def set_lesion(self, *, cut_upper: bool | None = None, cut_lower: bool | None = None) -> None:
+        """Cut or restore a level; a running trial changes from its next step on."""
+        with self.lock:
+            self._need_genome()
+            if cut_upper or cut_lower:
+                self._check_levels("cutting a level")
+            trial = self._running_trial()
+            if trial is not None:
+                trial.change_levels(cut_upper, cut_lower)
+            else:
+                lv = self.levels()
+                self._next_levels = replace(
+                    lv, cut_upper=lv.cut_upper if cut_upper is None else bool(cut_upper),
+                    cut_lower=lv.cut_lower if cut_lower is None else bool(cut_lower))
+            self._touch()
+
+    def set_clamp(self, bn) -> None:
+        """Hold the BNs at ``bn`` (None releases them); a running trial changes from its next
+        step on."""
+        with self.lock:
+            self._need_genome()
+            value = None
+            if bn is not None:
+                self._check_levels("clamping the BNs")
+                value = check_bn_clamp(bn)
+            trial = self._running_trial()
+            if trial is not None:
+                trial.change_clamp(value)
+            else:
+                self._next_levels = replace(self.levels(), bn_clamp=value)
+            self._touch()
+
+    # --- trials ----------------------------------------------------------------------------
+    def _setup_from_controls(self, *, session=None, tn0=None, bn_clamp=..., cut_upper=None,
+                             cut_lower=None, stop_at_checkpoint=False, sensor_noise=None,
+                             motor_noise=None, seed=None, schedule=None) -> TrialSetup:
+        g = self._need_genome()
+        c = self.controls
+        levels = self.levels()
+        if session is not None:
+            check_session(session, g.params.tn0.shape[0])
+            pair = tuple(float(v) for v in g.params.tn0[session - 1])
+        elif tn0 is not None:
+            pair = check_tn0(tn0)
+        else:
+            pair, session = c.tn0, c.session
+        setup = TrialSetup(
+            pair, session, levels.bn_clamp if bn_clamp is ... else bn_clamp,
+            levels.cut_upper if cut_upper is None else bool(cut_upper),
+            levels.cut_lower if cut_lower is None else bool(cut_lower),
+            c.sensor_noise if sensor_noise is None else bool(sensor_noise),
+            c.motor_noise if motor_noise is None else bool(motor_noise),
+            c.seed if seed is None else seed, bool(stop_at_checkpoint),
+            schedule_from_dicts(schedule))
+        for use in setup.level_uses():
+            self._check_levels(use)
+        return setup
+
+    def _new_run(self, setup: TrialSetup, origin: str, play: bool) -> Run:
+        g = self._need_genome()
+        trial = ScheduledTrial(g.params, g.conditions, setup, max_steps=MAX_STEPS)
+        run = Run(self._next_id, setup, origin, trial, Pacer(self.clock, playing=play))
+        self._next_id += 1
+        self.run = run
+        self._next_levels = None  # the new trial's levels are the lab's now
+        self.controls.tn0, self.controls.session = setup.tn0, setup.session
+        self._touch()
+        return run
+
+    def start_trial(self, *, session=None, tn0=None, bn_clamp=..., cut_upper=None,
+                    cut_lower=None, stop_at_checkpoint=False, play=True, origin="controls",
+                    genome=None, sensor_noise=None, motor_noise=None, seed=None,
+                    schedule=None) -> int:
+        """A new trial from home (it replaces the current one); returns its id.
+
+        Absent arguments come from the controls (levels: ``levels()``). ``genome`` loads that
+        genome first and the noise settings and seed become the controls: a shared URL starts
+        its trial in one step, and a refusal anywhere changes nothing. ``schedule`` lists cuts
+        and clamps at given steps (``engine.live`` events or their JSON form).
+        """
+        with self.lock:
+            before = (self.genome, self.genome_name, self.maps.copy(), self._frames, self.run,
+                      replace(self.controls), self._next_levels)
+            try:
+                if genome is not None and genome != self.genome_name:
+                    self.select_genome(genome)
+                setup = self._setup_from_controls(
+                    session=session, tn0=tn0, bn_clamp=bn_clamp, cut_upper=cut_upper,
+                    cut_lower=cut_lower, stop_at_checkpoint=stop_at_checkpoint,
+                    sensor_noise=sensor_noise, motor_noise=motor_noise, seed=seed,
+                    schedule=schedule)
+                run = self._new_run(setup, origin, play)
+                c = self.controls  # given noise settings and seed are the lab's from now on
+                if sensor_noise is not None:
+                    c.sensor_noise = setup.sensor_noise
+                if motor_noise is not None:
+                    c.motor_noise = setup.motor_noise
+                if seed is not None:
+                    c.seed = setup.seed
+                return run.id
+            except Exception:
+                (self.genome, self.genome_name, self.maps, self._frames, self.run,
+                 self.controls, self._next_levels) = before
+                self._touch()
+                raise
+
+    def reset(self) -> int:
+        """The current trial again from home, paused at step 0."""
+        with self.lock:
+            run = self._need_run()
+            return self._new_run(run.setup.again(), run.origin, play=False).id
+
+    def _need_run(self) -> Run:
+        self._need_genome()
+        if self.run is None:
+            raise Conflict("no trial is loaded")
+        return self.run
+
+    def _need_running(self) -> Run:
+        run = self._need_run()
+        if run.result is not None:
+            raise Conflict(f"trial {run.id} has ended ({run.result['outcome_name']}); "
+                           "reset or start another")
+        return run
+
+    def play(self) -> None:
+        """Play the current trial at the lab's speed."""
+        with self.lock:
+            self._need_running().pacer.play()
+            self._touch()
+
+    def pause(self) -> None:
+        """Pause the current trial where the clock has brought it."""
+        with self.lock:
+            run = self._need_run()
+            self._catch_up_and_anchor()
+            run.pacer.pause()
+            self._touch()
+
+    def step(self, n: int = 1) -> None:
+        """Pause and advance ``n`` control steps."""
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_STEP_REQUEST:
+            raise LabError(f"steps must be an integer 1-{MAX_STEP_REQUEST}, got {n!r}")
+        with self.lock:
+            run = self._need_running()
+            run.pacer.pause()
+            base = steps_to_show(run.pacer.position)
+            run.trial.advance_to(base + n)
+            run.pacer.settle(float(base + n), run.trial.steps)
+            self._finish_if_done(run)
+            self._touch()
+
+    def _follow_clock(self, run: Run) -> None:
+        """Compute the playing trial up to where its clock says it stands, and show that."""
+        pos = min(run.pacer.target(self.controls.speed, self.genome.conditions.dt_s,
+                                   run.trial.steps), float(MAX_STEPS))
+        run.trial.advance_to(steps_to_show(pos))
+        run.pacer.settle(pos, run.trial.steps)
+
+    def _catch_up_and_anchor(self) -> None:
+        # catch the trial up with the clock first: the position never runs ahead of the
+        # steps computed (a frame between two ticks would show a pose that does not exist)
+        run = self.run
+        if run is not None and run.pacer.playing:
+            self._follow_clock(run)
+            run.pacer.anchor()
+
+    def _finish_if_done(self, run: Run) -> None:
+        t = run.trial
+        if t.done and run.pacer.position >= t.steps and run.result is None:
+            run.pacer.pause()
+            run.result = views.finished_trial(run, t.result())
+            self.history.append(run.result)
+            del self.history[:-HISTORY]
+
+    # --- the replay loop's tick -------------------------------------------------------------
+    def tick(self) -> Frame | None:
+        """Advance the playing trial to the clock; the frame to show (None: no trial)."""
+        with self.lock:
+            run = self.run
+            if run is None or self.genome is None:
+                return None
+            if run.pacer.playing:
+                if self.controls.speed is None:
+                    deadline = time.perf_counter() + FAST_BUDGET_S  # compute time, not pacing
+                    t = run.trial
+                    while not t.done and time.perf_counter() < deadline:
+                        t.advance_to(t.steps + 50)
+                    run.pacer.settle(float(t.steps), t.steps)
+                else:
+                    self._follow_clock(run)
+                self._finish_if_done(run)
+                self._touch(wake=False)
+            return self.frame()
+
+    def frame(self) -> Frame:
+        """What the scene shows of the current trial now."""
+        with self.lock:
+            run = self._need_run()
+            outcome = run.result["outcome_name"] if run.result else "running"
+            return self._frames.build(run.id, run.trial, run.pacer.position,
+                                      done=run.result is not None, outcome=outcome,
+                                      version=self.version, playing=run.pacer.playing)
+
+    # --- reading -----------------------------------------------------------------------------
+    def trial_status(self) -> dict:
+        """The current trial as JSON (``/api/trial``)."""
+        with self.lock:
+            run = self._need_run()
+            return views.trial_status(run, self.frame().pose)
+
+    def snapshot(self) -> dict:
+        """The whole lab state as JSON (``/api/state``, without the server's parts)."""
+        with self.lock:
+            return views.snapshot(self)
+
+    def trace(self, since: int = 0, trial_id: int | None = None) -> dict:
+        """Per-step record of the current trial from step ``since`` up to the shown step."""
+        with self.lock:
+            run = self._need_run()
+            if trial_id is not None and trial_id != run.id:
+                raise NotFound(f"trial {trial_id} is not the current trial ({run.id}); "
+                               "only the current trial's trace is kept")
+            if isinstance(since, bool) or not isinstance(since, int) or since < 0:
+                raise LabError(f"since must be a step number >= 0, got {since!r}")
+            return views.trace(run, since)
+
+    # --- maps --------------------------------------------------------------------------------
+    def current_genome(self, needs_levels: str | None = None) -> tuple[str, Genome]:
+        """The loaded genome's name and genome (for a job); ``needs_levels`` names a job that
+        is defined only for a network with levels."""
+        with self.lock:
+            genome = self._need_genome()
+            if needs_levels:
+                self._check_levels(needs_levels)
+            return self.genome_name, genome
+
+    def latest_map(self, kind: str) -> dict:
+        """The latest finished ``kind`` map ("tn", "bn") of the current genome."""
+        with self.lock:
+            return self.maps.latest(self.genome_name, kind)
+
+    def store_map(self, kind: str, genome_name: str, entry: dict) -> bool:
+        """Keep a finished map if it belongs to the current genome."""
+        with self.lock:
+            if genome_name != self.genome_name:
+                return False
+            self.maps.store(genome_name, kind, entry)
+            self._touch()
+            return True

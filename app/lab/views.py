@@ -1,0 +1,98 @@
+"""JSON views of the lab's state: what ``/api/state``, ``/api/trial`` and ``/api/trace`` say.
+
+Plain functions of the lab's objects, called with the lab's lock held; the levels, changes and
+marks of a trial are read from the trial itself (``engine.live``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from app.limits import page_limits
+from engine.trial import TrialResult
+
+if TYPE_CHECKING:  # import cycle otherwise (the lab uses these views)
+    from app.lab.lab import Lab, Run
+
+
+def _pose(p) -> dict:
+    return {"x_mm": p[0], "y_mm": p[1], "heading_rad": p[2]}
+
+
+def setup_view(run: "Run") -> dict:
+    """The trial's setup with where it came from (``origin``)."""
+    return {**run.setup.to_dict(), "origin": run.origin}
+
+
+def trial_status(run: "Run", shown_pose) -> dict:
+    """The current trial: step, pose (computed and shown), setup, levels, changes, result."""
+    v = run.trial.view()
+    status = "done" if run.result else ("playing" if run.pacer.playing else "paused")
+    return {"id": run.id, "status": status, "step": v.step, "position": run.pacer.position,
+            "pose": _pose(v.pose), "shown_pose": _pose(shown_pose), "setup": setup_view(run),
+            "lesion": {"cut_upper": v.lesion.cut_upper, "cut_lower": v.lesion.cut_lower},
+            "bn_clamp": None if v.bn_clamp is None else list(v.bn_clamp),
+            "exits": [list(e) for e in v.exits], "p_first": v.p_first,
+            "live_events": [c.to_dict() for c in v.changes],
+            "replay_schedule": [e.to_dict() for e in run.trial.replay_schedule()],
+            "result": run.result}
+
+
+def finished_trial(run: "Run", result: TrialResult) -> dict:
+    """A finished trial's entry of the history: outcome, setup, events and changes."""
+    d = result.to_dict(with_trace=False)
+    d.update(trial_id=run.id, setup=setup_view(run), events=result.trace.events,
+             live_events=[c.to_dict() for c in run.trial.view().changes])
+    return d
+
+
+def neurons(top) -> list[dict]:
+    """Index, label and role of every neuron of a topology."""
+    return [{"index": i, "label": top.neuron_label(i), "role": top.roles[i]}
+            for i in range(top.n_neurons)]
+
+
+def trace(run: "Run", since: int) -> dict:
+    """Steps ``since``.. of the current trial up to the shown step, with its marks."""
+    t = run.trial
+    upto = min(int(math.floor(run.pacer.position + 1e-9)), t.steps)
+    lo = min(since, upto)
+    rec = t.record(lo, upto)
+    return {"trial_id": run.id, "since": lo, "upto": upto, "done": run.result is not None,
+            "neurons": neurons(t.topology), "act": rec.act.tolist(),
+            "gamma": rec.gamma.tolist(), "inputs": rec.inputs.tolist(),
+            "commands": rec.commands.tolist(), "pose": rec.pose.tolist(),
+            "events": t.marks(upto)}
+
+
+def genome_view(name: str, g) -> dict:
+    """A loaded genome: network, conditions, sessions and neurons."""
+    p = g.params
+    top = p.topology
+    return {"name": name, "network": g.network, "has_levels": top.has_levels,
+            "conditions": g.conditions.to_dict(), "dt_ms": g.conditions.dt_ms,
+            "origin": g.origin, "result": g.result,
+            "sessions": [{"session": i + 1, "tn0": [float(v) for v in p.tn0[i]]}
+                         for i in range(p.tn0.shape[0])],
+            "neurons": [{**n, "tau": float(p.tau[n["index"]])} for n in neurons(top)]}
+
+
+def snapshot(lab: "Lab") -> dict:
+    """The lab's whole state (the server adds its worker, scene and evolution)."""
+    c, lv = lab.controls, lab.levels()
+    return {
+        "version": lab.version,
+        "genome": None if lab.genome is None else genome_view(lab.genome_name, lab.genome),
+        "genome_dir": str(lab.library.folder), "note": lab.note,
+        "lesion_unavailable": lab.lesion_unavailable(),
+        "controls": {"speed": "max" if c.speed is None else c.speed,
+                     "sensor_noise": c.sensor_noise, "motor_noise": c.motor_noise,
+                     "seed": c.seed, "session": c.session, "tn0": list(c.tn0),
+                     "bn_clamp": None if lv.bn_clamp is None else list(lv.bn_clamp),
+                     "cut_upper": lv.cut_upper, "cut_lower": lv.cut_lower},
+        "limits": page_limits(),
+        "trial": lab.trial_status() if lab.run is not None else None,
+        "history": list(lab.history[-10:]),
+        "maps": lab.maps.summary(lab.genome_name),
+    }

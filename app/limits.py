@@ -1,0 +1,35 @@
+"""The lab's limits, in one place: what the request schemas enforce and the page's fields use.
+
+The engine's own ranges come from the engine's tables (the genome table's ``tn0`` field,
+``BN_CLAMP_RANGE``, ``MAX_STEPS``, ``engine.analysis.MAX_GRID``, ``CONDITION_TABLE``); the few
+that only the lab has (speeds, how many steps one request may ask for, the page's largest grid,
+generations of one run, repeats of one batch) are defined here. ``page_limits()`` is
+``/api/state``'s ``limits``: the page builds its sliders, menus and number fields from it and
+hard-codes no range of its own.
+"""
+
+from __future__ import annotations
+
+from engine.analysis import MAX_GRID
+from engine.conditions import api_limits
+from engine.constants import BN_CLAMP_RANGE, MAX_STEPS
+from engine.live import SEED_RANGE, n_sessions, tn0_range
+
+SPEED_RANGE = (0.25, 32.0)  # times real time; "max" is as fast as possible
+SPEED_CHOICES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # the page's speed menu
+MAX_STEP_REQUEST = 2000  # steps one "step" request may ask for
+GRID_RANGE = (1, MAX_GRID)  # cells per side of a map through the API
+PAGE_GRID_RANGE = (2, 201)  # ... and from the page's grid fields (a 201 x 201 map: seconds)
+MAX_GENERATIONS = 10_000  # generations of one evolution started from the lab
+MAX_REPEATS = 100  # evaluations of one batch job
+
+
+def page_limits() -> dict:
+    """Every range the page needs, as JSON (``/api/state``'s ``limits``)."""
+    return {"tn0": list(tn0_range()), "bn_clamp": list(BN_CLAMP_RANGE),
+            "speed": list(SPEED_RANGE), "speeds": list(SPEED_CHOICES),
+            "sessions": n_sessions(), "max_steps": MAX_STEPS,
+            "max_step_request": MAX_STEP_REQUEST, "grid": list(GRID_RANGE),
+            "page_grid": list(PAGE_GRID_RANGE), "seed": [SEED_RANGE[0], SEED_RANGE[1] - 1],
+            "generations": [1, MAX_GENERATIONS], "repeats": [1, MAX_REPEATS],
+            "conditions": api_limits()}

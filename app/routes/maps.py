@@ -1,0 +1,95 @@
+"""Routes of maps and jobs: TN and BN maps and batches computed in the worker, the job table."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter
+from fastapi.responses import JSONResponse
+
+from app.errors import NotFound
+from app.lab import Lab
+from app.routes.deps import JobsDep, LabDep, MaybeWorkerDep, WorkerDep
+from app.schemas import BatchRequest, MapRequest
+from app.worker import BatchJob, BnMapJob, TnMapJob, Worker
+
+router = APIRouter(prefix="/api", tags=["maps and jobs"])
+
+
+def _submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker):
+    name, genome = lab.current_genome("a BN clamp map" if kind == "bn" else None)
+    window = body.window_or_default
+    common = dict(genome=genome.to_dict(), genome_name=name, grid=body.grid, window=window,
+                  sensor_noise=body.sensor_noise, motor_noise=body.motor_noise, seed=body.seed)
+    job = TnMapJob(**common) if kind == "tn" else BnMapJob(**common, session=body.session)
+
+    def done(entry):
+        lab.store_map(kind, name, {"job": entry["id"], "grid": body.grid, "genome": name,
+                                   "map": entry["result"]["map"],
+                                   "figure": entry["result"]["figure"]})
+
+    entry = worker.submit(job, {"genome": name, "grid": body.grid, "window": list(window)},
+                          on_result=done)
+    return JSONResponse(status_code=202, content=entry)
+
+
+@router.post("/maps/tn", status_code=202,
+             summary="Compute a TN initial-state map (Fig. 6) in the worker")
+def tn_map(body: MapRequest, lab: LabDep, worker: WorkerDep):
+    """The job (202); its result is stored as the genome's latest TN map."""
+    return _submit_map("tn", body, lab, worker)
+
+
+@router.post("/maps/bn", status_code=202,
+             summary="Compute a BN clamp map (Fig. 4) in the worker")
+def bn_map(body: MapRequest, lab: LabDep, worker: WorkerDep):
+    """The job (202); its result is stored as the genome's latest BN map."""
+    return _submit_map("bn", body, lab, worker)
+
+
+@router.get("/maps/{kind}", summary="The latest finished map of the current genome")
+def get_map(kind: Literal["tn", "bn"], lab: LabDep):
+    """Job, grid, genome and the map's cells (outcome, sequence, steps per cell)."""
+    return {k: v for k, v in lab.latest_map(kind).items() if k != "figure"}
+
+
+@router.get("/maps/{kind}/figure", summary="That map as a plotly figure (app.figures)")
+def get_map_figure(kind: Literal["tn", "bn"], lab: LabDep):
+    """Job and figure."""
+    entry = lab.latest_map(kind)
+    return {"job": entry["job"], "figure": entry["figure"]}
+
+
+@router.post("/batch", status_code=202,
+             summary="Re-evaluate the genome N times with fresh noise, in the worker")
+def batch(body: BatchRequest, lab: LabDep, worker: WorkerDep):
+    """The job (202); its result has every repeat's goals and the mean."""
+    name, genome = lab.current_genome()
+    job = BatchJob(genome.to_dict(), name, body.repeats, body.seed, body.sensor_noise,
+                   body.motor_noise)
+    entry = worker.submit(job, {"genome": name, "repeats": body.repeats})
+    return JSONResponse(status_code=202, content=entry)
+
+
+@router.get("/jobs", summary="Jobs of the worker (without their results)")
+def jobs(worker: MaybeWorkerDep):
+    """Every job kept."""
+    return {"jobs": worker.listing() if worker else []}
+
+
+@router.get("/jobs/{job_id}", summary="One job: status, progress and, when done, result")
+def job(job_id: int, jobs: JobsDep):
+    """The job (with its result once done)."""
+    try:
+        return jobs.job(job_id)
+    except KeyError:
+        raise NotFound(f"no job {job_id} (finished jobs are kept a while)") from None
+
+
+@router.post("/jobs/{job_id}/cancel", summary="Cancel a queued or running job")
+def cancel(job_id: int, jobs: JobsDep):
+    """The job, cancelling."""
+    try:
+        return jobs.cancel(job_id)
+    except KeyError:
+        raise NotFound(f"no job {job_id}") from None

@@ -1,0 +1,241 @@
+"""The request bodies of the lab's HTTP API: pydantic models, only here at the HTTP edge.
+
+Every bound comes from the engine's tables or from ``app.limits`` (the same place the page's
+limits come from): TN pairs from the genome table's ``tn0`` field, BN clamps from
+``BN_CLAMP_RANGE``, grids and windows from ``engine.analysis``, conditions from
+``CONDITION_TABLE``, seeds from ``engine.live.SEED_RANGE``. The checks are the engine's own
+functions, so a value refused here is refused with the engine's message, and one accepted here
+is one the engine takes. Bounds also appear in the OpenAPI schema (``/docs``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Optional, Union
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, WithJsonSchema, model_validator
+
+from app.lab.pacing import check_speed
+from app.limits import GRID_RANGE, MAX_REPEATS, MAX_STEP_REQUEST, SPEED_RANGE
+from engine.analysis import DEFAULT_WINDOW, check_grid, check_window
+from engine.conditions import Conditions
+from engine.constants import BN_CLAMP_RANGE
+from engine.evolution import RunConfig
+from engine.live import (
+    SEED_RANGE,
+    check_bn_clamp,
+    check_seed,
+    check_session,
+    check_tn0,
+    n_sessions,
+    schedule_from_dicts,
+    tn0_range,
+)
+from engine.network import NETWORK_KINDS
+
+
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def _number_in(lo: float, hi: float):
+    return WithJsonSchema({"type": "number", "minimum": lo, "maximum": hi})
+
+
+def _lab_check(check):
+    """A validator from a check function of the lab (``LabError``): pydantic reports it as a
+    422 with the check's message; the value passes unchanged."""
+    from app.errors import LabError
+
+    def validate(value):
+        try:
+            check(value)
+        except LabError as e:
+            raise ValueError(e.message) from None
+        return value
+    return AfterValidator(validate)
+
+
+_TN = tn0_range()
+TnPair = Annotated[tuple[Annotated[float, _number_in(*_TN)], Annotated[float, _number_in(*_TN)]],
+                   AfterValidator(check_tn0)]
+BnPair = Annotated[tuple[Annotated[float, _number_in(*BN_CLAMP_RANGE)],
+                         Annotated[float, _number_in(*BN_CLAMP_RANGE)]],
+                   AfterValidator(check_bn_clamp)]
+Seed = Annotated[int, AfterValidator(check_seed),
+                 WithJsonSchema({"type": "integer", "minimum": SEED_RANGE[0],
+                                 "maximum": SEED_RANGE[1] - 1})]
+Session = Annotated[int, AfterValidator(check_session),
+                    WithJsonSchema({"type": "integer", "minimum": 1, "maximum": n_sessions()})]
+Grid = Annotated[int, AfterValidator(check_grid),
+                 WithJsonSchema({"type": "integer", "minimum": GRID_RANGE[0],
+                                 "maximum": GRID_RANGE[1]})]
+Window = Annotated[tuple[float, float, float, float], AfterValidator(check_window)]
+Speed = Annotated[Union[float, Literal["max"]], _lab_check(check_speed)]
+
+
+def _check_steps(n: int) -> int:
+    if not 1 <= n <= MAX_STEP_REQUEST:
+        raise ValueError(f"steps must be an integer 1-{MAX_STEP_REQUEST}, got {n!r}")
+    return n
+
+
+def _check_repeats(n: int) -> int:
+    if not 1 <= n <= MAX_REPEATS:
+        raise ValueError(f"repeats must be 1-{MAX_REPEATS}, got {n}")
+    return n
+
+
+class GenomeChoice(_Body):
+    """Load a genome of the library."""
+
+    name: str = Field(description="a genome's name in the library (a file name without "
+                                  ".json, or run:RUN:GEN)")
+
+
+class ControlsPatch(_Body):
+    """Speed (now), noise, seed and TN sliders (next trial); absent fields stay as they are."""
+
+    speed: Optional[Speed] = Field(
+        None, description=f"times real time, {SPEED_RANGE[0]:g}-{SPEED_RANGE[1]:g} "
+                          "(1 = one control step per control step of time), or 'max'")
+    sensor_noise: Optional[bool] = None
+    motor_noise: Optional[bool] = None
+    seed: Optional[Seed] = Field(None, description="noise seed of the next trials")
+    tn0: Optional[TnPair] = Field(None, description="TN slider values (next trial)")
+
+    @model_validator(mode="after")
+    def _speed_given_is_a_speed(self):
+        if "speed" in self.model_fields_set and self.speed is None:
+            raise ValueError(f"speed must be a number {SPEED_RANGE[0]:g}-{SPEED_RANGE[1]:g} "
+                             "or 'max'")
+        return self
+
+
+def _check_schedule(events):
+    return None if events is None else list(schedule_from_dicts(events))
+
+
+class TrialStart(_Body):
+    """A trial from home; absent fields come from the lab's controls."""
+
+    session: Optional[Session] = Field(None, description="start from this evolved TN pair")
+    tn0: Optional[TnPair] = Field(None, description="or from these TN initial states")
+    bn_clamp: Optional[BnPair] = Field(None, description="BN gammas held from the start; "
+                                       "null: none; absent: the lab's clamp control")
+    cut_upper: Optional[bool] = None
+    cut_lower: Optional[bool] = None
+    stop_at_checkpoint: bool = Field(False, description="end the trial at P1 / P2 (BN map)")
+    play: bool = True
+    origin: Literal["controls", "session", "tn-map", "bn-map", "url", "script"] = "script"
+    genome: Optional[str] = Field(None, description="load this genome first (a shared URL)")
+    sensor_noise: Optional[bool] = Field(None, description="sensor noise of this trial and "
+                                         "the next ones (absent: the lab's control)")
+    motor_noise: Optional[bool] = None
+    seed: Optional[Seed] = Field(None, description="noise seed of this trial and the next ones")
+    schedule: Annotated[Optional[list[dict]], AfterValidator(_check_schedule)] = Field(
+        None, description="cuts and clamps at given steps: {step, kind: 'lesion', cut_upper, "
+                          "cut_lower} (the cut state from that step on) or {step, kind: "
+                          "'clamp', bn: [BN1, BN2] or null}")
+
+    @model_validator(mode="after")
+    def _one_start(self):
+        if self.session is not None and self.tn0 is not None:
+            raise ValueError("give a session or TN initial states (tn0), not both")
+        return self
+
+    def lab_arguments(self) -> dict:
+        """The keyword arguments of ``Lab.start_trial`` (an absent ``bn_clamp`` stays
+        absent: the lab's levels)."""
+        kw = {k: getattr(self, k) for k in (
+            "session", "tn0", "cut_upper", "cut_lower", "stop_at_checkpoint", "play", "origin",
+            "genome", "sensor_noise", "motor_noise", "seed", "schedule")}
+        if "bn_clamp" in self.model_fields_set:
+            kw["bn_clamp"] = self.bn_clamp
+        return kw
+
+
+class StepRequest(_Body):
+    """Advance the current trial."""
+
+    steps: Annotated[int, AfterValidator(_check_steps)] = Field(
+        1, description=f"control steps to advance, 1-{MAX_STEP_REQUEST} (the trial pauses)")
+
+
+class LesionPatch(_Body):
+    """Cut or restore a level (absent: as it is)."""
+
+    cut_upper: Optional[bool] = None
+    cut_lower: Optional[bool] = None
+
+
+class ClampRequest(_Body):
+    """Clamp or release the BNs."""
+
+    bn: Optional[BnPair] = Field(..., description="BN1, BN2 gamma in "
+                                 f"[{BN_CLAMP_RANGE[0]:g}, {BN_CLAMP_RANGE[1]:g}]; "
+                                 "null releases")
+
+
+class MapRequest(_Body):
+    """A TN or BN map of the current genome, computed in the worker."""
+
+    grid: Grid = Field(21, description=f"cells per side, {GRID_RANGE[0]}-{GRID_RANGE[1]}")
+    window: Optional[Window] = Field(
+        None, description="x0, x1, y0, y1 (default [-10, 10]^2)")
+    sensor_noise: bool = False
+    motor_noise: bool = False
+    seed: Seed = 0
+    session: Session = Field(1, description="BN map only: the session whose TN pair starts "
+                                            "the (cut) upper level")
+
+    @property
+    def window_or_default(self) -> tuple[float, float, float, float]:
+        """The window asked for, or the whole TN / BN range."""
+        return tuple(self.window) if self.window is not None else DEFAULT_WINDOW
+
+
+class BatchRequest(_Body):
+    """Re-evaluations of the current genome with fresh noise, in the worker."""
+
+    repeats: Annotated[int, AfterValidator(_check_repeats)] = Field(
+        10, description=f"evaluations of 12 sessions x 2 trials, 1-{MAX_REPEATS}")
+    seed: Seed = 0
+    sensor_noise: bool = True
+    motor_noise: bool = True
+
+
+class EvolutionStart(_Body):
+    """A new evolution run (the paper's GA) in the worker."""
+
+    network: Literal[NETWORK_KINDS] = "bottleneck"
+    seed: int = Field(1, description="the run's seed (MODEL.md section 6)")
+    generations: int = Field(200, description="generations to evolve (the paper: 200)")
+    set: list[str] = Field([], description="conditions other than the defaults, as NAME=VALUE "
+                                           "(as evolve --set; ranges: CONDITION_TABLE)")
+
+    def run_config(self) -> RunConfig:
+        """The run's ``RunConfig`` (``RunError`` / ``ConditionError`` with the reason)."""
+        return RunConfig(self.network, self.generations, self.seed,
+                         Conditions().with_overrides(list(self.set)))
+
+    @model_validator(mode="after")
+    def _a_run(self):
+        self.run_config()  # refused at the door with the engine's reason
+        return self
+
+
+class EvolutionResume(_Body):
+    """Resume a run."""
+
+    run: Optional[str] = Field(None, description="the run to resume (default: the last one)")
+
+
+class EvolutionPick(_Body):
+    """A run's genome to replay or save."""
+
+    run: Optional[str] = Field(None, description="default: the current run")
+    generation: Optional[int] = Field(None, description="the best of this generation "
+                                      "(default: the champion of a finished run, else the "
+                                      "newest generation's best)")
+    name: Optional[str] = Field(None, description="save: the library name "
+                                                  "(default RUN-champion or RUN-genN)")
