@@ -259,6 +259,31 @@ def test_every_citation_names_a_section_of_the_model():
     assert not bad, f"citations of sections docs/MODEL.md does not have: {bad}"
 
 
+def marked_block(text: str, name: str) -> str:
+    """The text between the lines ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``."""
+    m = re.search(rf"^<!-- {re.escape(name)}:begin -->\n(.*?)^<!-- {re.escape(name)}:end -->$",
+                  text, re.MULTILINE | re.DOTALL)
+    if m is None:
+        raise AssertionError(f"no block {name!r} between its two marker lines")
+    return m.group(1)
+
+
+def test_marked_block_is_found():
+    text = "a\n<!-- t:begin -->\n| x |\n<!-- t:end -->\nb\n"
+    assert marked_block(text, "t") == "| x |\n"
+    with pytest.raises(AssertionError):
+        marked_block("<!-- t:begin -->\nno end\n", "t")
+
+
+def test_the_model_holds_the_conditions_table_of_the_code():
+    from engine.conditions import CONDITION_TABLE, conditions_markdown
+
+    text = MODEL.read_text(encoding="utf-8")
+    assert marked_block(text, "conditions-table") == conditions_markdown()
+    sections = set(model_sections(text))
+    assert {f.section for f in CONDITION_TABLE} <= sections
+
+
 def test_readme_first_paragraph_points_at_the_model():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert "docs/MODEL.md" in first_paragraph(readme)
