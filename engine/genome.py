@@ -5,8 +5,11 @@ receiving neuron i outer), ws (5 x 8: receiving neuron outer, sensor inner), tn0
 session outer, TN1 then TN2). Each parameter is 5 bits, plain binary, most significant first,
 value = lo + (hi - lo) * k / 31. Bottleneck: 167 parameters = 835 bits; full: 163 = 815.
 
-``genome_table(kind)`` is the single description that encoding, decoding, genome-file
-validation, UI slider ranges and lesion groups read.
+``genome_table(kind)`` is the single description that encoding, decoding and genome-file
+validation read. Its ``tn0`` field's range is also the lab's range of TN initial states
+(``engine.live.tn0_range``): the app's request schemas check against it and the page's TN
+sliders take it from ``/api/state``'s ``limits``. The lesion groups (upper, lower and bottleneck
+neurons) do not come from this table but from the topology (``engine.network``).
 """
 
 from __future__ import annotations
