@@ -193,8 +193,10 @@ class Conditions(_ConditionsFields):
         return Conditions(**d)
 
     def differences(self) -> dict:
-        """The conditions that differ from the defaults, name -> value."""
+        """The conditions that differ from the defaults, name -> value (segment lengths only
+        where they differ from their depth's default)."""
         base = Conditions().to_dict()
+        base["segment_lengths_mm"] = list(DEFAULT_SEGMENT_LENGTHS_MM[self.depth])
         return {k: v for k, v in self.to_dict().items() if base[k] != v}
 
     def label(self) -> str:

@@ -179,7 +179,11 @@ class EvolutionRun:
         if d.get("sha256") != _body_hash(body):
             raise RunError(f"checkpoint {path} is corrupt (checksum mismatch); it was not "
                            "changed. Remove the run folder to start over")
-        if body.get("config") != self.config.to_dict():
+        try:  # by value: a condition added later with a neutral default is the same run
+            saved = RunConfig.from_dict(body.get("config") or {}).to_dict()
+        except RunError:
+            saved = None
+        if saved != self.config.to_dict():
             raise RunError(f"checkpoint {path} belongs to another run config")
         try:
             self.generation = int(body["next_generation"])

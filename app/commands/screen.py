@@ -1,0 +1,78 @@
+"""``ctrnn-lab screen``: the pre-registered screen of readings, one small paired study each."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+from app.commands import CommandError
+from app.commands.evolve import positive_int
+
+
+def register(sub) -> None:
+    """Add the ``screen`` sub-command."""
+    from engine.screen import SCREEN_GENERATIONS, SCREEN_RUNS
+
+    p = sub.add_parser("screen", help="every pre-registered reading as a small paired study, "
+                                      "in one Holm-corrected table (resumable)")
+    p.add_argument("--out", default="genomes/screen", help="screen folder (one study each)")
+    p.add_argument("--runs", type=positive_int, default=SCREEN_RUNS)
+    p.add_argument("--generations", type=positive_int, default=SCREEN_GENERATIONS)
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help="local processes (default: one per core)")
+    p.add_argument("--summarise-only", action="store_true",
+                   help="run nothing: tabulate the readings finished so far")
+    p.set_defaults(func=run)
+
+
+def _summary(folder: Path) -> dict | None:
+    from engine.evolution import RunError
+    from engine.experiment import summarise_finished
+
+    if not (folder / "experiment.json").exists():
+        return None
+    try:
+        return summarise_finished(folder)
+    except RunError:
+        return None
+
+
+def run(args) -> int:
+    """Run (or resume) each reading's study in turn, then write screen.json / screen.md."""
+    from app.executors import ProcessPoolRunExecutor
+    from engine.evolution import RunError
+    from engine.experiment import run_experiment
+    from engine.genome_file import atomic_write_text
+    from engine.screen import (READINGS, reading_conditions, reading_label, screen_markdown,
+                               screen_table)
+
+    out = Path(args.out)
+    summaries = {}
+    for reading in READINGS:
+        label = reading_label(reading)
+        folder = out / label
+        if args.summarise_only:
+            summaries[label] = _summary(folder)
+            continue
+        print(f"screen: {label} ({args.runs} pairs x {args.generations} generations)",
+              file=sys.stderr, flush=True)
+        try:
+            summaries[label] = run_experiment(
+                folder, args.runs, args.generations, reading_conditions(reading),
+                executor=ProcessPoolRunExecutor(args.workers or os.cpu_count() or 1),
+                progress=lambda r: print(f"  {r['kind']} seed {r['seed']}: "
+                                         f"{r['result']['goals_reevaluated_mean']:.1f} goals",
+                                         file=sys.stderr, flush=True))
+        except RunError as e:
+            raise CommandError(f"{label}: {e}") from None
+    table = screen_table(summaries)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "screen.json", json.dumps(table, indent=1) + "\n")
+        atomic_write_text(out / "screen.md", screen_markdown(table))
+    except OSError as e:
+        raise CommandError(f"cannot write the screen table into {out}: {e}") from None
+    print(screen_markdown(table), end="")
+    return 0

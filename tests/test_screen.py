@@ -1,0 +1,47 @@
+"""The pre-registered screen: its list, Holm's correction and the rule that picks full studies."""
+
+import pytest
+
+from engine.screen import (ALWAYS_CONFIRMED, READINGS, holm, reading_label, screen_markdown,
+                           screen_table)
+
+
+def test_the_list_is_the_pre_registered_one():
+    labels = [reading_label(r) for r in READINGS]
+    assert labels == ["default", "f_oa_norm=steps_run", "motor_noise_schedule=always",
+                      "weight_grid=zero", "sensor_noise=0.2", "sensor_noise=0.3",
+                      "dt_ms=64,slip=0.1", "corridor_width_mm=120", "net_substeps=3",
+                      "segment_lengths_mm=675:900:600:375", "depth=4", "net_substeps=10"]
+
+
+def test_holm():
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5, None, 0.01]) == [pytest.approx(0.5), None, pytest.approx(0.02)]
+    assert holm([0.9, 0.8]) == pytest.approx([1.0, 1.0])  # monotone, capped at 1
+    assert holm([0.2, 0.01, 0.04]) == pytest.approx([0.2, 0.03, 0.08])
+
+
+def _summary(diff, p):
+    return {"runs": 8, "generations": 100, "pairs_finished": 8, "pairs_planned": 8,
+            "kinds": {"bottleneck": {"goals_reevaluated": {"mean": 4.0 + diff}},
+                      "full": {"goals_reevaluated": {"mean": 4.0}}},
+            "pairs": {"bottleneck-full": {"goals_reevaluated": {
+                "mean": diff, "ci95": [diff - 1, diff + 1], "p": p}}}}
+
+
+def test_the_two_largest_differences_and_depth4_go_to_full_studies():
+    labels = [reading_label(r) for r in READINGS]
+    diffs = dict(zip(labels, [0.0, 0.1, -0.5, 0.3, 0.9, 0.2, -0.1, 0.0, 0.4, 0.05, 2.0, 0.6]))
+    table = screen_table({k: _summary(d, 0.2) for k, d in diffs.items()})
+    # depth=4 has the largest difference but is studied anyway: the next two are chosen
+    assert table["complete"]
+    assert table["confirm"] == ["sensor_noise=0.2", "net_substeps=10"] + list(ALWAYS_CONFIRMED)
+    assert all(r["p_holm"] == pytest.approx(1.0) for r in table["rows"])
+    assert "Full 20 x 200 studies" in screen_markdown(table)
+
+
+def test_an_incomplete_screen_chooses_nothing_but_depth4():
+    labels = [reading_label(r) for r in READINGS]
+    table = screen_table({labels[0]: _summary(0.0, 0.5)})
+    assert not table["complete"] and table["confirm"] == list(ALWAYS_CONFIRMED)
+    assert "not run yet" in screen_markdown(table)
