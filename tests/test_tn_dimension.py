@@ -1,0 +1,283 @@
+"""The uncertainty exponent (MODEL.md section 11) on maps whose boundary dimension is known, and
+on the shipped champion's TN map."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from engine.tn_dimension import DimensionError, TnOutcome, tn_dimension, uncertainty_exponent
+
+# --- maps with known boundaries --------------------------------------------------------------
+
+
+def straight(points):
+    """Above / below the line y = 0.3 x + 0.1: a smooth boundary, dimension 1."""
+    return (points[:, 1] > 0.3 * points[:, 0] + 0.1).astype(np.int64)
+
+
+def disc(points):
+    """Inside / outside a circle: smooth but curved."""
+    return (np.hypot(points[:, 0] - 0.1, points[:, 1] + 0.2) < 0.6).astype(np.int64)
+
+
+WEIERSTRASS_WINDOW = (0.0, 2.0, -2.2, 2.2)  # one period in x; |W| <= 1 / (1 - a) = 2 for a 0.5
+
+
+def weierstrass_terms(b: float, eps_min: float) -> int:
+    """Highest n kept: b^N eps_min >= 1e3, so the dropped terms vary on scales 1000 times finer
+    than the smallest eps and their sum, a^(N+1) / (1 - a), is about 1 % of the band
+    eps_min^(2 - D) around the graph whose points are uncertain at eps_min."""
+    return math.ceil(math.log(1e3 / eps_min) / math.log(b))
+
+
+def weierstrass(a: float, b: int, n_terms: int):
+    """F = 1 above the graph of W(x) = sum_{n=0..N} a^n cos(b^n pi x), 0 below.
+
+    For odd integer b, cos(b theta) is the Chebyshev polynomial T_b of cos(theta); for b = 3,
+    c_{n+1} = 4 c_n^3 - 3 c_n. A phase error grows 3x per step, as the rounding of b^n pi x does
+    in the direct form, and the polynomial is 10x faster than cos of arguments up to 1e9
+    (test_weierstrass_chebyshev_equals_direct_sum)."""
+    assert b == 3
+
+    def w(x):
+        c = np.cos(np.pi * x)
+        total, amp = c.copy(), 1.0
+        for _ in range(n_terms):
+            c = c * (4.0 * c * c - 3.0)
+            amp *= a
+            total += amp * c
+        return total
+
+    def outcome(points):
+        return (points[:, 1] > w(points[:, 0])).astype(np.int64)
+
+    outcome.w = w
+    return outcome
+
+
+def box_dimension(a: float, b: float) -> float:
+    return 2.0 + math.log(a) / math.log(b)
+
+
+EPS_MIN = 1e-6 * (WEIERSTRASS_WINDOW[1] - WEIERSTRASS_WINDOW[0])
+N_TERMS = weierstrass_terms(3, EPS_MIN)  # 19: terms n = 0..19
+
+
+def test_weierstrass_chebyshev_equals_direct_sum():
+    x = np.random.default_rng(5).random(2000) * 2.0
+    direct = sum(0.5 ** n * np.cos(3.0 ** n * np.pi * x) for n in range(N_TERMS + 1))
+    assert np.max(np.abs(weierstrass(0.5, 3, N_TERMS).w(x) - direct)) < 1e-7
+
+
+def test_straight_boundary_gives_alpha_one():
+    r = uncertainty_exponent(straight, (-1, 1, -1, 1), max_points=1_000_000, seed=0)
+    assert r.n_fitted >= 4
+    assert abs(r.alpha - 1.0) < 0.05
+    assert abs(r.boundary_dimension - 1.0) < 0.05
+    assert r.alpha_se < 0.05
+
+
+def test_curved_smooth_boundary_gives_alpha_one():
+    r = uncertainty_exponent(disc, (-1, 1, -1, 1), max_points=1_000_000, seed=3)
+    assert r.n_fitted >= 4
+    assert abs(r.alpha - 1.0) < 0.05
+
+
+@pytest.mark.parametrize("a", [0.5, 0.7])
+def test_weierstrass_boundary_gives_its_box_dimension(a):
+    d = box_dimension(a, 3)  # 1.369 for a = 0.5, 1.675 for a = 0.7
+    r = uncertainty_exponent(weierstrass(a, 3, N_TERMS), WEIERSTRASS_WINDOW,
+                             max_points=3_000_000, seed=1)
+    assert r.n_fitted == 6  # every level reaches 100 uncertain points under the cap
+    assert abs(r.alpha - (2.0 - d)) < 0.1
+    assert abs(r.boundary_dimension - d) < 0.1
+
+
+def test_weierstrass_boundary_is_not_reported_smooth():
+    # the case that must fail: a fractal boundary must not come out as alpha ~ 1
+    r = uncertainty_exponent(weierstrass(0.5, 3, N_TERMS), WEIERSTRASS_WINDOW,
+                             max_points=3_000_000, seed=2)
+    assert r.alpha < 0.8 and r.boundary_dimension > 1.2
+
+
+def test_no_boundary_no_fit():
+    r = uncertainty_exponent(lambda p: np.zeros(p.shape[0], np.int64), (0, 1, 0, 1),
+                             max_points=500)
+    assert not r.has_fit and math.isnan(r.alpha) and r.n_fitted == 0
+    assert r.n_points == [500] * 6 and r.n_uncertain == [0] * 6
+    d = r.to_dict()
+    assert d["alpha"] is None and d["boundary_dimension"] is None
+    json.dumps(d)  # nan never reaches the JSON
+
+
+def test_levels_eps_and_error_bars():
+    r = uncertainty_exponent(straight, (-2, 2, -1, 1), max_points=20_000, seed=4)
+    assert len(r.eps) == 6
+    assert np.allclose(r.eps_relative, np.geomspace(1e-1, 1e-6, 6))
+    assert np.allclose(r.eps, 4.0 * np.array(r.eps_relative))  # relative to the width x1 - x0
+    for n, u, f, se, lse, fit in zip(r.n_points, r.n_uncertain, r.fraction_uncertain,
+                                     r.fraction_se, r.log10_fraction_se, r.fitted):
+        assert n <= 20_000 and (u >= 100 or n == 20_000)  # target reached or the cap
+        assert f == u / n
+        assert se == pytest.approx(math.sqrt(f * (1 - f) / n))
+        if u:
+            assert lse == pytest.approx(se / (f * math.log(10)))
+        assert fit == (u >= 30)
+    fitted = np.array(r.fitted)
+    x = np.log10(np.array(r.eps)[fitted])
+    y = np.log10(np.array(r.fraction_uncertain)[fitted])
+    slope, intercept = np.polyfit(x, y, 1)
+    assert r.alpha == pytest.approx(slope) and r.intercept == pytest.approx(intercept)
+    resid = y - (intercept + slope * x)
+    se = math.sqrt(np.sum(resid ** 2) / (len(x) - 2) / np.sum((x - x.mean()) ** 2))
+    assert r.alpha_se == pytest.approx(se)
+
+
+def test_base_outcomes_are_reused_and_levels_batched():
+    calls = []
+
+    def counted(points):
+        calls.append(points.shape[0])
+        return straight(points)
+
+    steps = []
+    r = uncertainty_exponent(counted, (-1, 1, -1, 1), max_points=50_000, seed=0,
+                             progress=lambda *a: steps.append(a))
+    n, u = np.array(r.n_points), np.array(r.n_uncertain)
+    # F(x) once per point shared by all levels (max n), F(x + eps e) for every point of a level,
+    # F(x - eps e) only where F(x + eps e) = F(x): at most n - u, at least n - u_plus >= n - u
+    assert sum(calls) == r.evaluations
+    assert n.max() + 2 * n.sum() - u.sum() <= r.evaluations <= n.max() + 2 * n.sum()
+    # one call for F(x) and F(x + eps e) together, one for F(x - eps e), per growth step
+    assert len(calls) == r.calls <= 2 * len(steps)
+    assert [s[0] for s in steps] == sorted(s[0] for s in steps)  # levels in order
+
+
+def test_same_seed_same_result_other_seed_other_points():
+    w = weierstrass(0.5, 3, N_TERMS)
+    a = uncertainty_exponent(w, WEIERSTRASS_WINDOW, max_points=20_000, seed=7)
+    b = uncertainty_exponent(w, WEIERSTRASS_WINDOW, max_points=20_000, seed=7)
+    c = uncertainty_exponent(w, WEIERSTRASS_WINDOW, max_points=20_000, seed=8)
+    assert a.to_dict() == b.to_dict()
+    assert a.n_uncertain != c.n_uncertain or a.n_points != c.n_points
+
+
+def test_cap_keeps_the_same_points():
+    # a level uses a prefix of one stream of points: a smaller cap sees the same first points
+    seen = {}
+
+    def record(key):
+        def f(points):
+            seen.setdefault(key, []).append(points.copy())
+            return straight(points)
+        return f
+
+    uncertainty_exponent(record("big"), (-1, 1, -1, 1), max_points=5000, seed=2, n_levels=2)
+    uncertainty_exponent(record("small"), (-1, 1, -1, 1), max_points=700, seed=2, n_levels=2)
+    first_big, first_small = seen["big"][0], seen["small"][0]
+    # each first call holds the points themselves, then x + eps e, as many of each
+    k = first_small.shape[0] // 2
+    assert np.array_equal(first_big[:k], first_small[:k])
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(window=(1, 0, 0, 1)), "empty window"),
+    (dict(max_points=0), "max_points"),
+    (dict(seed=-1), "seed"),
+    (dict(n_levels=1), "n_levels"),
+    (dict(eps_range=(1e-6, 1e-1)), "eps_range"),
+])
+def test_bad_arguments_are_named(kwargs, match):
+    kwargs = {"window": (0, 1, 0, 1), **kwargs}
+    with pytest.raises(ValueError, match=match):
+        uncertainty_exponent(straight, **kwargs)
+
+
+def test_outcome_function_of_wrong_shape_is_refused():
+    with pytest.raises(DimensionError, match="must return"):
+        uncertainty_exponent(lambda p: np.zeros(3, np.int64), (0, 1, 0, 1), max_points=10)
+
+
+# --- the TN map -----------------------------------------------------------------------------
+
+
+def test_tn_outcome_agrees_with_the_engines_tn_map(champion):
+    from engine.analysis import tn_map
+
+    m = tn_map(champion.params, 7, conditions=champion.conditions)
+    xx, yy = np.meshgrid(m.x, m.y)
+    f = TnOutcome(champion.params, champion.conditions)
+    out = f(np.column_stack([xx.ravel(), yy.ravel()])).reshape(7, 7)
+    assert np.array_equal(out, m.outcome)
+    assert len(np.unique(out)) >= 3  # several goals: the comparison covers boundaries
+    assert f.trials == 49 and f.steps == int(m.steps.sum())
+
+
+def test_tn_outcome_same_on_one_and_two_threads(champion):
+    pts = np.random.default_rng(11).uniform(-10, 10, (64, 2))
+    one = TnOutcome(champion.params, champion.conditions, threads=1)(pts)
+    two = TnOutcome(champion.params, champion.conditions, threads=2)(pts)
+    assert np.array_equal(one, two)
+
+
+def test_tn_dimension_of_the_champion_small_cap(champion):
+    d = tn_dimension(champion.params, champion.conditions, max_points=60, seed=3)
+    ex = d.exponent
+    assert ex.n_points == [60] * 6  # 100 uncertain points are out of reach at this cap
+    assert ex.n_uncertain[0] > ex.n_uncertain[-1]  # fewer uncertain points at smaller eps
+    assert d.trials == ex.evaluations and d.steps > d.trials
+    again = tn_dimension(champion.params, champion.conditions, max_points=60, seed=3, threads=1)
+    assert again.exponent.to_dict() == ex.to_dict()  # same points, 1 thread or all
+
+
+def test_engine_module_loads_no_web_stack(root):
+    code = ("import sys, json, engine.tn_dimension, engine.bench_tn;"
+            "print(json.dumps([m for m in ('fastapi', 'viser', 'plotly', 'tqdm', 'uvicorn') "
+            "if m in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                         check=True)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
+# --- the command ----------------------------------------------------------------------------
+
+
+def test_cli_json(root, capsys, monkeypatch):
+    from app.cli import main
+
+    monkeypatch.chdir(root)
+    code = main(["tn-dimension", "genomes/bottleneck-best.json", "--json", "--quiet",
+                 "--max-points", "40", "--window", "-10", "0", "-10", "0", "--seed", "2"])
+    assert code == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("alpha", "boundary_dimension", "eps", "fraction_uncertain", "n_points",
+                "n_uncertain", "fraction_se", "log10_fraction_se", "intercept", "alpha_se",
+                "trials", "seconds"):
+        assert key in d
+    assert d["window"] == [-10, 0, -10, 0] and d["seed"] == 2 and d["n_points"] == [40] * 6
+    assert d["eps"][0] == pytest.approx(1.0) and len(d["eps"]) == 6
+    assert d["fraction_uncertain"][0] == d["n_uncertain"][0] / 40
+
+
+def test_cli_text_and_errors(root, capsys, monkeypatch):
+    from app.cli import main
+
+    monkeypatch.chdir(root)
+    assert main(["tn-dimension", "genomes/full-best.json", "--quiet", "--max-points", "20",
+                 "--window", "0", "1", "0", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "full network" in out and "eps/width" in out and "points per level" in out
+    assert len([ln for ln in out.splitlines() if ln.strip().endswith(("yes", "no"))]) == 6
+    for argv, msg in ((["--window", "1", "0", "0", "1"], "empty window"),
+                      (["--levels", "5"], "--levels must be at least 6"),
+                      (["--max-points", "0"], "--max-points"),
+                      (["--threads", "99"], "threads")):
+        assert main(["tn-dimension", "genomes/full-best.json", "--quiet", *argv]) == 2
+        err = capsys.readouterr().err
+        assert msg in err and len(err.strip().splitlines()) == 1
+    assert main(["tn-dimension", "no-such-genome.json"]) == 2
+    assert "no-such-genome.json" in capsys.readouterr().err
