@@ -105,9 +105,7 @@ def test_no_engine_module_starts_a_process():
     assert calls == {}
 
 
-@pytest.mark.xfail(strict=True, reason="engine/experiment.py still runs a study's runs on a "
-                   "process pool or a Dask cluster itself; they move to the command line, "
-                   "which passes the executor in (issue 11, item 5)")
 def test_no_engine_module_imports_an_executor(root):
+    """A study's runs go to a process pool or a Dask cluster that the caller passes in."""
     assert _importing(EXECUTORS) == {}
     assert _loaded_by_every_engine_module(root, EXECUTORS) == []
