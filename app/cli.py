@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.metadata
 import pkgutil
 import sys
 
@@ -18,10 +19,21 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _version() -> str:
+    # the one copy of the version is pyproject.toml's, read from the installed metadata
+    try:
+        return importlib.metadata.version("ctrnn-lab")
+    except importlib.metadata.PackageNotFoundError:  # a source tree that was never installed
+        return "(not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ctrnn-lab`` parser with every sub-command of ``app.commands`` registered."""
     parser = _Parser(
         prog="ctrnn-lab",
-        description="Evolved CTRNN robot controllers (Paine & Tani 2005): lab, evolution, analyses.")
+        description="Evolved CTRNN robot controllers (Paine & Tani 2005): lab, evolution, "
+                    "analyses.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"app.commands.{info.name}")
@@ -31,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one ``ctrnn-lab`` command; the exit status (2: a usage error or a CommandError)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -6,6 +6,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+# and the same for every subprocess a test starts (``sys.executable -m app.cli ...``, ``-c``
+# scripts): they import this checkout too, whatever their working folder and whatever else is
+# installed (tests/test_install.py checks it)
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])
 
 
 @pytest.fixture(scope="session")
@@ -29,8 +34,9 @@ def screenshot_dir(tmp_path) -> Path:
 @pytest.fixture(scope="module")
 def browser():
     """Debian's headless Chromium (tests/lab_browser.py), one per test module."""
-    from lab_browser import launch
     from playwright.sync_api import sync_playwright
+
+    from lab_browser import launch
 
     with sync_playwright() as p:
         b = launch(p)

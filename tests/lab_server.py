@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import socket
 import subprocess
 import sys
@@ -41,8 +40,8 @@ def port_open(port: int) -> bool:
 
 
 def serve_command() -> list[str]:
-    exe = shutil.which("ctrnn-lab")
-    return [exe] if exe else [sys.executable, "-m", "app.cli"]
+    """The checkout's command line (never a ``ctrnn-lab`` found on PATH, which may be stale)."""
+    return [sys.executable, "-m", "app.cli"]
 
 
 class LabServer:

@@ -63,6 +63,20 @@ def test_resources_are_the_checkouts_folders():
     assert {f"{n}.json" for n in SHIPPED} <= {p.name for p in shipped_genomes_dir().glob("*.json")}
 
 
+def test_cli_subprocesses_run_the_checkout(tmp_path):
+    """Tests run ``sys.executable -m app.cli`` with the checkout first on the path (conftest.py),
+    from any folder: a stale ``ctrnn-lab`` installed elsewhere is never the one tested."""
+    code = "import json, app, engine; print(json.dumps([app.__file__, engine.__file__]))"
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                         text=True, check=True, timeout=120)
+    for path in json.loads(out.stdout.strip().splitlines()[-1]):
+        assert Path(path).resolve().is_relative_to(ROOT), path
+    r = subprocess.run([sys.executable, "-m", "app.cli", "--version"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == f"ctrnn-lab {_pyproject()['project']['version']}"
+
+
 def _copy_of_the_working_tree(dest: Path) -> Path:
     """The files a clone of this working tree would hold: tracked and not ignored ones."""
     names = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
