@@ -8,6 +8,7 @@ web stack (fastapi, viser, plotly): ``tests/test_layering.py`` checks it.
 from __future__ import annotations
 
 import os as _os
+from importlib import metadata as _metadata
 
 
 def _default_cache_dir() -> None:
@@ -26,5 +27,8 @@ _default_cache_dir()
 from .conditions import Conditions, ConditionError  # noqa: E402
 from .constants import MODEL_VERSION  # noqa: E402
 
-__version__ = "0.1.0"
+try:  # the one copy of the version is pyproject.toml's, read from the installed metadata
+    __version__ = _metadata.version("ctrnn-lab")
+except _metadata.PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "(not installed)"
 __all__ = ["Conditions", "ConditionError", "MODEL_VERSION", "__version__"]

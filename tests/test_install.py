@@ -77,6 +77,17 @@ def test_cli_subprocesses_run_the_checkout(tmp_path):
     assert r.stdout.strip() == f"ctrnn-lab {_pyproject()['project']['version']}"
 
 
+def test_the_version_is_written_once_in_pyproject():
+    import engine
+
+    version = _pyproject()["project"]["version"]
+    assert engine.__version__ == version, "pyproject.toml's version changed: pip install -e ."
+    copies = [str(p.relative_to(ROOT)) for top in ("app", "engine", "static")
+              for p in (ROOT / top).rglob("*") if p.suffix in (".py", ".js", ".html")
+              and f'"{version}"' in p.read_text()]
+    assert copies == []
+
+
 def _copy_of_the_working_tree(dest: Path) -> Path:
     """The files a clone of this working tree would hold: tracked and not ignored ones."""
     names = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
