@@ -122,6 +122,38 @@ def test_experiment_command_writes_summary_figures_and_ships(tmp_path):
     assert table.returncode == 0 and "| default | 1 x 1 |" in table.stdout
 
 
+def test_studies_figures_are_made_on_demand_and_not_tracked(root, tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    shipped = root / "genomes" / "replication" / "default"
+    tracked = subprocess.run(["git", "ls-files", "genomes/replication"], cwd=root,
+                             capture_output=True, text=True, check=True).stdout.split()
+    assert "genomes/replication/default/summary.json" in tracked
+    assert not [f for f in tracked if f.endswith("figures.html")]
+    ignored = subprocess.run(["git", "check-ignore", "-q", str(shipped / "figures.html")],
+                             cwd=root)
+    assert ignored.returncode == 0
+    study, bare = tmp_path / "default", tmp_path / "bare"
+    study.mkdir()
+    bare.mkdir()
+    for name in ("summary.json", "runs.json"):
+        shutil.copy(shipped / name, study / name)
+    shutil.copy(shipped / "summary.json", bare / "summary.json")
+    r = subprocess.run([sys.executable, "-m", "app.cli", "studies", "--figures", str(study),
+                        str(bare)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "runs.json" in r.stderr  # checked before anything is written
+    assert not (study / "figures.html").exists()
+    r = subprocess.run([sys.executable, "-m", "app.cli", "studies", "--figures", str(study)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "| default | 20 x 200 |" in r.stdout and "figures.html" in r.stderr
+    html = (study / "figures.html").read_text()
+    assert "Goals per run" in html and "Evolved time constants per neuron" in html
+    assert 'src="http' not in html and len(html) > 1_000_000  # plotly.js inlined, no CDN
+
+
 def test_a_study_can_grow_and_a_partial_study_is_summarised(tmp_path):
     from engine.experiment import summarise_finished
 
