@@ -338,6 +338,7 @@ def test_cli_bn_map_json(root, champion):
     assert len(d["outcome"]) == 7 and {v for row in d["outcome"] for v in row} <= set("LRC-")
 
 
+@pytest.mark.slow
 def test_cli_trace(root, champion):
     r = cli(root, "trace", CHAMPION, "--session", "2", "--json")
     assert r.returncode == 0, r.stderr

@@ -26,6 +26,7 @@ def _strip(history):
     return [{k: v for k, v in h.items() if k != "seconds"} for h in history]
 
 
+@pytest.mark.slow
 def test_motor_noise_switches_off_after_first_goal_generation_and_stays_off(tmp_path):
     cfg = RunConfig("bottleneck", 12, 2)
     run = EvolutionRun(cfg, tmp_path / "r", threads=2)
@@ -83,6 +84,7 @@ def test_kill_and_resume_is_bit_identical(tmp_path):
     assert ra == rb
 
 
+@pytest.mark.slow
 def test_genome_evolved_under_a_condition_replays_under_it(tmp_path):
     out = tmp_path / "slip"
     r = cli("evolve", "--net", "full", "--generations", "2", "--seed", "3", "--out", str(out),
@@ -115,6 +117,7 @@ def _one_line_error(r):
     return lines[0]
 
 
+@pytest.mark.slow
 def test_bad_input_gives_one_line_errors(tmp_path):
     assert "invalid choice" in _one_line_error(
         cli("evolve", "--net", "nope", "--generations", "2", "--out", str(tmp_path / "a")))
@@ -133,6 +136,7 @@ def test_bad_input_gives_one_line_errors(tmp_path):
     assert not (tmp_path / "a").exists()
 
 
+@pytest.mark.slow
 def test_existing_run_and_corrupt_checkpoint_are_errors_nothing_overwritten(tmp_path):
     out = tmp_path / "run"
     assert cli("evolve", "--net", "full", "--generations", "1", "--seed", "1", "--out", str(out),

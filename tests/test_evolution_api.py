@@ -58,6 +58,7 @@ def strip_seconds(history):
     return [{k: v for k, v in h.items() if k != "seconds"} for h in history]
 
 
+@pytest.mark.slow
 def test_evolve_cancel_resume_ends_with_the_uninterrupted_champion(client, data_dir, reference):
     r = client.post("/api/evolution", json={"network": "bottleneck", "seed": 5,
                                             "generations": GENERATIONS})
@@ -115,6 +116,7 @@ def test_evolve_cancel_resume_ends_with_the_uninterrupted_champion(client, data_
     client.post("/api/genome", json={"name": "rand-b"})
 
 
+@pytest.mark.slow
 def test_a_map_asked_for_during_an_evolution_runs_between_two_generations(client, data_dir,
                                                                           reference):
     r = client.post("/api/evolution", json={"network": "bottleneck", "seed": 5,
@@ -139,6 +141,7 @@ def test_a_map_asked_for_during_an_evolution_runs_between_two_generations(client
     assert np.array_equal(champion.bits, reference["champion"].bits)
 
 
+@pytest.mark.slow
 def test_a_run_stopped_with_the_server_resumes_after_a_restart(tmp_path, reference):
     genome_dir = make_genomes(tmp_path / "genomes") if (tmp_path / "genomes").mkdir() is None \
         else None

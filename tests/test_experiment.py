@@ -41,6 +41,7 @@ def test_dask_local_cluster_gives_the_same_results_as_local(tmp_path):
     assert (tmp_path / "dask" / "summary.md").exists()
 
 
+@pytest.mark.slow
 def test_finished_runs_are_not_redone_and_settings_must_match(tmp_path):
     out = tmp_path / "s"
     run_experiment(out, runs=1, generations=1, executor=_pool(1))
@@ -75,6 +76,7 @@ def test_summary_statistics():
     assert kf["median_tau"]["hidden"] == 20.0
 
 
+@pytest.mark.slow
 def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
     from app.commands.experiment import ship
     from engine.genome_file import load_genome
@@ -99,6 +101,7 @@ def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
     assert again["wall_s"] == first["wall_s"]  # the study's own wall time, not the re-summary's
 
 
+@pytest.mark.slow
 def test_experiment_command_writes_summary_figures_and_ships(tmp_path):
     import subprocess
     import sys
@@ -154,6 +157,7 @@ def test_studies_figures_are_made_on_demand_and_not_tracked(root, tmp_path):
     assert 'src="http' not in html and len(html) > 1_000_000  # plotly.js inlined, no CDN
 
 
+@pytest.mark.slow
 def test_a_study_can_grow_and_a_partial_study_is_summarised(tmp_path):
     from engine.experiment import summarise_finished
 
@@ -178,6 +182,7 @@ def test_a_study_can_grow_and_a_partial_study_is_summarised(tmp_path):
     assert "1 of 5 planned pairs finished" in (out / "summary.md").read_text()
 
 
+@pytest.mark.slow
 def test_a_study_gains_a_kind_and_keeps_its_numbers(tmp_path):
     out = tmp_path / "s"
     first = run_experiment(out, runs=1, generations=1, executor=_pool(2))

@@ -146,6 +146,7 @@ def test_report_sections_have_the_figures(report):
     assert page.count("class='sessions'") == 2
 
 
+@pytest.mark.slow
 def test_cli_report(root, champion, tmp_path):
     out = tmp_path / "report.html"
     r = subprocess.run([sys.executable, "-m", "app.cli", "report", CHAMPION, "--out", str(out),

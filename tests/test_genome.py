@@ -35,6 +35,7 @@ def test_field_order_and_sizes():
         assert [f.offset for f in t.fields] == [0, n, 2 * n, 2 * n + 81, 2 * n + 121]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", KINDS)
 @settings(max_examples=60, deadline=None)
 @given(data=st.data())

@@ -253,6 +253,7 @@ while True:
 """
 
 
+@pytest.mark.slow
 def test_a_writer_killed_at_any_moment_leaves_the_library_readable(tmp_path, genome_dir):
     """SIGKILL a process that saves and deletes genomes in a loop, at several moments: every
     file listed afterwards is complete and loads; the killed writer's temporary files are

@@ -33,7 +33,8 @@ def _gone(pids, timeout=5.0) -> list[int]:
         time.sleep(0.1)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig", [pytest.param(signal.SIGTERM, id="SIGTERM"),
+                                 pytest.param(signal.SIGINT, id="SIGINT", marks=pytest.mark.slow)])
 def test_serve_answers_then_stops_with_no_process_left(genome_dir, tmp_path, sig):
     lab = LabServer(genome_dir, log=tmp_path / "serve.log").wait_ready()
     try:
@@ -58,6 +59,7 @@ def test_serve_answers_then_stops_with_no_process_left(genome_dir, tmp_path, sig
     assert "the lab is at http://127.0.0.1:" in lab.log_text()
 
 
+@pytest.mark.slow
 def test_a_taken_viser_port_moves_to_the_next_free_one(genome_dir, tmp_path):
     with socket.socket() as blocker:
         blocker.bind(("127.0.0.1", 0))
@@ -74,6 +76,7 @@ def test_a_taken_viser_port_moves_to_the_next_free_one(genome_dir, tmp_path):
             assert lab.stop() == 0
 
 
+@pytest.mark.slow
 def test_bad_arguments_are_one_line_errors(genome_dir, tmp_path):
     import subprocess
 
@@ -89,6 +92,7 @@ def test_bad_arguments_are_one_line_errors(genome_dir, tmp_path):
         assert words in r.stderr, (args, r.stderr)
 
 
+@pytest.mark.slow
 def test_api_median_latency_while_a_101_grid_map_computes(genome_dir, tmp_path):
     """Issue figure: API median latency <= 20 ms while the worker computes a 101 x 101 map."""
     lab = LabServer(genome_dir, log=tmp_path / "serve.log").wait_ready()

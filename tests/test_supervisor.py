@@ -85,6 +85,7 @@ def strip_seconds(history):
     return [{k: v for k, v in h.items() if k != "seconds"} for h in history]
 
 
+@pytest.mark.slow
 def test_sigkill_during_an_evolution_resumes_to_the_same_champion(server, api, reference):
     seen = []
     reader = threading.Thread(target=follow_events, args=(server.url, seen), daemon=True)
