@@ -24,7 +24,7 @@ def _default_cache_dir() -> None:
 
 _default_cache_dir()
 
-from .conditions import Conditions, ConditionError  # noqa: E402
+from .conditions import ConditionError, Conditions  # noqa: E402
 from .constants import MODEL_VERSION  # noqa: E402
 
 try:  # the one copy of the version is pyproject.toml's, read from the installed metadata
