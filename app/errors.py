@@ -54,13 +54,18 @@ class Conflict(LabError):
     status = 409
 
 
+class UnknownJob(NotFound):
+    """404: no such job in the worker's table (never submitted, or finished long ago)."""
+
+
 class TooLarge(LabError):
     """413: more bytes than a genome file may hold."""
 
     status = 413
 
 
-#: Each engine error class and its HTTP status; a subclass listed before its base wins.
+#: Each engine error class and its HTTP status; the nearest class in an error's MRO decides,
+#: so a subclass listed here wins over its base.
 ERROR_STATUS: dict[type[Exception], int] = {
     RunNameError: 400,
     RunNotFound: 404,

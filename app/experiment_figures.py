@@ -31,11 +31,13 @@ def _colour(kind: str) -> str:
 
 
 def goals_per_run(summary: dict) -> go.Figure:
+    """Bars of each run's champion goals (re-evaluated mean), per network kind."""
     fig = go.Figure()
     for kind, k in summary["kinds"].items():
         fig.add_trace(go.Bar(x=k["seeds"], y=k["goals_reevaluated"]["values"], name=_label(kind),
                              marker_color=_colour(kind)))
-    fig.update_layout(title=f"Goals per run (champion re-evaluated 10x), {summary['condition_label']}",
+    fig.update_layout(title="Goals per run (champion re-evaluated 10x), "
+                            f"{summary['condition_label']}",
                       xaxis_title="run seed", yaxis_title="goals reached (mean of 10)",
                       barmode="group",
                       yaxis_range=[0, 2 ** summary["conditions"].get("depth", 3)])
@@ -43,6 +45,7 @@ def goals_per_run(summary: dict) -> go.Figure:
 
 
 def fitness_curves(runs: list[dict]) -> go.Figure:
+    """Every run's best fitness per generation, one panel per network kind."""
     kinds = _kinds(runs)
     fig = make_subplots(rows=1, cols=len(kinds), subplot_titles=[_label(k) for k in kinds],
                         shared_yaxes=True)
@@ -77,7 +80,8 @@ def tau_per_neuron(runs: list[dict]) -> go.Figure:
         fig.add_trace(go.Scatter(x=x, y=np.median(taus, 0), mode="markers",
                                  marker=dict(symbol="x", size=8, color="black"),
                                  name="median", showlegend=col == 1), row=1, col=col)
-    fig.update_layout(title="Evolved time constants per neuron (paper Fig. 7): mean ± sd, x = median")
+    fig.update_layout(title="Evolved time constants per neuron (paper Fig. 7): mean ± sd, "
+                            "x = median")
     fig.update_yaxes(title_text="tau (steps)", range=[0, 72], col=1)
     return fig
 

@@ -14,8 +14,15 @@ import plotly.graph_objects as go
 from plotly.colors import qualitative
 from plotly.subplots import make_subplots
 
-from engine.analysis import BN_COLLISION, BN_LEFT, BN_NONE, BN_RIGHT, BnMap, CutLowerComparison, \
-    TnMap
+from engine.analysis import (
+    BN_COLLISION,
+    BN_LEFT,
+    BN_NONE,
+    BN_RIGHT,
+    BnMap,
+    CutLowerComparison,
+    TnMap,
+)
 from engine.maze import MazeSpec
 from engine.network import Topology
 from engine.trial import TrialResult

@@ -153,6 +153,7 @@ def _genome_section(an: GenomeAnalyses, claims: list[Claim], figs: _Figures, anc
 
 @dataclass
 class Report:
+    """The offline report: its HTML page, the analyses and claims behind it, its duration."""
     html: str
     analyses: list[GenomeAnalyses]
     claims: dict[str, list[Claim]]  # genome name -> claims; "" -> the population claims
@@ -161,6 +162,7 @@ class Report:
 
 def build_report(genomes: list[Genome], *, tn_grid: int = 21, bn_grid: int = 21,
                  threads: int | None = None, progress: Progress | None = None) -> Report:
+    """Analyse ``genomes`` and build one self-contained page with every analysis and claim."""
     t0 = time.perf_counter()
     if not genomes:
         raise ValueError("a report needs at least one genome")
@@ -213,6 +215,7 @@ def build_report(genomes: list[Genome], *, tn_grid: int = 21, bn_grid: int = 21,
 
 
 def claims_json(report: Report) -> dict:
+    """Every claim's verdict and measured figure, per genome ("population": all genomes)."""
     return {name or "population": [c.to_dict() for c in cl] for name, cl in report.claims.items()}
 
 

@@ -1,7 +1,11 @@
 // The evolution panel: start, cancel and resume a run in the server's worker, follow its
 // fitness curve live (server-sent events from /api/evolution/events), replay the best so far,
-// save the champion into the library. Loaded before lab.js, which calls initEvolution().
-"use strict";
+// save the champion into the library.
+
+import {$, api} from "./api.js";
+import {loadLibrary} from "./library.js";
+import {PLOT_CONFIG, Plotly} from "./plot.js";
+import {refresh} from "./store.js";
 
 let evo = null;          // the evolution's state (GET /api/evolution, kept up by the events)
 let evoShownRun = null;  // run drawn in the plot
@@ -106,7 +110,7 @@ async function evoAction(method, path, body, done) {
   } catch (e) { evoMessage(e.message); }
 }
 
-function initEvolution() {
+export function initEvolution() {
   $("evo-start").onclick = () => {
     const body = {network: $("evo-network").value, seed: Number($("evo-seed").value),
                   generations: Number($("evo-generations").value),

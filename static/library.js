@@ -1,7 +1,9 @@
 // The genome library panel: shipped (read-only) and saved genomes with their metadata; upload,
 // download, delete, load. Every check is the server's (the same as loading a file); the page
-// only shows its answer. Loaded before lab.js, which calls initLibrary().
-"use strict";
+// only shows its answer. Also the header's genome menu.
+
+import {$, api} from "./api.js";
+import {act, current, onState} from "./store.js";
 
 let library = null;  // the last GET /api/library
 
@@ -24,7 +26,13 @@ function goalsText(g) {
 
 function show(v) { return v === null || v === undefined ? "" : esc(v); }
 
-async function loadLibrary() {
+function currentName() {
+  const s = current();
+  return s && s.genome ? s.genome.name : (library ? library.current : null);
+}
+
+// Read the library again (another tab or a script may have changed it).
+export async function loadLibrary() {
   let d;
   try { d = await api("GET", "/api/library"); } catch (e) { return; }
   library = d;
@@ -35,11 +43,11 @@ async function loadLibrary() {
 function renderLibrary() {
   const d = library;
   if (!d) return;
-  const current = state && state.genome ? state.genome.name : d.current;
+  const now = currentName();
   $("lib-folder").textContent = `shipped: ${d.shipped_folder} (read-only); saved: ${d.saved_folder}`;
   const rows = d.genomes.map((g) => {
     const name = esc(g.name);
-    const cls = [g.name === current ? "current" : "", g.usable ? "" : "unusable"].filter(Boolean).join(" ");
+    const cls = [g.name === now ? "current" : "", g.usable ? "" : "unusable"].filter(Boolean).join(" ");
     const actions = [
       g.usable ? `<button class="lib-load" data-name="${name}">load</button>` : "",
       `<a class="lib-download" href="/api/library/${encodeURIComponent(g.name)}/file" download>download</a>`,
@@ -59,7 +67,7 @@ function renderLibrary() {
 
 // The header's genome menu: every usable genome, plus the loaded one if it is a run's
 // (run:RUN:GEN, replayed from the evolution panel or opened from a shared URL).
-function renderGenomeSelect(genomes, current) {
+function renderGenomeSelect(genomes, now) {
   const sel = $("genome");
   const opt = (g) => g.usable ?
     `<option value="${esc(g.name)}">${esc(g.name)} (${esc(g.network)})</option>` :
@@ -69,12 +77,12 @@ function renderGenomeSelect(genomes, current) {
     const items = genomes.filter(keep);
     return items.length ? `<optgroup label="${label}">${items.map(opt).join("")}</optgroup>` : "";
   }).join("");
-  if (current && !genomes.some((g) => g.name === current)) {
-    const label = current.startsWith("run:") ? "from an evolution run" : "loaded, not in the library";
-    html += `<optgroup label="${label}"><option value="${esc(current)}">${esc(current)}</option></optgroup>`;
+  if (now && !genomes.some((g) => g.name === now)) {
+    const label = now.startsWith("run:") ? "from an evolution run" : "loaded, not in the library";
+    html += `<optgroup label="${label}"><option value="${esc(now)}">${esc(now)}</option></optgroup>`;
   }
   if (sel.dataset.html !== html) { sel.innerHTML = html; sel.dataset.html = html; }
-  if (current && sel.value !== current) sel.value = current;
+  if (now && sel.value !== now) sel.value = now;
 }
 
 async function uploadGenome() {
@@ -104,7 +112,7 @@ async function deleteGenome(name) {
   await loadLibrary();
 }
 
-function initLibrary() {
+export function initLibrary() {
   $("lib-upload").onclick = uploadGenome;
   $("lib-table").addEventListener("click", (ev) => {
     const b = ev.target.closest("button");
@@ -114,6 +122,12 @@ function initLibrary() {
     } else if (b.classList.contains("lib-delete")) {
       deleteGenome(b.dataset.name);
     }
+  });
+  // the loaded genome is marked in the table and chosen in the menu as the lab changes
+  onState((s) => {
+    if (!library) return;
+    renderGenomeSelect(library.genomes, s.genome ? s.genome.name : null);
+    renderLibrary();
   });
   setInterval(loadLibrary, 3000);  // another tab or a script may change it
   return loadLibrary();

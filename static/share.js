@@ -1,8 +1,9 @@
 // Shareable state: the page's URL holds the current trial (genome, session or TN pair, BN
 // clamp, level cuts, noise, seed, and the cuts and clamps made while it ran, with their steps).
 // Opening such a URL in a fresh browser starts that trial in the lab (one POST /api/trial), so
-// it shows the same trial step for step. Loaded before lab.js, which calls these functions.
-"use strict";
+// it shows the same trial step for step.
+
+import {api, showMessage} from "./api.js";
 
 let shareReady = false;  // the URL is written only once the one we were opened with is applied
 
@@ -45,7 +46,7 @@ function decodeEvent(text) {
 }
 
 // The query string of the lab's current trial (null: nothing to share).
-function shareQuery(s) {
+export function shareQuery(s) {
   const t = s.trial, g = s.genome;
   if (!t || !g) return null;
   const su = t.setup;
@@ -66,7 +67,7 @@ function shareQuery(s) {
 }
 
 // The POST /api/trial body a shared query asks for; throws with what is wrong.
-function trialFromQuery(q) {
+export function trialFromQuery(q) {
   const body = {genome: q.get("genome"), origin: "url", play: true, bn_clamp: null,
                 cut_upper: false, cut_lower: false, sensor_noise: false, motor_noise: false};
   if (q.has("session")) {
@@ -93,7 +94,7 @@ function trialFromQuery(q) {
 }
 
 // Start the trial of the URL this page was opened with (if it holds one).
-async function applySharedUrl() {
+export async function applySharedUrl() {
   const q = new URLSearchParams(location.search);
   try {
     if (q.has("genome")) {
@@ -109,7 +110,7 @@ async function applySharedUrl() {
   } finally { shareReady = true; }
 }
 
-function renderShare(s) {
+export function renderShare(s) {
   if (!shareReady) return;
   const query = shareQuery(s);
   if (query !== null && location.search !== "?" + query) {

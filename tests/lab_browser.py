@@ -3,12 +3,13 @@ wrapper that records what must stay clean: page errors, console errors, requests
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from urllib.parse import urlsplit
 
 import httpx
 import pytest
+
+from lab_wait import wait_js, wait_until
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -36,21 +37,16 @@ class WatchedPage:
 
     def goto(self, url: str | None = None) -> "WatchedPage":
         self.page.goto(url or self.url + "/")
-        self.page.wait_for_function("document.querySelectorAll('#lib-table tbody tr').length > 0",
-                                    timeout=30000)
+        wait_js(self.page, "document.querySelectorAll('#lib-table tbody tr').length > 0")
         return self
 
     def state(self) -> dict:
         return self.api.get("/api/state").json()
 
-    def wait(self, predicate, timeout=30.0, what="condition"):
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < timeout:
-            v = predicate()
-            if v:
-                return v
-            self.page.wait_for_timeout(20)
-        raise AssertionError(f"timed out waiting for {what}")
+    def wait(self, predicate, what="condition"):
+        """``lab_wait.wait_until`` with Playwright delivering the page's events meanwhile."""
+        return wait_until(predicate, what=what,
+                          sleep=lambda s: self.page.wait_for_timeout(1000 * s))
 
     def close(self) -> None:
         self.context.close()

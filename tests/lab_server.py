@@ -5,11 +5,12 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
 import numpy as np
+
+from lab_wait import wait_until
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -65,23 +66,26 @@ class LabServer:
         self.url = f"http://127.0.0.1:{self.port}"
         self.viser_port = None
 
-    def wait_ready(self, timeout: float = 60.0) -> "LabServer":
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < timeout:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"ctrnn-lab serve exited with {self.proc.returncode}: "
-                                   f"{self.log_text()}")
-            if port_open(self.port):
-                try:
-                    scene = httpx.get(f"{self.url}/api/scene", timeout=2).json()
-                    # an HTTP request, not a bare connect (viser logs those as bad handshakes)
-                    if httpx.get(f"http://127.0.0.1:{scene['port']}/", timeout=2).is_success:
-                        self.viser_port = scene["port"]
-                        return self
-                except httpx.HTTPError:
-                    pass
-            time.sleep(0.1)
-        raise TimeoutError(f"ctrnn-lab serve did not come up in {timeout} s: {self.log_text()}")
+    def _ready(self) -> bool:
+        if self.proc.poll() is not None:
+            raise RuntimeError(f"ctrnn-lab serve exited with {self.proc.returncode}: "
+                               f"{self.log_text()}")
+        if not port_open(self.port):
+            return False
+        try:
+            scene = httpx.get(f"{self.url}/api/scene", timeout=10).json()
+            # an HTTP request, not a bare connect (viser logs those as bad handshakes)
+            if httpx.get(f"http://127.0.0.1:{scene['port']}/", timeout=10).is_success:
+                self.viser_port = scene["port"]
+                return True
+        except httpx.HTTPError:
+            pass
+        return False
+
+    def wait_ready(self) -> "LabServer":
+        wait_until(self._ready, what="ctrnn-lab serve to come up", every=0.1,
+                   detail=self.log_text)
+        return self
 
     def log_text(self) -> str:
         if self.log_path and Path(self.log_path).exists():

@@ -6,21 +6,23 @@ Results are checked against the engine run directly, so the API cannot drift fro
 """
 
 import math
+import os
+import re
 import threading
-import time
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
 from app.server import LabConfig, create_app
-from lab_server import make_genomes
 from engine.analysis import MAX_GRID, bn_clamp_map, tn_map
 from engine.constants import TN0_RANGE
 from engine.evaluate import evaluate_population
 from engine.genome_file import load_genome
 from engine.seeds import TAG_REEVALUATION
-from engine.trial import LiveTrial, Lesion
+from engine.trial import Lesion, LiveTrial
+from lab_server import make_genomes
+from lab_wait import wait_until
 
 
 @pytest.fixture(scope="module")
@@ -51,14 +53,20 @@ def params_of(genome_dir, name="rand-b"):
     return g.params, g.conditions
 
 
-def wait_job(client, job_id, timeout=60.0):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        job = client.get(f"/api/jobs/{job_id}").json()
-        if job["status"] in ("done", "failed", "cancelled"):
-            return job
-        time.sleep(0.05)
-    raise AssertionError(f"job {job_id} did not finish in {timeout} s: {job}")
+def wait_job(client, job_id):
+    return wait_until(lambda: (job := client.get(f"/api/jobs/{job_id}").json())["status"]
+                      in ("done", "failed", "cancelled") and job, what=f"job {job_id}",
+                      every=0.05)
+
+
+def wait_done(client):
+    return wait_until(lambda: (t := client.get("/api/trial").json())["status"] == "done" and t,
+                      what="the trial's end")
+
+
+def wait_running(client, job_id):
+    wait_until(lambda: client.get(f"/api/jobs/{job_id}").json()["status"] != "queued",
+               what=f"job {job_id} to start")
 
 
 def assert_error(r, status, *words):
@@ -113,6 +121,61 @@ def test_page_and_plotly_are_served_locally(client):
     assert client.get("/static/lab.js").status_code == 200
 
 
+IMPORT_RE = re.compile(r'^import \{([^}]*)\} from "\./([a-z]+\.js)";$', re.M)
+EXPORT_RE = re.compile(r"^export (?:async )?(?:function|const|let) ([A-Za-z_$][\w$]*)", re.M)
+
+
+def test_the_page_is_es_modules_with_no_ranges_of_its_own(client, root):
+    """One module script (the rest are its imports); every imported name is exported by the
+    module it comes from and served; no field of the page carries a range of its own (they
+    come from /api/state's limits)."""
+    page = client.get("/").text
+    scripts = re.findall(r"<script[^>]*>", page)
+    assert scripts == ['<script src="/vendor/plotly.min.js">',
+                       '<script type="module" src="/static/lab.js">']
+    assert not re.search(r"\b(min|max)=", page)
+    assert re.search(r'<select id="speed"></select>', page)
+    seen, todo = set(), ["lab.js"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        text = client.get(f"/static/{name}").text
+        assert "use strict" not in text and "window." not in text.replace("window.Plotly", "")
+        for names, source in IMPORT_RE.findall(text):
+            exported = set(EXPORT_RE.findall((root / "static" / source).read_text()))
+            wanted = {n.strip() for n in names.split(",")}
+            assert wanted <= exported, (name, source, wanted - exported)
+            todo.append(source)
+    assert seen == {p.name for p in (root / "static").glob("*.js")}  # every module is used
+
+
+def test_limits_are_the_engine_tables(lab):
+    from app.limits import MAX_GENERATIONS, MAX_REPEATS, PAGE_GRID_RANGE
+    from engine.conditions import CONDITION_TABLE
+    from engine.constants import BN_CLAMP_RANGE, MAX_STEPS
+    from engine.genome import genome_table
+
+    lim = lab.get("/api/state").json()["limits"]
+    tn0 = genome_table("bottleneck").field("tn0")
+    assert lim["tn0"] == [tn0.lo, tn0.hi] and lim["sessions"] == tn0.shape[0]
+    assert lim["bn_clamp"] == list(BN_CLAMP_RANGE) and lim["max_steps"] == MAX_STEPS
+    assert lim["grid"] == [1, MAX_GRID] and lim["page_grid"] == list(PAGE_GRID_RANGE)
+    assert lim["generations"] == [1, MAX_GENERATIONS] and lim["repeats"] == [1, MAX_REPEATS]
+    assert lim["seed"] == [0, 2 ** 63 - 1] and lim["speeds"][0] == lim["speed"][0]
+    assert set(lim["conditions"]) == {f.name for f in CONDITION_TABLE}
+    # the request schemas hold the same bounds (OpenAPI), and refuse just outside them
+    schemas = lab.get("/openapi.json").json()["components"]["schemas"]
+    grid = schemas["MapRequest"]["properties"]["grid"]
+    assert (grid["minimum"], grid["maximum"]) == (1, MAX_GRID)
+    pair = schemas["ClampRequest"]["properties"]["bn"]["anyOf"][0]["prefixItems"][0]
+    assert (pair["minimum"], pair["maximum"]) == tuple(BN_CLAMP_RANGE)
+    assert lab.post("/api/trial", json={"tn0": [tn0.hi, tn0.lo], "play": False}).status_code \
+        == 200
+    assert lab.post("/api/trial", json={"tn0": [tn0.hi + 1e-9, 0]}).status_code == 422
+
+
 # --- trials ---------------------------------------------------------------------------------
 
 def test_step_reset_and_replay_match_the_engine(lab, genome_dir):
@@ -133,19 +196,8 @@ def test_step_reset_and_replay_match_the_engine(lab, genome_dir):
     assert (t["pose"]["x_mm"], t["pose"]["y_mm"], t["pose"]["heading_rad"]) == ref.pose
 
 
-def test_play_follows_the_clock_and_pause_stops(lab):
-    lab.post("/api/trial", json={"session": 1, "play": True})
-    time.sleep(0.64)  # 20 control steps at 1x
-    t = lab.post("/api/pause").json()
-    assert t["status"] == "paused"
-    assert 8 <= t["step"] <= 40, t["step"]
-    time.sleep(0.2)
-    assert lab.get("/api/trial").json()["step"] == t["step"]
-    lab.post("/api/controls", json={"speed": 32})
-    lab.post("/api/play")
-    time.sleep(0.32)  # 10 steps at 1x, 320 at 32x
-    t2 = lab.post("/api/pause").json()
-    assert t2["step"] - t["step"] >= 100 or t2["status"] == "done", (t["step"], t2)
+# pacing (play follows the clock, pause stops, speed): tests/test_lab_state.py, on the lab's
+# injectable clock
 
 
 def test_as_fast_as_possible_finishes_and_records_the_outcome(lab, genome_dir):
@@ -153,11 +205,7 @@ def test_as_fast_as_possible_finishes_and_records_the_outcome(lab, genome_dir):
     lab.post("/api/controls", json={"speed": "max"})
     assert lab.get("/api/state").json()["controls"]["speed"] == "max"
     lab.post("/api/trial", json={"tn0": [2.5, -4.0]})
-    t0 = time.monotonic()
-    while lab.get("/api/trial").json()["status"] != "done":
-        assert time.monotonic() - t0 < 10
-        time.sleep(0.02)
-    res = lab.get("/api/trial").json()["result"]
+    res = wait_done(lab)["result"]
     ref = LiveTrial(params, cond, tn0=(2.5, -4.0)).run()
     assert (res["outcome"], res["steps"], res["sequence"]) == (ref.outcome, ref.steps,
                                                                ref.sequence)
@@ -215,10 +263,7 @@ def test_bn_map_style_trial_stops_at_a_checkpoint_or_collides(lab, genome_dir):
     t = lab.post("/api/trial", json={"bn_clamp": [10.0, -10.0], "cut_upper": True,
                                      "stop_at_checkpoint": True, "origin": "bn-map"}).json()
     assert t["setup"]["cut_upper"] and t["setup"]["bn_clamp"] == [10.0, -10.0]
-    t0 = time.monotonic()
-    while (t := lab.get("/api/trial").json())["status"] != "done":
-        assert time.monotonic() - t0 < 10
-        time.sleep(0.02)
+    t = wait_done(lab)
     params, cond = params_of(genome_dir)
     ref = bn_clamp_map(params, 1, (9.0, 11.0, -11.0, -9.0), cond)  # the one cell (10, -10)
     label = ref.labels()[0][0]
@@ -242,9 +287,9 @@ def test_trace_since_and_trial_id(lab):
 
 def test_scene_reports_frames(lab):
     before = lab.get("/api/scene").json()["frames"]
-    lab.post("/api/trial", json={"session": 1, "play": True})
-    time.sleep(0.3)
-    s = lab.get("/api/scene").json()
+    trial_id = lab.post("/api/trial", json={"session": 1, "play": True}).json()["id"]
+    s = wait_until(lambda: (s := lab.get("/api/scene").json())["last_frame"] and
+                   s["last_frame"]["trial_id"] == trial_id and s, what="a frame of the trial")
     assert s["frames"] > before and s["last_frame"]["trial_id"] == \
         lab.get("/api/trial").json()["id"]
 
@@ -284,13 +329,10 @@ def test_a_map_of_another_genome_is_not_shown_for_this_one(lab):
 def test_cancel_a_running_map(lab):
     r = lab.post("/api/maps/tn", json={"grid": 301})
     job_id = r.json()["id"]
-    t0 = time.monotonic()
-    while lab.get(f"/api/jobs/{job_id}").json()["status"] == "queued":
-        assert time.monotonic() - t0 < 30
-        time.sleep(0.02)
+    wait_running(lab, job_id)
     c = lab.post(f"/api/jobs/{job_id}/cancel")
     assert c.status_code == 200
-    job = wait_job(lab, job_id, timeout=30)
+    job = wait_job(lab, job_id)
     assert job["status"] == "cancelled"
     assert any(j["id"] == job_id for j in lab.get("/api/jobs").json()["jobs"])
 
@@ -309,20 +351,19 @@ def test_batch_reevaluates_with_fresh_noise(lab, genome_dir):
 
 
 def test_api_answers_while_the_worker_computes(lab):
+    """Every answer below comes while the map computes in the worker process (each says so
+    itself). How fast they come is a speed figure, for ``ctrnn-lab bench``, not a test."""
     job = lab.post("/api/maps/tn", json={"grid": 101}).json()
-    t0 = time.monotonic()
-    while lab.get(f"/api/jobs/{job['id']}").json()["status"] == "queued":
-        time.sleep(0.02)
-        assert time.monotonic() - t0 < 30
-    times = []
+    wait_running(lab, job["id"])
     for _ in range(30):
-        t = time.perf_counter()
-        assert lab.get("/api/state").status_code == 200
-        times.append(time.perf_counter() - t)
+        r = lab.get("/api/state")
+        assert r.status_code == 200
+        mine = [j for j in r.json()["worker"]["jobs"] if j["id"] == job["id"]]
+        assert mine and mine[0]["status"] == "running", mine
     running = lab.get(f"/api/jobs/{job['id']}").json()["status"]
     lab.post(f"/api/jobs/{job['id']}/cancel")
     assert running == "running"  # the answers above came while the map was computing
-    assert float(np.median(times)) < 0.1
+    assert lab.app.state.worker.pid != os.getpid()
 
 
 # --- bad input: 4xx with a message, never a 500, and the lab keeps working -------------------

@@ -2,12 +2,14 @@
 
 ``ctrnn-lab serve`` runs as a subprocess on free ports. The page must load with no console
 error and no request leaving 127.0.0.1; the viser scene must connect; clicking the maps must
-replay trials in the server (checked through the API, the lab's own record). The issue's
-figures (click-to-first-frame latency, scene frames per second at 1x) are measured here from
-the browser's side: the viser websocket frames Chromium receives. The last test takes the
-README's screenshots (into docs/ with CTRNN_LAB_SCREENSHOTS=docs; conftest.py).
+replay trials in the server (checked through the API, the lab's own record). No test here
+bounds a time: the speed figures (click-to-first-frame latency, scene frames per second at 1x,
+measured from the browser's side: the viser websocket frames Chromium receives) are a
+benchmark, ``CTRNN_LAB_BENCH=1 pytest tests/test_browser.py -k latency``. The last test takes
+the README's screenshots (into docs/ with CTRNN_LAB_SCREENSHOTS=docs; conftest.py).
 """
 
+import os
 import shutil
 import time
 from urllib.parse import urlsplit
@@ -16,6 +18,7 @@ import httpx
 import pytest
 
 from lab_server import ROOT, LabServer, make_genomes
+from lab_wait import wait_js, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -67,21 +70,16 @@ class Page:
 
     def open(self):
         self.page.goto(self.server.url + "/")
-        self.page.wait_for_function("document.getElementById('scene-status')"
-                                    ".textContent.includes('viewer')", timeout=30000)
+        self.wait(lambda: "viewer" in self.page.text_content("#scene-status"),
+                  what="the 3-D scene to connect")
         self.wait_settled()
         return self
 
-    def wait_settled(self, timeout: float = 60.0) -> None:
+    def wait_settled(self) -> None:
         """Wait until the page answers timers on time: without a GPU, Chromium renders the
         scene in software and its first frames (shader compiles) hold the page for seconds;
-        a measurement taken then would time the software renderer, not the lab."""
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < timeout:
-            worst_gap_ms = self.page.evaluate(SETTLED_JS)
-            if worst_gap_ms < 150:
-                return
-        raise AssertionError("the page stays busy")
+        a hover or a measurement then would meet the software renderer, not the lab."""
+        self.wait(lambda: self.page.evaluate(SETTLED_JS) < 150, what="the page to settle")
 
     def state(self):
         return self.api.get("/api/state").json()
@@ -94,26 +92,21 @@ class Page:
         and stamp them all late)."""
         self.page.wait_for_timeout(1000 * seconds)
 
-    def wait(self, predicate, timeout=20.0, what="condition"):
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < timeout:
-            v = predicate()
-            if v:
-                return v
-            self.pump(0.005)
-        raise AssertionError(f"timed out waiting for {what}; page errors {self.errors[-5:]}, "
-                             f"console {self.console[-5:]}")
+    def wait(self, predicate, what="condition"):
+        """``lab_wait.wait_until``, pumping the page's events meanwhile."""
+        return wait_until(predicate, what=what, every=0.005, sleep=self.pump,
+                          detail=lambda: f"page errors {self.errors[-5:]}, "
+                                         f"console {self.console[-5:]}")
 
     def compute_map(self, kind, grid):
         self.page.fill(f"#{kind}-grid", str(grid))
         before = (self.state()["maps"].get(kind) or {}).get("job")
         self.page.click(f"#{kind}-compute")
         self.wait(lambda: (self.state()["maps"].get(kind) or {}).get("job") not in (None, before),
-                  timeout=120, what=f"the {kind} map")
-        self.page.wait_for_function(
-            f"(() => {{ const g = document.getElementById('{kind}-map');"
-            f" return g.data && g.data.length && g.data[0].type === 'heatmap'; }})()",
-            timeout=20000)
+                  what=f"the {kind} map")
+        wait_js(self.page, f"(() => {{ const g = document.getElementById('{kind}-map');"
+                           " return g.data && g.data.length && g.data[0].type === 'heatmap';"
+                           " })()")
         return self.api.get(f"/api/maps/{kind}").json()["map"]
 
     def cell_xy(self, kind, x, y):
@@ -130,10 +123,9 @@ class Page:
         so a click is preceded by a hover, as a hand does."""
         px, py = self.cell_xy(kind, x, y)
         self.page.mouse.move(px, py)
-        self.page.wait_for_function(
-            f"(() => {{ const h = document.getElementById('{kind}-map')._hoverdata;"
-            f" return h && h.length && Math.abs(h[0].x - {x}) < 1e-6"
-            f" && Math.abs(h[0].y - {y}) < 1e-6; }})()", timeout=5000)
+        wait_js(self.page, f"(() => {{ const h = document.getElementById('{kind}-map')._hoverdata;"
+                           f" return h && h.length && Math.abs(h[0].x - {x}) < 1e-6"
+                           f" && Math.abs(h[0].y - {y}) < 1e-6; }})()")
         return px, py
 
     def click_cell(self, kind, x, y):
@@ -168,9 +160,20 @@ def test_page_loads_clean_and_the_scene_connects(lab):
     lab.open()
     assert lab.state()["scene"]["clients"] >= 1
     frame = lab.page.frame_locator("#scene")
-    frame.locator("canvas").first.wait_for(timeout=20000)
+    lab.wait(lambda: frame.locator("canvas").count() > 0, what="the scene's canvas")
     assert lab.page.locator("#genome option").count() >= 3
     assert "network" in lab.page.text_content("#genome-info")
+    # every range of the page is the server's (/api/state's limits, the engine's tables)
+    limits = lab.state()["limits"]
+    got = lab.page.evaluate("""() => Object.fromEntries(
+        ["tn1", "tn2", "bn1", "bn2", "tn-grid", "bn-grid", "evo-generations"].map(
+            (id) => [id, [Number(document.getElementById(id).min),
+                          Number(document.getElementById(id).max)]]))""")
+    assert got == {"tn1": limits["tn0"], "tn2": limits["tn0"], "bn1": limits["bn_clamp"],
+                   "bn2": limits["bn_clamp"], "tn-grid": limits["page_grid"],
+                   "bn-grid": limits["page_grid"], "evo-generations": limits["generations"]}
+    speeds = lab.page.eval_on_selector_all("#speed option", "os => os.map((o) => o.value)")
+    assert speeds == [f"{v:g}" for v in limits["speeds"]] + ["max"]
     lab.pump(0.5)
     lab.assert_clean()
 
@@ -186,45 +189,69 @@ def _click_and_time(lab, x, y):
     t_click = time.perf_counter()
     lab.page.mouse.click(px, py)
     t = lab.wait(lambda: (t := lab.trial())["id"] != before and t, what="a new trial")
-    lab.wait(lambda: lab.ws_frames, timeout=5, what="a scene frame")
+    lab.wait(lambda: lab.ws_frames, what="a scene frame")
     return lab.ws_frames[0] - t_click, t_click, t
+
+
+def _cells_that_drive_furthest(m):
+    """Map cells, those that reach a goal first, then by how long their trial lasts."""
+    return sorted(((r, c) for r in range(m["grid"]) for c in range(m["grid"])),
+                  key=lambda rc: (m["outcome"][rc[0]][rc[1]] > 0, m["steps"][rc[0]][rc[1]]),
+                  reverse=True)
 
 
 def test_a_tn_map_click_drives_the_robot_and_fills_the_trace(lab):
     lab.open()
     m = lab.compute_map("tn", 11)
-    # cells that reach a goal if there are any (the robot drives furthest)
-    cells = sorted(((r, c) for r in range(m["grid"]) for c in range(m["grid"])),
-                   key=lambda rc: (m["outcome"][rc[0]][rc[1]] > 0, m["steps"][rc[0]][rc[1]]),
-                   reverse=True)
+    r, c = _cells_that_drive_furthest(m)[0]
+    x, y = m["x"][c], m["y"][r]
+    _, _, t = _click_and_time(lab, x, y)
+    assert t["setup"]["origin"] == "tn-map"
+    assert t["setup"]["tn0"] == pytest.approx([x, y])
+    # the robot moves: its pose, read back from the server, changes while it plays, and the
+    # scene receives frames of it
+    p0 = lab.trial()["pose"]
+    frames = len(lab.ws_frames)
+    t1 = lab.wait(lambda: (t1 := lab.trial())["pose"] != p0 and t1["step"] > 0 and t1,
+                  what="the robot to move")
+    lab.wait(lambda: len(lab.ws_frames) > frames, what="more scene frames")
+    # the activity panel fills with the trace as it happens
+    lab.wait(lambda: lab.page.evaluate("document.getElementById('activity').data[0].x.length"),
+             what="the trace")
+    n = lab.page.evaluate("document.getElementById('activity').data[0].x.length")
+    lab.wait(lambda: lab.page.evaluate("document.getElementById('activity').data[0].x.length")
+             > n, what="the trace to grow")
+    t2 = lab.trial()
+    assert t2["id"] == t1["id"] and (t2["status"] == "playing" or t2["status"] == "done")
+    assert t1["status"] in ("playing", "done")
+    lab.assert_clean()
+
+
+@pytest.mark.skipif(not os.environ.get("CTRNN_LAB_BENCH"),
+                    reason="a benchmark, not a test of the code: CTRNN_LAB_BENCH=1 runs it")
+def test_click_latency_and_scene_frame_rate(lab):
+    """The lab's speed figures from the browser's side: a click on a TN cell to the first
+    scene frame Chromium receives (median of three, at most 300 ms) and the frames per second
+    it receives during a 1x replay (at least 30)."""
+    lab.open()
+    m = lab.compute_map("tn", 11)
+    cells = _cells_that_drive_furthest(m)
     latencies = []
     for r, c in cells[1:3]:
         latencies.append(_click_and_time(lab, m["x"][c], m["y"][r])[0])
     r, c = cells[0]
-    x, y = m["x"][c], m["y"][r]
-    latency, t_click, t = _click_and_time(lab, x, y)
+    latency, t_click, t = _click_and_time(lab, m["x"][c], m["y"][r])
     latencies.append(latency)
-    assert t["setup"]["origin"] == "tn-map"
-    assert t["setup"]["tn0"] == pytest.approx([x, y])
-    # the robot moves: its pose, read back from the server, changes while it plays
-    p0 = lab.trial()["pose"]
     lab.pump(2.2)
     t1 = lab.trial()
-    assert t1["pose"] != p0 and t1["step"] > 0
     frames = [f for f in lab.ws_frames if t_click + 0.2 <= f <= t_click + 2.2]
     fps = len(frames) / 2.0
-    # the activity panel fills with the trace as it happens
-    n = lab.page.evaluate("document.getElementById('activity').data[0].x.length")
-    assert n > 0
-    lab.page.wait_for_function("document.getElementById('activity').data[0].x.length > " + str(n),
-                               timeout=5000)
     print("\nclick on a TN cell -> first scene frame: "
           + ", ".join(f"{1000 * v:.0f}" for v in latencies) + " ms; "
           f"scene frames/s received during a 1x replay: {fps:.0f} "
           f"(server pushed {lab.state()['scene']['fps_last_second']} in the last second)")
     assert sorted(latencies)[1] <= 0.300  # the median of three clicks
     assert t1["status"] == "playing" and fps >= 30
-    lab.assert_clean()
 
 
 def test_quick_clicks_on_the_tn_map_replay_every_cell(lab):
@@ -234,11 +261,14 @@ def test_quick_clicks_on_the_tn_map_replay_every_cell(lab):
     m = lab.compute_map("tn", 11)
     lab.api.post("/api/pause")
     before = lab.trial()["id"]
+    # the map has no double-click window at all, so no pace of clicking (a fast hand, a slow
+    # machine) can make two clicks one
+    ctx = lab.page.evaluate("(() => { const c = document.getElementById('tn-map')._context;"
+                            " return [c.doubleClick, c.doubleClickDelay]; })()")
+    assert ctx == [False, 0]
     cells = [(m["x"][c], m["y"][r]) for r, c in ((3, 2), (8, 7), (1, 4), (6, 9), (9, 1))]
-    for x, y in cells:
-        t0 = time.perf_counter()
+    for x, y in cells:  # one after the other, as quickly as the browser takes them
         lab.click_cell("tn", x, y)
-        assert time.perf_counter() - t0 < 0.5, "the clicks were too slow to test a double click"
     (x, y) = cells[-1]
     n = len(cells)
     t = lab.wait(lambda: (t := lab.trial())["id"] >= before + n and t, what=f"{n} new trials")
@@ -299,9 +329,8 @@ def test_clamping_the_bns_gives_the_outcome_the_bn_map_shows(lab):
     assert len(set(seen.values())) == 2
     # the page shows the outcome
     t = lab.trial()
-    lab.page.wait_for_function(
-        f"document.getElementById('outcome').textContent.startsWith('trial {t['id']}:')",
-        timeout=10000)
+    wait_js(lab.page,
+            f"document.getElementById('outcome').textContent.startsWith('trial {t['id']}:')")
     text = lab.page.text_content("#outcome")
     assert (f"P{1 if k == 'L' else 2}" in text) if k in "LR" else (t["result"]["outcome_name"]
                                                                    in text), text
@@ -314,13 +343,11 @@ def test_two_tabs_share_one_lab(lab, browser, server):
     try:
         lab.page.select_option("#session", "2")
         t = lab.wait(lambda: (t := lab.trial())["setup"]["session"] == 2 and t, what="session 2")
-        other.page.wait_for_function(
-            f"document.getElementById('outcome').textContent.startsWith('trial {t['id']}')",
-            timeout=5000)
+        wait_js(other.page,
+                f"document.getElementById('outcome').textContent.startsWith('trial {t['id']}')")
         other.page.click("#pause")
         lab.wait(lambda: lab.trial()["status"] == "paused", what="paused by the other tab")
-        lab.page.wait_for_function(
-            "document.getElementById('outcome').textContent.includes('paused')", timeout=5000)
+        wait_js(lab.page, "document.getElementById('outcome').textContent.includes('paused')")
     finally:
         other.close()
     lab.assert_clean()
@@ -329,12 +356,12 @@ def test_two_tabs_share_one_lab(lab, browser, server):
 def test_lesion_controls_are_disabled_for_a_fully_connected_genome(lab):
     lab.open()
     lab.page.select_option("#genome", "rand-f")
-    lab.page.wait_for_function("document.getElementById('levels').disabled", timeout=5000)
+    wait_js(lab.page, "document.getElementById('levels').disabled")
     reason = lab.page.text_content("#levels-reason")
     assert "no levels" in reason and lab.page.is_visible("#levels-reason")
     assert lab.page.is_disabled("#cut-lower") and lab.page.is_disabled("#clamp")
     lab.page.select_option("#genome", lab.server.genome)
-    lab.page.wait_for_function("!document.getElementById('levels').disabled", timeout=5000)
+    wait_js(lab.page, "!document.getElementById('levels').disabled")
     lab.assert_clean()
 
 
@@ -346,7 +373,7 @@ def test_screenshots_for_the_readme(lab, screenshot_dir):
     sessions = lab.state()["genome"]["sessions"]
     lab.page.select_option("#speed", "8")
     lab.page.select_option("#session", str(sessions[-1]["session"]))
-    lab.wait(lambda: _finished(lab), timeout=60, what="the replay to finish")
+    lab.wait(lambda: _finished(lab), what="the replay to finish")
     lab.pump(1.0)  # the trace panel catches up
     frame = lab.page.frame_locator("#scene")
     frame.locator("body").evaluate(

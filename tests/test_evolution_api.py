@@ -5,7 +5,6 @@ directly: cancelling and resuming through the API must not change a bit of it.
 """
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -15,6 +14,7 @@ from app.server import LabConfig, create_app
 from engine.evolution import EvolutionRun, RunConfig
 from engine.genome_file import load_genome
 from lab_server import make_genomes
+from lab_wait import wait_until
 
 GENERATIONS = 3
 
@@ -34,14 +34,12 @@ def client(tmp_path_factory, data_dir):
         yield c
 
 
-def wait_evolution(client, statuses=("done", "failed", "cancelled"), timeout=120.0, what=None):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
+def wait_evolution(client, statuses=("done", "failed", "cancelled"), what=None):
+    def there():
         s = client.get("/api/evolution").json()
-        if (what(s) if what else s["status"] in statuses):
-            return s
-        time.sleep(0.05)
-    raise AssertionError(f"evolution did not get there in {timeout} s: {s}")
+        return s if (what(s) if what else s["status"] in statuses) else None
+    return wait_until(there, what="the evolution", every=0.05,
+                      detail=lambda: str(client.get("/api/evolution").json()))
 
 
 @pytest.fixture(scope="module")
@@ -125,10 +123,8 @@ def test_a_map_asked_for_during_an_evolution_runs_between_two_generations(client
     run = r.json()["run"]
     wait_evolution(client, what=lambda s: s["generation"] >= 1)
     job = client.post("/api/maps/tn", json={"grid": 4}).json()
-    t0 = time.monotonic()
-    while (j := client.get(f"/api/jobs/{job['id']}").json())["status"] not in ("done", "failed"):
-        assert time.monotonic() - t0 < 60
-        time.sleep(0.05)
+    j = wait_until(lambda: (j := client.get(f"/api/jobs/{job['id']}").json())["status"]
+                   in ("done", "failed") and j, what="the map", every=0.05)
     assert j["status"] == "done", j
     s = client.get("/api/evolution").json()
     assert s["status"] in ("queued", "running"), s  # the map did not wait for the run's end
@@ -195,10 +191,8 @@ def run_to_end(client):
     client.post("/api/controls", json={"speed": "max"})
     if client.get("/api/trial").json()["status"] == "paused":
         client.post("/api/play")
-    t0 = time.monotonic()
-    while (t := client.get("/api/trial").json())["status"] != "done":
-        assert time.monotonic() - t0 < 60
-        time.sleep(0.02)
+    t = wait_until(lambda: (t := client.get("/api/trial").json())["status"] == "done" and t,
+                   what="the trial's end")
     client.post("/api/controls", json={"speed": 1})
     return t
 

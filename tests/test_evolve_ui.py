@@ -14,7 +14,8 @@ import pytest
 from engine.genome import random_population
 from engine.genome_file import Genome, load_genome
 from lab_browser import WatchedPage
-from lab_server import ROOT, LabServer, make_genomes
+from lab_server import LabServer, make_genomes
+from lab_wait import wait_js
 
 pytestmark = pytest.mark.browser
 
@@ -48,18 +49,15 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server, scre
     pg.fill("#evo-generations", "3")
     pg.click("#evo-start")
     # the first generation's point, then the best so far replayed while the run goes on
-    pg.wait_for_function("document.getElementById('evo-plot').data[0].x.length >= 1",
-                         timeout=60000)
+    wait_js(pg, "document.getElementById('evo-plot').data[0].x.length >= 1")
     run = page.api.get("/api/evolution").json()["run"]
     pg.click("#evo-replay")
     s = page.wait(lambda: (s := page.state())["genome"]["name"].startswith(f"run:{run}:") and s,
                   what="the best so far in the lab")
     assert s["trial"]["setup"]["session"] == 1
     # three points on the curve, the run's own numbers
-    pg.wait_for_function("document.getElementById('evo-plot').data[0].x.length === 3",
-                         timeout=60000)
-    pg.wait_for_function("document.getElementById('evo-status').textContent.includes('done')",
-                         timeout=60000)
+    wait_js(pg, "document.getElementById('evo-plot').data[0].x.length === 3")
+    wait_js(pg, "document.getElementById('evo-status').textContent.includes('done')")
     evo = page.api.get("/api/evolution").json()
     pts = plot_points(page)
     assert pts["x"] == [0, 1, 2]
@@ -72,7 +70,7 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server, scre
     pg.fill("#evo-name", "ui-champion")
     pg.click("#evo-save")
     row = pg.locator("#lib-table tr[data-name='ui-champion']")
-    row.wait_for(timeout=10000)
+    page.wait(lambda: row.count(), what="the champion's row")
     cells = row.locator("td").all_text_contents()
     assert cells[1:3] == ["saved", "bottleneck"] and cells[4:6] == ["7", "2"], cells
     assert "saved to the library as ui-champion" in pg.text_content("#evo-message")
@@ -85,8 +83,7 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server, scre
                   and s["trial"]["id"] != before and s, what="the champion in the lab")
     assert s["trial"]["status"] in ("playing", "done") and s["trial"]["setup"]["session"] == 1
     page.wait(lambda: page.state()["trial"]["step"] > 0, what="the champion to drive")
-    pg.wait_for_function("document.getElementById('genome').value === 'ui-champion'",
-                         timeout=5000)
+    wait_js(pg, "document.getElementById('genome').value === 'ui-champion'")
     assert "genome=ui-champion" in pg.url
     # docs/lab-evolve.png for the tour: the curve and the library with the champion
     a = pg.locator("#evolve-panel").bounding_box()  # in the viewport: + the scroll
@@ -108,15 +105,14 @@ def test_evolve_under_other_conditions_from_the_page(page, server):
     pg.fill("#evo-generations", "1")
     pg.fill("#evo-set", "slip=7")
     pg.click("#evo-start")
-    pg.wait_for_function("document.getElementById('evo-message').textContent.includes('slip')",
-                         timeout=10000)
+    wait_js(pg, "document.getElementById('evo-message').textContent.includes('slip')")
     assert len(page.api.get("/api/evolution/runs").json()["runs"]) == runs_before
     # two conditions, as on the command line: the run records them and the page says so
     pg.fill("#evo-set", "slip=0.1, dt_ms=64")
     pg.click("#evo-start")
-    pg.wait_for_function("document.getElementById('evo-status').textContent.includes('done')"
-                         " && document.getElementById('evo-status').textContent"
-                         ".includes('slip=0.1')", timeout=60000)
+    wait_js(pg, "document.getElementById('evo-status').textContent.includes('done')"
+                " && document.getElementById('evo-status').textContent"
+                ".includes('slip=0.1')")
     evo = page.api.get("/api/evolution").json()
     assert evo["config"]["conditions"]["slip"] == 0.1
     assert evo["config"]["conditions"]["dt_ms"] == 64.0
@@ -135,7 +131,7 @@ def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     pg.set_input_files("#lib-file", str(good))
     pg.click("#lib-upload")
     row = pg.locator("#lib-table tr[data-name='uploaded-good']")
-    row.wait_for(timeout=10000)
+    page.wait(lambda: row.count(), what="the uploaded genome's row")
     assert "added to the library as uploaded-good" in pg.text_content("#lib-message")
     cells = row.locator("td").all_text_contents()
     assert cells[1:3] == ["saved", "full"] and cells[4:6] == ["12", "3"], cells
@@ -144,8 +140,8 @@ def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     rows_before = pg.locator("#lib-table tbody tr").count()
     pg.set_input_files("#lib-file", str(bad))
     pg.click("#lib-upload")
-    pg.wait_for_function("document.getElementById('lib-message').textContent"
-                         ".includes('refused')", timeout=10000)
+    wait_js(pg, "document.getElementById('lib-message').textContent"
+                ".includes('refused')")
     msg = pg.text_content("#lib-message")
     assert "uploaded-bad.json refused" in msg and "not valid JSON" in msg, msg
     assert pg.locator("#lib-table tbody tr").count() == rows_before
@@ -153,6 +149,6 @@ def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     # delete the good one; shipped rows cannot be deleted
     assert pg.locator("#lib-table tr[data-name='rand-b'] button.lib-delete").is_disabled()
     row.locator("button.lib-delete").click()
-    pg.locator("#lib-table tr[data-name='uploaded-good']").wait_for(state="detached",
-                                                                     timeout=10000)
+    page.wait(lambda: not pg.locator("#lib-table tr[data-name='uploaded-good']").count(),
+              what="the deleted genome's row to go")
     page.assert_clean(expected_refusals=1)

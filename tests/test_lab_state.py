@@ -1,10 +1,14 @@
-"""The lab state object on its own clock: a frame between two replay ticks is always valid."""
+"""The lab state object on its own clock (a fake one here, moved by hand): pacing, a frame
+between two replay ticks, pause and speed changes; no test waits for real time."""
 
 import numpy as np
+import pytest
 
 from app.lab import Lab
 from engine.genome import random_population
 from engine.genome_file import Genome, save_genome
+from engine.trial import LiveTrial
+from lab_server import make_genomes
 
 
 class FakeClock:
@@ -31,3 +35,49 @@ def test_pause_or_speed_change_before_the_first_tick_never_runs_ahead_of_the_tri
     lab.pause()
     assert lab.trial_status()["step"] > status["step"]
     lab.frame()
+
+
+def test_play_follows_the_clock_and_pause_stops(tmp_path):
+    """On the lab's own clock (it was 0.64 s of sleep and a step count once)."""
+    genome_dir = make_genomes(tmp_path)
+    clock = FakeClock()
+    lab = Lab(genome_dir, "rand-b", clock=clock)
+    g = lab.genome
+    end = LiveTrial(g.params, g.conditions, session=1).run().steps  # where the trial ends
+    dt = g.conditions.dt_s
+    lab.start_trial(session=1, play=True)
+    clock.t += 20 * dt  # 20 control steps at 1x
+    lab.pause()
+    t = lab.trial_status()
+    assert t["status"] == "paused"
+    assert 8 <= t["step"] <= 40, t["step"]
+    assert t["position"] == pytest.approx(min(20, end)) and t["step"] in (min(20, end),
+                                                                          min(21, end))
+    clock.t += 10.0  # paused: the clock moves, the trial does not
+    lab.tick()
+    assert lab.trial_status()["step"] == t["step"]
+    lab.update_controls(speed=32)
+    lab.play()
+    clock.t += 10 * dt  # 10 steps at 1x, 320 at 32x
+    lab.pause()
+    t2 = lab.trial_status()
+    assert t2["step"] - t["step"] >= 100 or t2["status"] == "done", (t["step"], t2)
+    assert t2["position"] == pytest.approx(min(t["position"] + 320, end))
+
+
+def test_the_replay_tick_shows_the_pose_between_two_steps(tmp_path):
+    genome_dir = make_genomes(tmp_path)
+    clock = FakeClock()
+    lab = Lab(genome_dir, "rand-b", clock=clock)
+    dt = lab.genome.conditions.dt_s
+    lab.start_trial(session=1, play=True)
+    clock.t += 10.5 * dt
+    frame = lab.tick()
+    assert frame.step == pytest.approx(10.5) and lab.trial_status()["step"] == 11
+    poses = lab.trace()["pose"]  # up to the shown step (10)
+    ref = LiveTrial(lab.genome.params, lab.genome.conditions, session=1)
+    ref.advance(11)
+    a, b = ref.record().pose[9], ref.record().pose[10]
+    assert poses == ref.record().pose[:10].tolist()
+    np.testing.assert_allclose(frame.pose[:2], (a[:2] + b[:2]) / 2)
+    assert frame.path.shape == (12, 2)

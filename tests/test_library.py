@@ -249,6 +249,8 @@ while True:
     except Exception:
         pass
     lib.add(name + ".json", data[k % 2])
+    if k == 0:
+        print("saved", flush=True)
     k += 1
 """
 
@@ -264,7 +266,8 @@ def test_a_writer_killed_at_any_moment_leaves_the_library_readable(tmp_path, gen
     for attempt in range(8):
         p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
         assert p.stdout.readline().strip() == "ready"
-        time.sleep(float(rng.uniform(0.05, 0.4)))
+        assert p.stdout.readline().strip() == "saved"  # a first file is written: then kill
+        time.sleep(float(rng.uniform(0.05, 0.4)))  # at a moment of the writes that follow
         os.kill(p.pid, signal.SIGKILL)
         p.wait(10)
         p.stdout.close()

@@ -10,7 +10,6 @@ import json
 import os
 import signal
 import threading
-import time
 
 import httpx
 import numpy as np
@@ -20,6 +19,7 @@ import pytest
 from engine.evolution import EvolutionRun, RunConfig
 from engine.genome_file import load_genome
 from lab_server import LabServer, make_genomes
+from lab_wait import wait_until
 
 GENERATIONS = 4
 SEED = 3
@@ -47,14 +47,8 @@ def api(server):
         yield c
 
 
-def wait_for(predicate, timeout=60.0, what="condition", every=0.05):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        v = predicate()
-        if v:
-            return v
-        time.sleep(every)
-    raise AssertionError(f"timed out waiting for {what}")
+def wait_for(predicate, what="condition"):
+    return wait_until(predicate, what=what, every=0.05)
 
 
 def kill_worker(api, server) -> int:
@@ -97,15 +91,12 @@ def test_sigkill_during_an_evolution_resumes_to_the_same_champion(server, api, r
     wait_for(lambda: api.get("/api/evolution").json()["generation"] >= 1, what="generation 1")
     old_pid = kill_worker(api, server)
     # the server answers all the while the worker is replaced
-    t0 = time.monotonic()
-    while True:
+    def replaced():
         s = api.get("/api/state")
         assert s.status_code == 200 and api.get("/api/trial").status_code == 200
         w = s.json()["worker"]
-        if w["alive"] and w["pid"] not in (None, old_pid):
-            break
-        assert time.monotonic() - t0 < 30, w
-        time.sleep(0.05)
+        return w if w["alive"] and w["pid"] not in (None, old_pid) else None
+    w = wait_for(replaced, what="a new worker")
     assert w["restarts"] == 1
     death = w["last_death"]
     assert death["pid"] == old_pid and "SIGKILL" in death["reason"]
@@ -113,7 +104,7 @@ def test_sigkill_during_an_evolution_resumes_to_the_same_champion(server, api, r
     assert not psutil.pid_exists(old_pid) or \
         psutil.Process(old_pid).status() == psutil.STATUS_ZOMBIE
     s = wait_for(lambda: (s := api.get("/api/evolution").json())["status"] in ("done", "failed")
-                 and s, timeout=120, what="the resumed evolution")
+                 and s, what="the resumed evolution")
     assert s["status"] == "done" and s["run"] == run, s
     assert any("resumes from its last checkpoint" in n["text"] for n in s["notes"]), s["notes"]
     assert strip_seconds(s["history"]) == strip_seconds(reference["history"])

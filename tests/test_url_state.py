@@ -8,7 +8,6 @@ same outcome and per-step record (pose and neuron states).
 """
 
 import shutil
-import time
 from urllib.parse import parse_qs, urlsplit
 
 import httpx
@@ -16,6 +15,7 @@ import pytest
 
 from lab_browser import WatchedPage
 from lab_server import ROOT, LabServer, make_genomes
+from lab_wait import wait_js, wait_until
 
 pytestmark = pytest.mark.browser
 SHIPPED = ROOT / "genomes" / "bottleneck-best.json"
@@ -40,10 +40,8 @@ def finish(page):
     page.api.post("/api/controls", json={"speed": "max"})
     if page.api.get("/api/trial").json()["status"] == "paused":
         page.api.post("/api/play")
-    t0 = time.monotonic()
-    while (t := page.api.get("/api/trial").json())["status"] != "done":
-        assert time.monotonic() - t0 < 60, t
-        time.sleep(0.02)
+    t = wait_until(lambda: (t := page.api.get("/api/trial").json())["status"] == "done" and t,
+                   what="the trial's end")
     page.api.post("/api/controls", json={"speed": 1})
     return t, page.api.get("/api/trace").json()
 
@@ -59,7 +57,7 @@ def open_fresh_and_compare(browser, server, url, setup, trial, trace):
     try:
         assert fresh.state()["genome"]["name"] == "rand-f"  # the lab is elsewhere now
         fresh.goto(url)
-        t = fresh.wait(lambda: (t := fresh.api.get("/api/trial").json())["setup"]["origin"]
+        fresh.wait(lambda: (t := fresh.api.get("/api/trial").json())["setup"]["origin"]
                        == "url" and t, what="the shared trial")
         assert fresh.state()["genome"]["name"] == server.genome
         again, again_trace = finish(fresh)
@@ -73,7 +71,7 @@ def open_fresh_and_compare(browser, server, url, setup, trial, trace):
         assert again_trace["gamma"] == trace["gamma"]
         # and the fresh page's own URL says the same
         query = "?" + urlsplit(url).query
-        fresh.page.wait_for_function(f"location.search === {query!r}", timeout=5000)
+        wait_js(fresh.page, f"location.search === {query!r}")
         fresh.assert_clean()
     finally:
         fresh.close()
@@ -94,7 +92,7 @@ def test_session_noise_seed_and_a_live_cut_round_trip(browser, server):
         t = first.wait(lambda: (t := first.api.get("/api/trial").json())["live_events"] and t,
                        what="the live cut")
         cut_step = t["live_events"][0]["step"]
-        pg.wait_for_function("location.search.includes('events=')", timeout=5000)
+        wait_js(pg, "location.search.includes('events=')")
         url = pg.url
         q = parse_qs(urlsplit(url).query)
         assert q["genome"] == [server.genome] and q["session"] == ["3"]
@@ -122,7 +120,7 @@ def test_tn_pair_bn_clamp_and_upper_cut_round_trip(browser, server):
                                            "cut_upper": True, "cut_lower": False,
                                            "stop_at_checkpoint": True,
                                            "play": False, "origin": "bn-map"})
-        pg.wait_for_function("location.search.includes('clamp=-3.3,4.2')", timeout=5000)
+        wait_js(pg, "location.search.includes('clamp=-3.3,4.2')")
         q = parse_qs(urlsplit(pg.url).query)
         assert q["tn"] == ["2.3,-7.1"] and q["cut"] == ["upper"] and q["stop"] == ["checkpoint"]
         assert q["noise"] == ["off"]
@@ -138,8 +136,7 @@ def test_tn_pair_bn_clamp_and_upper_cut_round_trip(browser, server):
         t = first.wait(lambda: (t := first.api.get("/api/trial").json())["live_events"] and t,
                        what="the clamp change")
         step = t["live_events"][0]["step"]
-        pg.wait_for_function(f"location.search.includes('events={step}:clamp:0.5,4.2')",
-                             timeout=5000)
+        wait_js(pg, f"location.search.includes('events={step}:clamp:0.5,4.2')")
         url = pg.url
         trial, trace = finish(first)
         setup = trial["setup"]
@@ -157,15 +154,15 @@ def test_a_bad_link_says_why_and_leaves_the_lab_alone(browser, server):
     try:
         before = page.state()
         page.goto(server.url + "/?genome=no-such-genome&session=2&noise=off&seed=1")
-        page.page.wait_for_function("document.getElementById('message').textContent"
-                                    ".includes('cannot be opened')", timeout=10000)
+        wait_js(page.page, "document.getElementById('message').textContent"
+                           ".includes('cannot be opened')")
         assert "no genome named 'no-such-genome'" in page.page.text_content("#message")
         after = page.state()
         assert after["genome"]["name"] == before["genome"]["name"]
         assert after["trial"]["id"] == before["trial"]["id"]
         page.goto(server.url + "/?genome=rand-b&tn=1,nope")
-        page.page.wait_for_function("document.getElementById('message').textContent"
-                                    ".includes('tn must be two numbers')", timeout=10000)
+        wait_js(page.page, "document.getElementById('message').textContent"
+                           ".includes('tn must be two numbers')")
         assert page.state()["trial"]["id"] == before["trial"]["id"]
         page.assert_clean(expected_refusals=1)
     finally:

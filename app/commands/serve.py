@@ -15,6 +15,7 @@ from app.commands import CommandError
 
 
 def register(sub) -> None:
+    """Add the ``serve`` command to the command line's sub-parsers."""
     p = sub.add_parser("serve", help="the lab: watch the robot, click the maps, cut a level live")
     p.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
     p.add_argument("--viser-port", type=int, default=8080,
@@ -40,6 +41,7 @@ def _check_port(value: int, what: str) -> None:
 
 
 def run_serve(args) -> int:
+    """Serve the lab until Ctrl-C or SIGTERM; the exit status (1 if it never started)."""
     import uvicorn
 
     from app.library import default_data_dir

@@ -7,7 +7,6 @@ from typing import Literal
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 
-from app.errors import NotFound
 from app.lab import Lab
 from app.routes.deps import JobsDep, LabDep, MaybeWorkerDep, WorkerDep
 from app.schemas import BatchRequest, MapRequest
@@ -80,16 +79,10 @@ def jobs(worker: MaybeWorkerDep):
 @router.get("/jobs/{job_id}", summary="One job: status, progress and, when done, result")
 def job(job_id: int, jobs: JobsDep):
     """The job (with its result once done)."""
-    try:
-        return jobs.job(job_id)
-    except KeyError:
-        raise NotFound(f"no job {job_id} (finished jobs are kept a while)") from None
+    return jobs.job(job_id)
 
 
 @router.post("/jobs/{job_id}/cancel", summary="Cancel a queued or running job")
 def cancel(job_id: int, jobs: JobsDep):
     """The job, cancelling."""
-    try:
-        return jobs.cancel(job_id)
-    except KeyError:
-        raise NotFound(f"no job {job_id}") from None
+    return jobs.cancel(job_id)

@@ -24,6 +24,7 @@ import threading
 import time
 import traceback
 
+from app.errors import UnknownJob
 from app.worker.child import worker_main
 from app.worker.kinds import JOB_KINDS, kind_of
 from app.worker.protocol import (
@@ -269,19 +270,25 @@ class Worker:
             self._current.requests.put(Submit(job_id, job))
             return dict(entry)
 
+    def _entry(self, job_id: int) -> dict:
+        try:
+            return self.jobs[job_id]
+        except KeyError:
+            raise UnknownJob(f"no job {job_id} (finished jobs are kept a while)") from None
+
     def cancel(self, job_id: int) -> dict:
-        """Cancel a queued or running job (``KeyError``: no such job)."""
+        """Cancel a queued or running job (``UnknownJob``: no such job)."""
         with self._lock:
-            job = self.jobs[job_id]
+            job = self._entry(job_id)
             if job["status"] in ("queued", "running"):
                 self._current.requests.put(Cancel(job_id))
                 job["status"] = "cancelling"
             return dict(job)
 
     def job(self, job_id: int, with_result: bool = True) -> dict:
-        """One job's entry (``KeyError``: no such job, or forgotten)."""
+        """One job's entry (``UnknownJob``: no such job, or forgotten)."""
         with self._lock:
-            job = dict(self.jobs[job_id])
+            job = dict(self._entry(job_id))
         if not with_result:
             job.pop("result", None)
         return job
@@ -372,4 +379,4 @@ class Worker:
         inc.close_queues()
 
 
-__all__ = ["JOB_KINDS", "Worker", "default_threads", "describe_exit"]
+__all__ = ["JOB_KINDS", "UnknownJob", "Worker", "default_threads", "describe_exit"]

@@ -1,0 +1,108 @@
+// The activity panel (paper Fig. 3): TN and BN activity, the motor neurons and the IR inputs
+// of the current trial, drawn as it runs, with its events marked (turns, P1 / P2, the end, and
+// the cuts and clamps with what they did). Marks are the server's (engine.live builds them).
+
+import {$} from "./api.js";
+import {PLOT_CONFIG, Plotly} from "./plot.js";
+import {current} from "./store.js";
+
+let traceTrial = null;   // trial id the panel shows
+let traceUpto = 0;       // steps drawn
+let traceBusy = false;
+let columns = null;      // the neurons of the top and middle rows
+let traceVersion = -1;   // the lab version last read
+
+function activityRows(neurons) {
+  const pick = (roles) => neurons.filter((n) => roles.includes(n.role));
+  return [pick(["task", "bottleneck"]), pick(["motor"])];
+}
+
+function newActivityPlot(neurons, colours) {
+  const [top, mid] = activityRows(neurons);
+  const traces = [];
+  top.forEach((n) => traces.push({x: [], y: [], name: n.label, mode: "lines",
+    line: {color: colours.neurons[n.label], width: 1.6}, xaxis: "x", yaxis: "y"}));
+  mid.forEach((n) => traces.push({x: [], y: [], name: n.label, mode: "lines",
+    line: {color: colours.neurons[n.label], width: 1}, xaxis: "x", yaxis: "y2"}));
+  for (let k = 0; k < 8; k++) {
+    traces.push({x: [], y: [], name: `IR ${k}`, mode: "lines", legendgroup: "sensors",
+                 line: {color: colours.sensors[k % colours.sensors.length], width: 1},
+                 xaxis: "x", yaxis: "y3"});
+  }
+  // Fig. 3's rows: task and bottleneck neurons, motor neurons, IR inputs
+  const layout = {
+    margin: {l: 50, r: 10, t: 24, b: 34}, showlegend: true, legend: {x: 1.0, font: {size: 10}},
+    grid: {rows: 3, columns: 1, pattern: "coupled", roworder: "top to bottom"},
+    xaxis: {title: {text: "time step"}, rangemode: "tozero"},
+    yaxis: {title: {text: "A (TN, BN)"}, range: [-0.02, 1.05]},
+    yaxis2: {title: {text: "A (motor)"}, range: [-0.02, 1.05]},
+    yaxis3: {title: {text: "I (IR)"}, range: [-0.02, 1.05]},
+    shapes: [], annotations: [],
+  };
+  Plotly.newPlot("activity", traces, layout, PLOT_CONFIG);
+  return {top, mid};
+}
+
+const MARK_COLOURS = {turn: "#4c566a", P1: "#d08770", P2: "#d08770", lesion: "#bf616a",
+                      clamp: "#b48ead", goal: "#2e3440", collision: "#bf616a",
+                      timeout: "#bf616a"};
+
+function markLabel(e) {
+  if (e.kind === "turn") return e.side;
+  if (e.kind === "lesion" || e.kind === "clamp") return e.action;
+  if (e.kind === "goal") return `goal ${e.goal}`;
+  return e.kind in MARK_COLOURS ? e.kind : null;
+}
+
+function drawEvents(events) {
+  const shapes = [], annotations = [];
+  for (const e of events) {
+    const label = markLabel(e);
+    if (!label) continue;
+    const color = MARK_COLOURS[e.kind];
+    const x = e.step + 1;  // the row of step k is drawn at k + 1
+    shapes.push({type: "line", xref: "x", yref: "paper", x0: x, x1: x, y0: 0, y1: 1,
+                 line: {color, width: 1, dash: "dot"}});
+    annotations.push({x, y: 1, xref: "x", yref: "paper", text: label, showarrow: true,
+                      arrowhead: 2, ay: -14, font: {size: 10, color}});
+  }
+  const el = $("activity");
+  const key = JSON.stringify(events);
+  if (el.dataset.events === key) return;
+  el.dataset.events = key;
+  Plotly.relayout("activity", {shapes, annotations});
+}
+
+// Read the trace from the last step drawn and extend the plot.
+export async function pollTrace() {
+  const state = current();
+  if (traceBusy || !state || !state.trial) return;
+  const t = state.trial;
+  if (traceTrial === null || t.id > traceTrial) {
+    traceTrial = t.id;
+    traceUpto = 0;
+    columns = null;
+    traceVersion = -1;
+  }
+  // while playing, read as it happens; otherwise only after a change (a step, a cut)
+  if (columns && t.status !== "playing" && state.version === traceVersion) return;
+  traceVersion = state.version;
+  traceBusy = true;
+  try {
+    // no trial_id: the answer is about the current trial, whichever it is by now
+    const r = await fetch(`/api/trace?since=${traceUpto}`);
+    if (!r.ok) return;
+    const d = await r.json();
+    if (d.trial_id !== traceTrial) { traceTrial = null; return; }  // a new trial: restart
+    if (!columns) columns = newActivityPlot(d.neurons, d.colours);
+    const n = d.act.length;
+    if (n > 0) {
+      const xs = Array.from({length: n}, (_, i) => d.since + i + 1);  // step k ends at k + 1
+      const cols = [...columns.top, ...columns.mid].map((nr) => d.act.map((row) => row[nr.index]));
+      for (let k = 0; k < 8; k++) cols.push(d.inputs.map((row) => row[k]));
+      Plotly.extendTraces("activity", {x: cols.map(() => xs), y: cols}, cols.map((_, i) => i));
+      traceUpto = d.upto;
+    }
+    drawEvents(d.events);
+  } finally { traceBusy = false; }
+}
