@@ -120,6 +120,7 @@ def test_sigkill_during_an_evolution_resumes_to_the_same_champion(server, api, r
     assert any(k == "status" and "died" in d.get("note", "") for k, d in seen)
 
 
+@pytest.mark.slow
 def test_a_map_whose_worker_dies_fails_with_the_reason_and_the_next_one_works(server, api):
     job = api.post("/api/maps/tn", json={"grid": 201}).json()
     wait_for(lambda: api.get(f"/api/jobs/{job['id']}").json()["status"] == "running",
