@@ -42,6 +42,7 @@ from engine.live import (
     levels_unavailable,
     schedule_from_dicts,
 )
+from engine.network import NetworkParams
 
 FAST_BUDGET_S = 0.004  # compute time per frame at "as fast as possible"
 HISTORY = 50  # finished trials kept
@@ -94,6 +95,7 @@ class Lab:
         self.version = 0
         self.controls = Controls()
         self.genome: Genome | None = None
+        self.params: NetworkParams | None = None  # the genome's, decoded once
         self.genome_name = ""
         self.run: Run | None = None
         self._next_id = 1
@@ -132,7 +134,7 @@ class Lab:
         """Why level cuts and BN clamps cannot be used on this genome (None: they can)."""
         if self.genome is None:
             return "no genome is loaded"
-        return levels_unavailable(self.genome.params.topology)
+        return levels_unavailable(self.params.topology)
 
     def _check_levels(self, what: str) -> None:
         reason = self.lesion_unavailable()
@@ -154,9 +156,8 @@ class Lab:
         """Load the compiled kernels (numba's cache) now, so the first click is fast."""
         with self.lock:
             if self.genome is not None:
-                g = self.genome
-                t = ScheduledTrial(g.params, g.conditions, TrialSetup(self.controls.tn0),
-                                   max_steps=2)
+                t = ScheduledTrial(self.params, self.genome.conditions,
+                                   TrialSetup(self.controls.tn0), max_steps=2)
                 t.advance_to(1)
                 self._frames.sensing.readings(t.view().pose)
 
@@ -166,7 +167,7 @@ class Lab:
         genome = self.library.get(name)  # outside the lock: file I/O
         params = genome.params
         with self.lock:
-            self.genome = genome
+            self.genome, self.params = genome, params
             self.genome_name = name
             self.maps.clear()
             c = self.controls
@@ -237,12 +238,13 @@ class Lab:
     def _setup_from_controls(self, *, session=None, tn0=None, bn_clamp=..., cut_upper=None,
                              cut_lower=None, stop_at_checkpoint=False, sensor_noise=None,
                              motor_noise=None, seed=None, schedule=None) -> TrialSetup:
-        g = self._need_genome()
+        self._need_genome()
         c = self.controls
         levels = self.levels()
+        tn0s = self.params.tn0
         if session is not None:
-            check_session(session, g.params.tn0.shape[0])
-            pair = tuple(float(v) for v in g.params.tn0[session - 1])
+            check_session(session, tn0s.shape[0])
+            pair = tuple(float(v) for v in tn0s[session - 1])
         elif tn0 is not None:
             pair = check_tn0(tn0)
         else:
@@ -261,7 +263,7 @@ class Lab:
 
     def _new_run(self, setup: TrialSetup, origin: str, play: bool) -> Run:
         g = self._need_genome()
-        trial = ScheduledTrial(g.params, g.conditions, setup, max_steps=MAX_STEPS)
+        trial = ScheduledTrial(self.params, g.conditions, setup, max_steps=MAX_STEPS)
         run = Run(self._next_id, setup, origin, trial, Pacer(self.clock, playing=play))
         self._next_id += 1
         self.run = run
@@ -282,8 +284,8 @@ class Lab:
         and clamps at given steps (``engine.live`` events or their JSON form).
         """
         with self.lock:
-            before = (self.genome, self.genome_name, self.maps.copy(), self._frames, self.run,
-                      replace(self.controls), self._next_levels)
+            before = (self.genome, self.params, self.genome_name, self.maps.copy(), self._frames,
+                      self.run, replace(self.controls), self._next_levels)
             try:
                 if genome is not None and genome != self.genome_name:
                     self.select_genome(genome)
@@ -302,7 +304,7 @@ class Lab:
                     c.seed = setup.seed
                 return run.id
             except Exception:
-                (self.genome, self.genome_name, self.maps, self._frames, self.run,
+                (self.genome, self.params, self.genome_name, self.maps, self._frames, self.run,
                  self.controls, self._next_levels) = before
                 self._touch()
                 raise

@@ -66,9 +66,9 @@ def trace(run: "Run", since: int) -> dict:
             "events": t.marks(upto)}
 
 
-def genome_view(name: str, g) -> dict:
-    """A loaded genome: network, conditions, sessions and neurons."""
-    p = g.params
+def genome_view(name: str, g, p) -> dict:
+    """A loaded genome (``g``, its decoded parameters ``p``): network, conditions, sessions
+    and neurons."""
     top = p.topology
     return {"name": name, "network": g.network, "has_levels": top.has_levels,
             "conditions": g.conditions.to_dict(), "dt_ms": g.conditions.dt_ms,
@@ -83,7 +83,8 @@ def snapshot(lab: "Lab") -> dict:
     c, lv = lab.controls, lab.levels()
     return {
         "version": lab.version,
-        "genome": None if lab.genome is None else genome_view(lab.genome_name, lab.genome),
+        "genome": None if lab.genome is None else genome_view(lab.genome_name, lab.genome,
+                                                              lab.params),
         "genome_dir": str(lab.library.folder), "note": lab.note,
         "lesion_unavailable": lab.lesion_unavailable(),
         "controls": {"speed": "max" if c.speed is None else c.speed,
