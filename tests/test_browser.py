@@ -216,14 +216,12 @@ def test_a_tn_map_click_drives_the_robot_and_fills_the_trace(lab):
                   what="the robot to move")
     lab.wait(lambda: len(lab.ws_frames) > frames, what="more scene frames")
     # the activity panel fills with the trace as it happens
-    lab.wait(lambda: lab.page.evaluate("document.getElementById('activity').data[0].x.length"),
-             what="the trace")
+    wait_js(lab.page, "document.getElementById('activity').data[0].x.length > 0")
     n = lab.page.evaluate("document.getElementById('activity').data[0].x.length")
     lab.wait(lambda: lab.page.evaluate("document.getElementById('activity').data[0].x.length")
              > n, what="the trace to grow")
-    t2 = lab.trial()
-    assert t2["id"] == t1["id"] and (t2["status"] == "playing" or t2["status"] == "done")
-    assert t1["status"] in ("playing", "done")
+    assert lab.trial()["id"] == t1["id"]
+    assert t1["status"] == "playing"  # the cell that drives furthest: it runs on for long
     lab.assert_clean()
 
 
