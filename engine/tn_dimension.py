@@ -60,9 +60,11 @@ TN_COLLISION = OUT_COLLISION  # -1: the robot touched a wall
 DEFAULT_LEVELS = 6  # MODEL.md section 11: at least 6 values of eps
 EPS_RANGE = (1e-1, 1e-6)  # largest and smallest eps, as fractions of the window's width
 TARGET_UNCERTAIN = 100  # a level stops growing at this many uncertain points ...
-#: ... or at this many points. For a TN map a level costs about 2 trials per point, so 6
-#: capped levels and the points' own trials are 13 x 200,000 = 2.6 M trials at most: about
-#: 5 minutes at the ~10,000 trials/s of a quiet 2-core machine (``engine.bench_tn``).
+#: ... or at this many points. For a TN map a level costs up to 2 trials per point, so even
+#: with every level at the cap an estimate runs 13 x 200,000 = 2.6 M trials, about 1.8 G steps
+#: at the shipped champions' 570-780 steps per trial: under 5 minutes at the 6.5 M steps/s that
+#: ``ctrnn-lab bench`` measures on 2 quiet cores. The larger eps reach 100 uncertain points long
+#: before the cap, so a real estimate runs far fewer (``engine.bench_tn`` times one).
 DEFAULT_MAX_POINTS = 200_000
 MIN_FIT_UNCERTAIN = 30  # levels with fewer uncertain points are left out of the fit
 DEFAULT_SEED = 0
