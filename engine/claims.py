@@ -16,14 +16,32 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .analysis import (BN_COLLISION, BnMap, CutLowerComparison, Progress, TnMap, bn_clamp_map,
-                       cut_lower_comparison, lesion_outcomes, map_clusters, pick_session,
-                       time_constants, tn_map, tn_points, trace_trial)
+from . import claim_checks as C
+from .analysis import (
+    BN_COLLISION,
+    BN_LEFT,
+    BN_RIGHT,
+    BnMap,
+    CutLowerComparison,
+    Progress,
+    TnMap,
+    bn_clamp_map,
+    cut_lower_comparison,
+    lesion_outcomes,
+    pick_session,
+    time_constants,
+    tn_map,
+    tn_points,
+    trace_trial,
+)
 from .conditions import Conditions
-from .network import NetworkParams
+from .network import NetworkParams, topology
 from .trial import Lesion, TrialResult
 
-TURN_WINDOW_STEPS = 30  # BN activity "at a turn": mean over the 30 steps (~1 s) up to the exit
+TURN_WINDOW_STEPS = 20  # BN activity "at a turn": mean over the 20 steps before the exit
+TN_NULL_MAPS = 999  # null maps of the TN-map ordering test
+INTERFERENCE_SENSOR_NOISE = 0.1  # sensor noise of the interference measure
+INTERFERENCE_SEED = 7  # its fixed seed
 
 
 @dataclass
@@ -55,7 +73,9 @@ class GenomeAnalyses:
     trace: TrialResult
     tn_map: TnMap
     bn_map: BnMap | None = None  # None on a fully connected network
-    cut_lower: CutLowerComparison | None = None
+    cut_lower: CutLowerComparison | None = None  # of the shown session (Fig. 5)
+    cut_lower_sessions: list[CutLowerComparison] = field(default_factory=list)  # goal sessions
+    tn_independence: list[float] = field(default_factory=list)  # per session (interference)
 
     @property
     def has_levels(self) -> bool:
@@ -89,6 +109,10 @@ def analyse_genome(params: NetworkParams, conditions: Conditions | None = None, 
     if top.has_levels:
         an.bn_map = bn_clamp_map(params, bn_grid, conditions=cond, threads=threads)
         an.cut_lower = cut_lower_comparison(params, cond, session=shown)
+        an.cut_lower_sessions = [an.cut_lower if row["session"] == shown else
+                                 cut_lower_comparison(params, cond, session=row["session"])
+                                 for row in rows if row["intact"] > 0]
+    an.tn_independence = [tn_independence(params, cond, k + 1) for k in range(len(rows))]
     return an
 
 
@@ -148,12 +172,58 @@ def _fmt_goals(goals) -> str:
     return "{" + ", ".join(str(g) for g in goals) + "}" if goals else "none"
 
 
+def _p(v) -> str:
+    return "n/a" if v is None else f"{v:.3g}"
+
+
+def bn_turn_values(traces: list[TrialResult], neurons, junction_levels: dict[int, int],
+                   window: int = TURN_WINDOW_STEPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per junction exit of the given trials: the mean activity A of ``neurons`` over the
+    ``window`` steps before the exit (the exit step excluded), its side (R = 1) and the
+    junction's level."""
+    values, sides, levels = [], [], []
+    for tr in traces:
+        if tr.trace is None:
+            continue
+        for j, side, step in tr.exits:
+            lo = max(0, step - window)
+            if step <= lo:
+                continue
+            values.append(tr.trace.act[lo:step, list(neurons)].mean(axis=0))
+            sides.append(1.0 if side == "R" else 0.0)
+            levels.append(junction_levels.get(int(j), 0))
+    return (np.array(values).reshape(-1, len(neurons)), np.array(sides), np.array(levels))
+
+
+def tn_independence(params: NetworkParams, conditions: Conditions, session: int,
+                    noise: float = INTERFERENCE_SENSOR_NOISE,
+                    seed: int = INTERFERENCE_SEED) -> float:
+    """Interference (MODEL.md section 9): the mean over the TNs of the correlation of their
+    gamma traces in a noise-free session with the same session under ``noise`` sensor noise
+    (fixed seed, motor noise off), up to the noise-free trial's first junction exit."""
+    from .analysis import _correlation
+
+    top = params.topology
+    clean = trace_trial(params, conditions, session=session)
+    noisy = trace_trial(params, conditions.with_overrides({"sensor_noise": noise}),
+                        session=session, sensor_noise=True, seed=seed)
+    end = clean.exits[0][2] + 1 if clean.exits else clean.steps
+    end = min(end, clean.steps, noisy.steps)
+    if end < 3:
+        return float("nan")
+    tn = list(top.task)
+    return float(np.mean([_correlation(clean.trace.gamma[:end, i], noisy.trace.gamma[:end, i])
+                          for i in tn]))
+
+
 def genome_claims(an: GenomeAnalyses) -> list[Claim]:
-    """The per-genome claims of paper section 3.2, judged on the analyses ``an``."""
+    """The per-genome claims of paper section 3, each judged with its null (MODEL.md section 9)."""
+    from .maze import build_maze
+
     p, top = an.params, an.params.topology
     claims: list[Claim] = []
     levels = top.has_levels
-    no_levels = "not defined: the fully connected network has no bottleneck neurons"
+    no_levels = f"not defined: the {top.kind} network has no bottleneck neurons"
 
     # 3.2 / Fig. 3: motor neurons much faster than BNs and TNs
     motor = p.tau[list(top.motor)]
@@ -168,52 +238,70 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
         "tau motor L, R = " + ", ".join(f"{v:.1f}" for v in motor) + "; " + ", ".join(
             f"{top.neuron_label(i)} = {p.tau[i]:.1f}" for i in slow_idx),
         {"tau": {top.neuron_label(i): float(p.tau[i]) for i in range(top.n_neurons)}}))
+    tn_mean, mo_mean = float(p.tau[list(top.task)].mean()), float(motor.mean())
+    claims.append(Claim(
+        "tn_slower_than_motor", "3.2.3, Fig. 7",
+        "The TNs have larger time constants than the output neurons.",
+        "mean TN tau > mean motor tau (equal: does not hold)", bool(tn_mean > mo_mean),
+        f"mean tau TN {tn_mean:.1f}, motor {mo_mean:.1f}", {"tn": tn_mean, "motor": mo_mean}))
 
     # 3.2 / Fig. 3: BN activity correlates with left / right turns
+    text_turns = "The BN activation profiles correlate with right and left turns."
     if levels:
-        goal_traces = [t for t in an.session_traces if t.outcome > 0] or an.session_traces
-        ta = turn_activity(goal_traces, top.bottleneck)
-        r = [v for v in ta["r"] if np.isfinite(v)]
-        best = max((abs(v) for v in r), default=float("nan"))
-        ok = None if not (ta["n_left"] and ta["n_right"]) else bool(best >= 0.5)
-        meas = (f"{ta['n_left']} left and {ta['n_right']} right exits; correlation of BN A with "
-                f"the side: BN1 r = {ta['r'][0]:+.2f}, BN2 r = {ta['r'][1]:+.2f}")
-        if ta["n_left"] and ta["n_right"]:
-            meas += (f"; mean A left/right: BN1 "
-                     f"{ta['mean_left'][0]:.2f}/{ta['mean_right'][0]:.2f}"
-                     f", BN2 {ta['mean_left'][1]:.2f}/{ta['mean_right'][1]:.2f}")
-        else:
-            meas += " (both sides are needed to test this)"
+        maze = build_maze(an.conditions)
+        jl = {j.index: j.level for j in maze.junctions}
+        v, sides, lv = bn_turn_values(an.session_traces, top.bottleneck, jl)
+        c = C.bn_turn_correlation(v, sides, lv)
+        pooled = c["pooled"]
+        meas = (f"{c['left']} left and {c['right']} right turns over the 12 noise-free sessions; "
+                + ", ".join(f"{top.neuron_label(i)} r = "
+                            + ("n/a" if q["r"] is None else f"{q['r']:+.2f} (p {_p(q['p'])})")
+                            for i, q in zip(top.bottleneck, pooled)))
+        per = "; ".join(f"level {k}: " + ", ".join(
+            "n/a" if q["r"] is None else f"{q['r']:+.2f}" for q in rows)
+            for k, rows in c["per_level"].items())
         claims.append(Claim(
-            "bn_turns", "3.2, Fig. 3",
-            "The BN activation profiles correlate with right and left turns.",
-            f"|point-biserial r| >= 0.5 for at least one BN, between its mean A over the "
-            f"{TURN_WINDOW_STEPS} steps up to each junction exit and the exit's side, over the "
-            "goal-reaching sessions (noise off)", ok, meas, ta))
+            "bn_turns", "3.2, Fig. 3", text_turns,
+            f"a BN's mean A over the {TURN_WINDOW_STEPS} steps before each junction turn "
+            "correlates with the side: |r| >= 0.5 and p < 0.01 over the pooled turns "
+            "(per junction level reported too)", c["holds"],
+            meas + (f"; per level {per}" if per else ""), c))
     else:
-        claims.append(Claim("bn_turns", "3.2, Fig. 3",
-                            "The BN activation profiles correlate with right and left turns.",
-                            "", None, no_levels))
+        claims.append(Claim("bn_turns", "3.2, Fig. 3", text_turns, "", None, no_levels))
 
-    # 3.2.1 / Fig. 4: three regions
-    text4 = ("With the upper level cut and the BNs clamped, the BN plane divides into left-turn, "
-             "right-turn and collision regions: the lower level alone turns and avoids walls.")
+    # 3.2.1 / Fig. 4: three connected regions; the lower level alone avoids walls
+    text4 = ("With the upper level cut and the BNs clamped, the BN plane divides into a left-turn, "
+             "a right-turn and a collision region.")
+    text_alone = ("With the upper level cut, the lower level alone avoids walls: the BN map's "
+                  "clamped trials and the free BNs rarely collide.")
+    text_avoid = ("Collisions do not occur during the evolved controller's movements since its "
+                  "BN activities stay out of the collision region.")
     if levels and an.bn_map is not None:
-        cnt = an.bn_map.counts()
-        ok = bool(cnt["L"] and cnt["R"] and cnt["C"])
+        bm = an.bn_map
+        reg = C.bn_map_regions(bm.outcome, BN_LEFT, BN_RIGHT, BN_COLLISION)
         claims.append(Claim(
             "bn_regions", "3.2.1, Fig. 4", text4,
-            "the clamp map has at least one L, one R and one collision cell", ok,
-            f"{an.bn_map.grid}x{an.bn_map.grid} map: L {cnt['L']}, R {cnt['R']}, collision "
-            f"{cnt['C']}, neither {cnt['-']} cells", cnt))
-        # 3.2.1: evolved BN states stay out of the collision region
-        inr = bn_states_in_region(an.bn_map, an.session_traces, top.bottleneck, BN_COLLISION)
+            "L and R each have one 4-connected region with >= 80 % of their cells and >= 5 % of "
+            "the map; collisions cover >= 1 % of the map (a map with the same counts scattered "
+            "at random fails)", reg["holds"],
+            f"{bm.grid}x{bm.grid} map: L {reg['L']['cells']} cells in {reg['L']['regions']} "
+            f"region(s), largest {reg['L']['largest_region']}; R {reg['R']['cells']} in "
+            f"{reg['R']['regions']}, largest {reg['R']['largest_region']}; collision "
+            f"{reg['collision']['cells']} ({100 * reg['collision']['share_of_map']:.1f} %)", reg))
+        free = [row.get("cut_upper", 0) for row in an.sessions]
+        alone = C.lower_level_alone(bm.outcome, BN_COLLISION, free)
+        claims.append(Claim(
+            "lower_level_alone", "3.2.1", text_alone,
+            "at most 20 % of the clamp map's trials collide, and with the BNs free at least 10 "
+            "of the 12 sessions run their whole trial without collision", alone["holds"],
+            f"{100 * alone['clamp_collision_share']:.0f} % of clamped trials collide; "
+            f"{alone['free_sessions_without_collision']} of {alone['free_sessions']} free "
+            "sessions without collision", alone))
+        inr = bn_states_in_region(bm, an.session_traces, top.bottleneck, BN_COLLISION)
         collided = [row["session"] for row in an.sessions if row["intact"] == -1]
         ok = bool(not collided and inr["fraction"] <= 0.05)
         claims.append(Claim(
-            "bn_avoid_collision_region", "3.2.1, Fig. 4",
-            "Collisions do not occur during the evolved controller's movements since its BN "
-            "activities stay out of the collision region.",
+            "bn_avoid_collision_region", "3.2.1, Fig. 4", text_avoid,
             "no session's trial collides and at most 5% of their steps have the BN state in a "
             "collision cell of the clamp map (nearest cell)", ok,
             f"sessions colliding: {collided or 'none'}; {100 * inr['fraction']:.1f}% of "
@@ -221,29 +309,31 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
             "map's window", {**inr, "collided_sessions": collided}))
     else:
         claims.append(Claim("bn_regions", "3.2.1, Fig. 4", text4, "", None, no_levels))
-        claims.append(Claim("bn_avoid_collision_region", "3.2.1, Fig. 4",
-                            "Collisions do not occur during the evolved controller's movements "
-                            "since its BN activities stay out of the collision region.", "", None,
+        claims.append(Claim("lower_level_alone", "3.2.1", text_alone, "", None, no_levels))
+        claims.append(Claim("bn_avoid_collision_region", "3.2.1, Fig. 4", text_avoid, "", None,
                             no_levels))
 
-    # 3.2.2 / Fig. 5: cut lower level, traces largely unaffected
+    # 3.2.2 / Fig. 5: cut lower level, traces largely unaffected, over goal sessions
     text5 = ("Cutting the weights between the BNs and the lower level leaves the TN and BN "
              "activity profiles largely unaffected: the upper level exerts open-loop top-down "
              "control.")
-    if levels and an.cut_lower is not None:
-        c = an.cut_lower
-        ok = bool(c.mean_corr_gamma >= 0.9 and c.rms_act_all <= 0.1)
+    if levels and an.cut_lower_sessions:
+        cs = an.cut_lower_sessions
+        sim = C.cut_lower_similarity([c.mean_corr_gamma for c in cs],
+                                     [c.rms_act_all for c in cs])
         claims.append(Claim(
             "cut_lower_similar", "3.2.2, Fig. 5", text5,
-            "mean over BN1, BN2, TN1, TN2 of the correlation of gamma >= 0.9 and the RMS "
-            "difference of A <= 0.1, over the intact trial's steps", ok,
-            f"session {c.session}, {c.steps} steps: mean correlation of gamma "
-            f"{c.mean_corr_gamma:.3f} (" + ", ".join(
-                f"{lab} {v:.2f}" for lab, v in zip(c.labels, c.corr_gamma)) +
-            f"), RMS difference of A {c.rms_act_all:.3f}; the cut robot itself: "
-            f"{c.cut.outcome_name} at step {c.cut.steps}",
-            {"mean_corr_gamma": c.mean_corr_gamma, "rms_act": c.rms_act_all,
-             "corr_gamma": c.corr_gamma.tolist(), "session": c.session}))
+            "per goal-reaching session: mean over BN1, BN2, TN1, TN2 of the correlation of "
+            "gamma >= 0.9 and the RMS difference of A <= 0.1 over the intact trial's steps; "
+            "holds if it holds for most sessions", sim["holds"],
+            f"{sim['similar']} of {sim['sessions']} goal-reaching sessions similar; mean "
+            "correlation per session " + ", ".join(f"{c.session}: {c.mean_corr_gamma:.2f}"
+                                                   for c in cs),
+            {**sim, "mean_corr_gamma": [c.mean_corr_gamma for c in cs],
+             "rms_act": [c.rms_act_all for c in cs], "sessions_tested": [c.session for c in cs]}))
+    elif levels:
+        claims.append(Claim("cut_lower_similar", "3.2.2, Fig. 5", text5, "needs a goal-reaching "
+                            "session", None, "no session reaches a goal"))
     else:
         claims.append(Claim("cut_lower_similar", "3.2.2, Fig. 5", text5, "", None, no_levels))
 
@@ -257,106 +347,132 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
         "tn_map_goals", "3.2.2, Fig. 6",
         "The TN initial-state map yields the sequences found from the 12 evolved TN states "
         "(in some runs it finds additional goals).",
-        "every goal reached from the 12 evolved pairs is reached from some cell of the map",
+        "every goal reached from the 12 evolved pairs is reached from some cell of the map "
+        "(a weak check: a 21 x 21 map usually holds them all)",
         (not missing) if evolved else None,
         f"{m.grid}x{m.grid} map: goals {_fmt_goals(found)}; evolved sessions: "
         f"{_fmt_goals(evolved)}; only in the map: {_fmt_goals(extra)}; missing from the map: "
         f"{_fmt_goals(missing)}", {"map": found, "evolved": evolved, "extra": extra,
                                    "missing": missing}))
 
-    # 3.2.2 / Fig. 6: clustering by first turn, then hierarchically
-    cl = map_clusters(m.outcome, m.goal_sequences())
-    if cl:
-        d1 = cl[0]
-        ok = bool(d1["classes"] >= 2 and d1["in_largest_region"] >= 0.8
-                  and d1["neighbour_agreement"] > d1["chance_agreement"])
-        if d1["classes"] < 2:
-            ok = None
-        claims.append(Claim(
-            "tn_first_turn_clusters", "3.2.2, Fig. 6",
-            "The TN initial-state space is grossly clustered by the first turn of the sequence.",
-            "both first turns occur; >= 80% of goal cells lie in the largest region of their "
-            "first turn; neighbours agree on the first turn more often than chance", ok,
-            f"first-turn regions: {d1['regions']} for {d1['classes']} first turns; "
-            f"{100 * d1['in_largest_region']:.0f}% of goal cells in their largest region; "
-            f"neighbour agreement {d1['neighbour_agreement']:.2f} vs chance "
-            f"{d1['chance_agreement']:.2f}", {"depths": cl}))
-        above = all(r["neighbour_agreement"] > r["chance_agreement"] for r in cl)
-        sizes = [r["mean_region_cells"] for r in cl]
-        shrinking = all(a > b for a, b in zip(sizes, sizes[1:]))
-        ok = bool(above and shrinking) if len(cl) >= 2 and cl[-1]["classes"] >= 2 else None
-        claims.append(Claim(
-            "tn_hierarchy", "3.2.2, Fig. 6",
-            "Each first-turn cluster divides into topologically ordered sub-clusters by the "
-            "second turn, and those by the third: sensitivity to the TN state grows with the "
-            "sequence's length.",
-            "at every depth neighbours agree on the prefix more often than chance, and the mean "
-            "region size shrinks strictly with depth", ok,
-            "; ".join(f"depth {r['depth']}: {r['regions']} regions of {r['mean_region_cells']:.1f} "
-                      f"cells, agreement {r['neighbour_agreement']:.2f} vs chance "
-                      f"{r['chance_agreement']:.2f}" for r in cl), {"depths": cl}))
-    else:
-        for key, text in (("tn_first_turn_clusters", "The TN initial-state space is grossly "
-                           "clustered by the first turn of the sequence."),
-                          ("tn_hierarchy", "Sub-clusters by second and third turn.")):
-            claims.append(Claim(key, "3.2.2, Fig. 6", text, "needs goal cells in the map", False,
-                                "no cell of the map reaches a goal"))
+    # 3.2.2 / Fig. 6: ordered by first turn, then by second, against a permutation null
+    order = C.tn_map_ordering(m.outcome, m.goal_sequences(), n_null=TN_NULL_MAPS)
+
+    def order_text(r):
+        if "null_median" not in r:
+            return f"{r.get('regions', 0)} regions; {r.get('reason', '')}"
+        return (f"{r['regions']} regions vs null median {r['null_median']:.0f} (5 % quantile "
+                f"{r['null_q05']:.0f}); {100 * r['fraction_of_null_with_more']:.1f} % of "
+                f"{TN_NULL_MAPS} null maps have more" + (f"; {r['reason']}" if r.get("reason")
+                                                          else ""))
+
+    null_text = (f"fewer 4-connected regions than 95 % of {TN_NULL_MAPS} null maps that keep "
+                 "every cell's goal region and permute the goals' sequences")
+    claims.append(Claim(
+        "tn_first_turn_order", "3.2.2, Fig. 6",
+        "The TN initial-state space is grossly clustered by the first turn of the sequence.",
+        "first-turn classes have " + null_text, order["first_turn"]["holds"],
+        order_text(order["first_turn"]), order["first_turn"]))
+    claims.append(Claim(
+        "tn_second_turn_order", "3.2.2, Fig. 6",
+        "Each first-turn cluster divides into topologically ordered sub-clusters by the second "
+        "turn.", "within each first-turn class, second-turn classes have " + null_text
+        + " (permuted within the class)", order["second_turn"]["holds"],
+        order_text(order["second_turn"]), order["second_turn"]))
+    claims.append(Claim(
+        "tn_hierarchy", "3.2.2, Fig. 6",
+        "The map is ordered hierarchically: by the first turn and, within it, by the second.",
+        "first-turn plus second-turn regions: " + null_text + " (over all goals)",
+        order["hierarchy"]["holds"], order_text(order["hierarchy"]), order["hierarchy"]))
+
+    # 3.2.4: interference, measured here (judged over a study)
+    ind = an.tn_independence
+    finite = [v for v in ind if np.isfinite(v)]
+    claims.append(Claim(
+        "tn_independence", "3.2.4",
+        "Measure for the interference claim (judged per study, bottleneck against full): how "
+        "little sensor noise disturbs the TNs before the first junction.",
+        "reported, not judged per genome", None,
+        f"mean TN gamma correlation, noise-free vs {INTERFERENCE_SENSOR_NOISE:.0%} sensor "
+        f"noise, up to the first junction: {np.mean(finite):.3f} over {len(finite)} sessions"
+        if finite else "no session long enough",
+        {"per_session": ind, "mean": float(np.mean(finite)) if finite else float("nan")}))
     return claims
 
 
-def population_claims(genomes: list[NetworkParams]) -> tuple[dict, list[Claim]]:
-    """Section 3.2.3 / 3.2.4 (Fig. 7) across the given genomes: (time constants, claims)."""
+def population_claims(genomes: list[NetworkParams],
+                      independence: dict[str, list[float]] | None = None
+                      ) -> tuple[dict, list[Claim]]:
+    """Sections 3.2.3 / 3.2.4 (Fig. 7) across the given genomes: (time constants, claims).
+
+    Time constants are judged against the unselected gene (uniform over the 32 levels, median
+    35.5); ``independence`` (kind -> per-genome TN independence, in pairing order) adds the
+    interference claim when both the bottleneck and the full kind are given."""
     tc = time_constants(genomes)
     claims: list[Claim] = []
     b = tc.get("bottleneck")
     if b is not None:
         med = {r: b["by_role"][r]["median"] for r in ("motor", "BN", "TN")}
+        tau = np.array(b["tau"])
+        top = topology("bottleneck")
         claims.append(Claim(
             "tau_order", "3.2.3, Fig. 7",
             "Motor neurons evolve small time constants (median 1), BNs larger (41), TNs the "
-            "largest (52).",
-            "median tau over the bottleneck genomes: motor < BN < TN", bool(
+            "largest (52): the order.",
+            "median tau over the bottleneck genomes: motor < BN < TN (the order only; see "
+            "the claims against the unselected gene for selection)", bool(
                 med["motor"] < med["BN"] < med["TN"]),
             f"{len(b['tau'])} bottleneck genome(s): median tau motor {med['motor']:.1f}, BN "
             f"{med['BN']:.1f}, TN {med['TN']:.1f} (paper: 1, 41, 52)", med))
+        for key, role, idx, side, paper in (
+                ("tau_motor_selected_fast", "motor", top.motor, "fast", 1),
+                ("tau_bn_selected_slow", "BN", top.bottleneck, "slow", 41),
+                ("tau_tn_selected_slow", "TN", top.task, "slow", 52)):
+            r = C.tau_against_unselected(tau[:, list(idx)], side)
+            claims.append(Claim(
+                key, "3.2.3, Fig. 7",
+                f"The {role} time constants are selected {side} (paper median {paper}).",
+                f"two-sided Mann-Whitney test of the {role} tau values against the unselected "
+                f"gene (uniform over the 32 levels, median 35.5): p < 0.05 and the median "
+                f"{'below' if side == 'fast' else 'above'} 35.5", r["holds"],
+                f"{r['n']} values, median {r['median']:.1f}, p = {_p(r['p'])}", r))
+        mm = C.motor_memoryless(tau[:, list(top.motor)])
+        claims.append(Claim(
+            "motor_memoryless", "3.2.3, Fig. 7",
+            "Motor neurons are memoryless: median time constant 1.",
+            f"median motor tau <= {C.MEMORYLESS_TAU:.2f} (the grid's second level)",
+            mm["holds"], f"median motor tau {mm['median']:.1f}", mm))
     for kind, d in sorted(tc.items()):
-        t = d["tn_vs_motor"]
-        if t["n"] < 3 or t["p"] is None:
-            ok, meas = None, (f"{t['n']} {kind} genome(s): a paired t-test needs at least 3 "
-                              f"(mean TN - motor tau {t['mean_difference']:+.1f})")
-        else:
-            ok = bool(t["p"] < 0.02 and t["mean_difference"] > 0)
-            meas = (f"{t['n']} {kind} genomes: mean TN - motor tau {t['mean_difference']:+.1f}, "
-                    f"t = {t['t']:.2f}, p = {t['p']:.3g}")
+        top = topology(kind)
+        tau = np.array(d["tau"])
+        t = C.tn_slower_than_motor(tau[:, list(top.task)].mean(axis=1),
+                                   tau[:, list(top.motor)].mean(axis=1))
+        meas = (f"{t['n']} {kind} genome(s): mean TN - motor tau {t['mean_difference']:+.1f}"
+                + (f", t = {t['t']:.2f}, p = {t['p']:.3g}" if t["p"] is not None else
+                   " (a paired t-test needs at least 3 genomes that differ)"))
         claims.append(Claim(
             f"tn_slower_than_motor_{kind}", "3.2.3, Fig. 7",
             f"TNs have significantly larger time constants than output neurons ({kind} "
             "network; paired t-test, p << 0.02).",
             "paired two-tailed t-test over genomes of mean TN tau vs mean motor tau: p < 0.02, "
-            "TN larger", ok, meas, t))
-        role_means = {r: v["mean"] for r, v in d["by_role"].items()}
-        top_role = max(role_means, key=role_means.get)
+            "TN larger", t["holds"], meas, t))
+        lg = C.tn_largest(tau, top.task)
         claims.append(Claim(
             f"tn_largest_{kind}", "3.2.3, Fig. 7",
             f"TNs tend to have the largest time constants of the network ({kind}).",
-            "of the neuron roles, the TNs have the largest mean tau over the genomes",
-            top_role == "TN",
-            "mean tau per role: " + ", ".join(f"{r} {v:.1f}" for r, v in role_means.items())
-            + f"; the single largest tau is a TN's in {100 * d['tn_largest']:.0f}% of "
-            f"{len(d['tau'])} {kind} genome(s)",
-            {"role_means": role_means, "fraction_largest_is_tn": d["tn_largest"]}))
-    f = tc.get("full")
-    if f is not None:
-        tau = np.array(f["tau"])
-        tn = tau[:, [i for i, r in enumerate(f["roles"]) if r == "task"]].mean(axis=1)
-        mo = tau[:, [i for i, r in enumerate(f["roles"]) if r == "motor"]].mean(axis=1)
+            f"the single largest tau is a TN's (ties: neither) in more genomes than chance "
+            f"({len(top.task)}/{top.n_neurons} per genome): one-sided binomial test p < 0.05",
+            lg["holds"],
+            f"largest tau is a TN's in {lg['count']} of {lg['genomes']} {kind} genome(s) "
+            f"(chance {100 * lg['chance']:.0f} %, {lg['ties']} tied), p = {_p(lg['p'])}", lg))
+    if independence and "bottleneck" in independence and "full" in independence:
+        r = C.interference(independence["bottleneck"], independence["full"])
         claims.append(Claim(
-            "full_shares_timescales", "3.2.4",
-            "The fully connected networks share the bottleneck network's fast output and slow "
-            "task neuron time scales.",
-            "in every fully connected genome the mean TN tau exceeds the mean motor tau",
-            bool(np.all(tn > mo)),
-            f"{int(np.sum(tn > mo))} of {tn.size} fully connected genome(s): mean TN tau "
-            + ", ".join(f"{a:.1f}" for a in tn) + " vs motor " + ", ".join(
-                f"{a:.1f}" for a in mo), {"tn": tn.tolist(), "motor": mo.tolist()}))
+            "interference", "3.2.4",
+            "Separating the levels protects the task neurons from sensory interference: the "
+            "bottleneck network's TNs are more independent of sensor noise.",
+            "per run the mean TN independence over sessions; bottleneck > full, paired "
+            "Wilcoxon over runs, p < 0.05", r["holds"],
+            f"{r['n']} pairs: bottleneck {r['mean_a']:.3f}, full {r['mean_b']:.3f}, "
+            f"p = {_p(r['p'])}", r))
     return tc, claims

@@ -386,6 +386,7 @@ def _ms(st: dict) -> str:
 
 
 def summary_markdown(s: dict) -> str:
+    """A study's summary as markdown: the paper's measures, then every pair of kinds."""
     kb, kf = s["kinds"]["bottleneck"], s["kinds"]["full"]
     p = s["paired_t_test"]
 

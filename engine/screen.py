@@ -94,8 +94,8 @@ def screen_table(summaries: dict[str, dict | None]) -> dict:
 
 def screen_markdown(table: dict) -> str:
     """The screen as one markdown table, with the readings chosen for full studies."""
-    lines = [f"| reading | pairs x gens | bottleneck goals | full goals | B - F [95 % CI] | "
-             f"paired p | Holm p |", "|---|---|---|---|---|---|---|"]
+    lines = ["| reading | pairs x gens | bottleneck goals | full goals | B - F [95 % CI] | "
+             "paired p | Holm p |", "|---|---|---|---|---|---|---|"]
     for r in table["rows"]:
         if "difference" not in r:
             lines.append(f"| {r['label']} | not run yet | | | | | |")

@@ -259,14 +259,20 @@ def test_time_constants_by_role():
 def test_claims_report_what_was_measured(champion):
     an = analyse_genome(champion.params, champion.conditions, name="champion")
     claims = {c.key: c for c in genome_claims(an)}
-    assert set(claims) == {"motor_fast", "bn_turns", "bn_regions", "bn_avoid_collision_region",
-                           "cut_lower_similar", "tn_map_goals", "tn_first_turn_clusters",
-                           "tn_hierarchy"}
-    cnt = an.bn_map.counts()
-    assert claims["bn_regions"].holds == bool(cnt["L"] and cnt["R"] and cnt["C"])
-    c = an.cut_lower
-    assert claims["cut_lower_similar"].holds == (c.mean_corr_gamma >= 0.9 and c.rms_act_all <= 0.1)
-    assert f"{c.mean_corr_gamma:.3f}" in claims["cut_lower_similar"].measured
+    assert set(claims) == {"motor_fast", "tn_slower_than_motor", "bn_turns", "bn_regions",
+                           "lower_level_alone", "bn_avoid_collision_region",
+                           "cut_lower_similar", "tn_map_goals", "tn_first_turn_order",
+                           "tn_second_turn_order", "tn_hierarchy", "tn_independence"}
+    from engine import claim_checks as C
+    from engine.analysis import BN_COLLISION, BN_LEFT, BN_RIGHT
+    reg = C.bn_map_regions(an.bn_map.outcome, BN_LEFT, BN_RIGHT, BN_COLLISION)
+    assert claims["bn_regions"].holds == reg["holds"]
+    goal_sessions = [row["session"] for row in an.sessions if row["intact"] > 0]
+    assert [c.session for c in an.cut_lower_sessions] == goal_sessions
+    similar = [c.mean_corr_gamma >= 0.9 and c.rms_act_all <= 0.1 for c in an.cut_lower_sessions]
+    assert claims["cut_lower_similar"].holds == (2 * sum(similar) > len(similar))
+    assert f"{sum(similar)} of {len(similar)}" in claims["cut_lower_similar"].measured
+    assert len(an.tn_independence) == 12 and claims["tn_independence"].holds is None
     p = champion.params
     assert claims["motor_fast"].holds == bool(
         p.tau[[0, 1]].max() * 2 <= p.tau[[5, 6, 9, 10]].min())
@@ -308,7 +314,7 @@ def test_population_claims_need_enough_genomes():
     _, claims = population_claims(genomes(5.0))
     k = {c.key: c for c in claims}
     assert k["tn_largest_bottleneck"].holds is False and k["tau_order"].holds is False
-    assert "TN 5.8" in k["tn_largest_bottleneck"].measured
+    assert "in 0 of 4 bottleneck genome(s)" in k["tn_largest_bottleneck"].measured
 
 
 # --- layering and CLI ------------------------------------------------------------------------

@@ -97,7 +97,8 @@ def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
     assert (dest / "full-01" / "champion.json").stat().st_mtime_ns == stamp
     assert not (dest / "full-01" / "best").exists()
     first = json.loads((out / "summary.json").read_text())
-    assert again["kinds"]["full"]["goals_reevaluated"] == first["kinds"]["full"]["goals_reevaluated"]
+    full = first["kinds"]["full"]["goals_reevaluated"]
+    assert again["kinds"]["full"]["goals_reevaluated"] == full
     assert again["wall_s"] == first["wall_s"]  # the study's own wall time, not the re-summary's
 
 

@@ -12,10 +12,17 @@ from engine.conditions import CONDITION_TABLE, ConditionError, Conditions, condi
 from engine.evaluate import evaluate_population
 from engine.genome import decode, decode_population, encode, genome_table, random_population
 from engine.genome_file import Genome, genome_from_dict, load_genome
-from engine.network import topology
-from engine.trial import (SENSORS, Lesion, LesionError, condition_vector, flag_vector,
-                          kernel_maze, run_trial)
 from engine.maze import maze_arrays
+from engine.network import topology
+from engine.trial import (
+    SENSORS,
+    Lesion,
+    LesionError,
+    condition_vector,
+    flag_vector,
+    kernel_maze,
+    run_trial,
+)
 
 
 def test_the_dataclass_defaults_are_the_tables():

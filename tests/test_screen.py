@@ -2,8 +2,14 @@
 
 import pytest
 
-from engine.screen import (ALWAYS_CONFIRMED, READINGS, holm, reading_label, screen_markdown,
-                           screen_table)
+from engine.screen import (
+    ALWAYS_CONFIRMED,
+    READINGS,
+    holm,
+    reading_label,
+    screen_markdown,
+    screen_table,
+)
 
 
 def test_the_list_is_the_pre_registered_one():

@@ -12,6 +12,7 @@ from app.commands.evolve import add_condition_args, parse_conditions, positive_i
 
 
 def register(sub) -> None:
+    """Add the ``experiment`` sub-command."""
     p = sub.add_parser("experiment",
                        help="N paired runs per network kind and their statistics (resumable)")
     p.add_argument("--runs", type=positive_int, default=20)
@@ -35,6 +36,7 @@ def register(sub) -> None:
 
 
 def write_outputs(out: Path, summary: dict) -> None:
+    """Write the study's figures.html from its summary and runs.json."""
     from app.experiment_figures import study_html
     from engine.genome_file import atomic_write_text
 
@@ -68,6 +70,8 @@ def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
 
 
 def refresh_best(studies: Path, genomes_dir: Path) -> list[Path]:
+    """Ship, per kind, the champion with the most goals on re-evaluation over every study in
+    ``studies`` (ties: the study whose conditions differ least from the defaults)."""
     from engine.genome_file import load_genome, save_genome
 
     written = []
@@ -88,6 +92,7 @@ def refresh_best(studies: Path, genomes_dir: Path) -> list[Path]:
 
 
 def run(args) -> int:
+    """Run (or resume) the study, print its summary, write its outputs; the exit status."""
     from tqdm import tqdm
 
     from engine.evolution import RunError

@@ -45,8 +45,13 @@ def run(args) -> int:
     from engine.evolution import RunError
     from engine.experiment import run_experiment
     from engine.genome_file import atomic_write_text
-    from engine.screen import (READINGS, reading_conditions, reading_label, screen_markdown,
-                               screen_table)
+    from engine.screen import (
+        READINGS,
+        reading_conditions,
+        reading_label,
+        screen_markdown,
+        screen_table,
+    )
 
     out = Path(args.out)
     summaries = {}

@@ -23,6 +23,11 @@ def register(sub) -> None:
     p.add_argument("--figures", action="store_true",
                    help="also write each study's figures (goals per run, fitness curves, time "
                         "constants per neuron) to figures.html beside its summary.json")
+    p.add_argument("--claims", action="store_true",
+                   help="also judge every claim on every champion (noise off; cached in each "
+                        "study's claims.json) and print, per study and network, how many "
+                        "champions each claim holds for")
+    p.add_argument("--threads", type=int, default=None, help="numba threads for --claims")
     p.set_defaults(func=run)
 
 
@@ -50,4 +55,14 @@ def run(args) -> int:
             write_outputs(folder, summary)
             print(f"wrote {folder / 'figures.html'}", file=sys.stderr)
     print(comparison_markdown([summary for _, summary in studies]), end="")
+    if args.claims:
+        from engine.study_claims import fractions_markdown, study_claims
+
+        claims = {}
+        for folder, summary in studies:
+            claims[summary["condition_label"]] = study_claims(
+                folder, threads=args.threads,
+                progress=lambda name: print(f"claims: {name}", file=sys.stderr, flush=True))
+        print()
+        print(fractions_markdown(claims), end="")
     return 0

@@ -1,0 +1,194 @@
+"""How common is each finding: the claims of MODEL.md section 9 over a study's champions.
+
+``study_claims(folder)`` analyses every champion of a finished (or partial) study with noise
+off, judges the per-genome claims on each, and gives per network kind the fraction of
+champions for which each claim holds (with counts: held / testable). It adds the study-level
+claims: time constants against the unselected gene, TN slower than motor, TN largest, the
+bottleneck beating the full network (3.1), learning speed (4.6) and interference (3.2.4).
+
+The result is cached in ``claims.json`` beside the study's summary, keyed by the champions'
+bit strings and the model version, so a re-run only recomputes what changed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import claim_checks as C
+from .claims import analyse_genome, genome_claims, population_claims
+from .conditions import Conditions
+from .constants import MODEL_VERSION
+from .experiment import LEARNING_K, generations_to_reach, summarise
+from .genome import bits_to_string
+from .genome_file import atomic_write_text, load_genome
+from .network import NETWORK_KINDS
+
+CLAIMS_FILE = "claims.json"
+CLAIMS_VERSION = 1
+
+#: The paper's figure beside each claim, where it gives one.
+PAPER_FIGURES = {
+    "motor_fast": "Fig. 3 (one genome)", "bn_turns": "Fig. 3 (one genome)",
+    "bn_regions": "Fig. 4 (one genome)", "lower_level_alone": "3.2.1 (one genome)",
+    "cut_lower_similar": "Fig. 5 (one genome)", "tn_map_goals": "Fig. 6 (one genome)",
+    "tn_first_turn_order": "Fig. 6 (one genome)", "tn_hierarchy": "Fig. 6 (one genome)",
+    "tau_motor_selected_fast": "median 1 (20 runs)", "tau_bn_selected_slow": "median 41",
+    "tau_tn_selected_slow": "median 52", "motor_memoryless": "median 1",
+    "bottleneck_beats_full": "5.1 vs 2.3, p = 0.015", "learning_faster": "4.6 (stated)",
+    "interference": "3.2.4 (predicted)",
+}
+
+
+def _champions(folder: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    for kind in NETWORK_KINDS:
+        runs = sorted(folder.glob(f"{kind}-[0-9]*/champion.json"))
+        if runs:
+            out[kind] = [(f.parent.name, load_genome(f, kind)) for f in runs]
+    return out
+
+
+def _key(champions: dict[str, list]) -> str:
+    h = hashlib.sha256(f"{MODEL_VERSION}/{CLAIMS_VERSION}".encode())
+    for kind in sorted(champions):
+        for name, g in champions[kind]:
+            h.update(f"{kind}/{name}/{bits_to_string(g.bits)}/{g.conditions.to_json()}".encode())
+    return h.hexdigest()
+
+
+def study_claims(folder: str | Path, *, threads: int | None = None, recompute: bool = False,
+                 progress: Callable[[str], None] | None = None) -> dict:
+    """Claim fractions per kind and the study-level claims of one study folder (cached)."""
+    folder = Path(folder)
+    champions = _champions(folder)
+    key = _key(champions)
+    cache = folder / CLAIMS_FILE
+    if cache.exists() and not recompute:
+        try:
+            saved = json.loads(cache.read_text())
+            if saved.get("key") == key:
+                return saved
+        except (OSError, json.JSONDecodeError):
+            pass
+    per_genome: dict[str, dict[str, dict]] = {}
+    independence: dict[str, dict[int, float]] = {}
+    for kind, items in champions.items():
+        per_genome[kind] = {}
+        independence[kind] = {}
+        for name, g in items:
+            if progress:
+                progress(f"{folder.name}/{name}")
+            an = analyse_genome(g.params, g.conditions, name=name, threads=threads)
+            per_genome[kind][name] = {c.key: {"holds": c.holds, "measured": c.measured}
+                                      for c in genome_claims(an)}
+            seed = int(name.rsplit("-", 1)[1])
+            independence[kind][seed] = float(np.nanmean(an.tn_independence))
+    fractions = {kind: _fractions(rows) for kind, rows in per_genome.items()}
+    study = _study_level(folder, champions, independence)
+    out = {"key": key, "model_version": MODEL_VERSION, "study": folder.name,
+           "fractions": fractions, "per_genome": per_genome, "study_claims": study,
+           "independence": {k: {str(s): v for s, v in d.items()}
+                            for k, d in independence.items()}}
+    atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
+    return out
+
+
+def _fractions(rows: dict[str, dict]) -> dict:
+    keys = list(next(iter(rows.values())).keys()) if rows else []
+    out = {}
+    for k in keys:
+        vals = [r[k]["holds"] for r in rows.values() if k in r]
+        testable = [v for v in vals if v is not None]
+        held = sum(1 for v in testable if v)
+        out[k] = {"held": held, "testable": len(testable), "genomes": len(vals),
+                  "fraction": held / len(testable) if testable else None}
+    return out
+
+
+def _study_level(folder: Path, champions: dict[str, list],
+                 independence: dict[str, dict[int, float]]) -> list[dict]:
+    genomes = [g.params for items in champions.values() for _, g in items]
+    claims = []
+    if genomes:
+        common = sorted(set(independence.get("bottleneck", {})) & set(
+            independence.get("full", {})))
+        ind = None
+        if common:
+            ind = {k: [independence[k][s] for s in common] for k in ("bottleneck", "full")}
+        _, pop = population_claims(genomes, ind)
+        claims += [c.to_dict() for c in pop]
+    if (folder / "runs.json").exists() and {"bottleneck", "full"} <= set(champions):
+        config = json.loads((folder / "experiment.json").read_text())
+        all_runs = json.loads((folder / "runs.json").read_text())
+        summary = summarise(all_runs, Conditions.from_dict(config["conditions"]),
+                            config["generations"])
+        pair = summary.get("pairs", {}).get("bottleneck-full")
+        if pair:
+            r = C.bottleneck_beats_full(pair["goals_reevaluated"])
+            d = pair["goals_reevaluated"]
+            claims.append({
+                "key": "bottleneck_beats_full", "section": "3.1",
+                "text": "The bottleneck network reaches more goals than the fully connected one.",
+                "criterion": "paired difference of the primary measure > 0 with paired t-test "
+                             "p < 0.05", "holds": r["holds"],
+                "measured": f"{d['n']} pairs: {d['mean']:+.2f} goals [95 % CI "
+                            f"{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}], p = "
+                            f"{'n/a' if d['p'] is None else format(d['p'], '.3g')}",
+                "values": r})
+            kb = summary["kinds"]["bottleneck"]
+            kf = summary["kinds"]["full"]
+            if kb.get("generations_to_reach") and kf.get("generations_to_reach"):
+                seeds = pair["seeds"]
+                runs = {(r["kind"], r["seed"]): r for r in all_runs}
+                ga = {str(k): [generations_to_reach(runs[("bottleneck", s)]["best_goals"], k)
+                               for s in seeds] for k in LEARNING_K}
+                gb = {str(k): [generations_to_reach(runs[("full", s)]["best_goals"], k)
+                               for s in seeds] for k in LEARNING_K}
+                lr = C.learning_faster(ga, gb)
+                claims.append({
+                    "key": "learning_faster", "section": "4.6",
+                    "text": "The bottleneck network learns faster than the fully connected one.",
+                    "criterion": "generations until the best first reaches k goals (k = 3-6; "
+                                 "201 if never), paired Wilcoxon per k, Holm over k: faster for "
+                                 "some k and slower for none", "holds": lr["holds"],
+                    "measured": "; ".join(
+                        f"{k} goals: {v['median_a']:.0f} vs {v['median_b']:.0f} gens (Holm p "
+                        f"{'n/a' if v.get('p_holm') is None else format(v['p_holm'], '.2g')})"
+                        for k, v in lr["per_k"].items()), "values": lr})
+    return claims
+
+
+def fractions_markdown(claims_by_study: dict[str, dict]) -> str:
+    """Per study and kind, held / testable champions for each per-genome claim."""
+    keys: list[str] = []
+    for c in claims_by_study.values():
+        for rows in c["fractions"].values():
+            keys += [k for k in rows if k not in keys]
+    cols = [(study, kind) for study, c in claims_by_study.items() for kind in c["fractions"]]
+    head = "| claim | paper | " + " | ".join(f"{s} {k}" for s, k in cols) + " |"
+    lines = [head, "|---|---|" + "---|" * len(cols)]
+    for key in keys:
+        cells = []
+        for study, kind in cols:
+            f = claims_by_study[study]["fractions"][kind].get(key)
+            cells.append("-" if not f or not f["testable"] else f"{f['held']}/{f['testable']}")
+        lines.append(f"| {key} | {PAPER_FIGURES.get(key, '')} | " + " | ".join(cells) + " |")
+    lines += ["", "| study claim | " + " | ".join(claims_by_study) + " |",
+              "|---|" + "---|" * len(claims_by_study)]
+    skeys: list[str] = []
+    for c in claims_by_study.values():
+        skeys += [x["key"] for x in c["study_claims"] if x["key"] not in skeys]
+    for key in skeys:
+        cells = []
+        for c in claims_by_study.values():
+            x = next((x for x in c["study_claims"] if x["key"] == key), None)
+            cells.append("-" if x is None else
+                         f"{'holds' if x['holds'] else 'n/a' if x['holds'] is None else 'no'}: "
+                         f"{x['measured']}")
+        lines.append(f"| {key} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,32 @@
+"""Claim fractions over a study's champions, cached per champion set."""
+
+import json
+
+import pytest
+
+from engine.experiment import run_experiment
+
+
+@pytest.mark.slow
+def test_study_claims_count_champions_and_cache(tmp_path):
+    from engine.study_claims import CLAIMS_FILE, fractions_markdown, study_claims
+
+    out = tmp_path / "s"
+    run_experiment(out, runs=3, generations=1)
+    c = study_claims(out, threads=1)
+    for kind in ("bottleneck", "full"):
+        f = c["fractions"][kind]
+        assert f["motor_fast"]["genomes"] == 3
+        assert 0 <= f["motor_fast"]["held"] <= f["motor_fast"]["testable"] <= 3
+        held = sum(bool(c["per_genome"][kind][f"{kind}-{s:02d}"]["motor_fast"]["holds"])
+                   for s in (1, 2, 3))
+        assert f["motor_fast"]["held"] == held
+    assert c["fractions"]["full"]["bn_regions"]["testable"] == 0  # no levels: not testable
+    keys = {x["key"] for x in c["study_claims"]}
+    assert {"bottleneck_beats_full", "learning_faster", "tau_motor_selected_fast",
+            "motor_memoryless", "interference"} <= keys
+    stamp = (out / CLAIMS_FILE).stat().st_mtime_ns
+    assert study_claims(out) == json.loads((out / CLAIMS_FILE).read_text())
+    assert (out / CLAIMS_FILE).stat().st_mtime_ns == stamp  # served from the cache
+    table = fractions_markdown({"default": c})
+    assert "| motor_fast |" in table and "| bottleneck_beats_full |" in table
