@@ -8,13 +8,18 @@ from app.commands import CommandError
 
 
 def add_condition_args(p) -> None:
+    """Add ``--set NAME=VALUE`` (repeatable); its help lists every condition from the table."""
+    from engine.conditions import help_text
+
     p.add_argument("--set", dest="assignments", action="append", default=[],
                    metavar="NAME=VALUE",
-                   help="a condition other than the model's default (repeatable), e.g. "
-                        "--set slip=0.1 --set dt_ms=64")
+                   help="a condition other than its default (repeatable), e.g. --set slip=0.1 "
+                        "--set dt_ms=64. Conditions (default, allowed, unit; MODEL.md section "
+                        "8): " + help_text().replace("%", "%%"))
 
 
 def parse_conditions(assignments):
+    """``["slip=0.1", ...]`` -> Conditions, or a CommandError saying what is allowed."""
     from engine.conditions import ConditionError, Conditions
     try:
         return Conditions().with_overrides(assignments)
@@ -40,8 +45,10 @@ non_negative_int = _int_at_least(0)
 
 
 def register(sub) -> None:
+    from engine.network import NETWORK_KINDS
+
     p = sub.add_parser("evolve", help="evolve a controller with the paper's GA (resumable)")
-    p.add_argument("--net", required=True, choices=["bottleneck", "full"])
+    p.add_argument("--net", required=True, choices=list(NETWORK_KINDS))
     p.add_argument("--generations", type=positive_int, default=200)
     p.add_argument("--seed", type=non_negative_int, default=1)
     p.add_argument("--out", required=True, help="run folder (config, checkpoint, history, "

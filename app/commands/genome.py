@@ -9,11 +9,13 @@ from app.commands import CommandError
 
 
 def register(sub) -> None:
+    from engine.network import NETWORK_KINDS
+
     p = sub.add_parser("genome", help="import a raw bit string, or show a genome file")
     gsub = p.add_subparsers(dest="genome_command", metavar="ACTION")
     imp = gsub.add_parser("import",
                           help="a raw bit string (layout: MODEL.md section 4) -> genome file")
-    imp.add_argument("--net", required=True, choices=["bottleneck", "full"])
+    imp.add_argument("--net", required=True, choices=list(NETWORK_KINDS))
     imp.add_argument("--bits", required=True,
                      help="the bit string, or @FILE to read it from a file")
     imp.add_argument("--out", required=True, help="genome file to write (JSON)")
