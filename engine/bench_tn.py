@@ -9,11 +9,12 @@ Both run noise-free with a warm numba cache. Each reports trials, steps, mean st
 trials/s and steps/s, so that a missed target says where the time goes: a map's time is its
 total steps over the steps/s the kernels reach, and ``steps_per_s_needed`` is the rate that
 would meet the target. ``kernel_steps_per_s`` times the batch kernel alone on the map's first
-``KERNEL_SAMPLE`` cells (no turn sequences, no Python per cell) for comparison. The machine's
-load average is recorded at the start and the end: on a shared machine the wall-clock figures
-move with it. ``cpu_s`` (the process's CPU time, all threads) moves much less: on an otherwise
-idle machine the wall time would be about ``cpu_s`` / threads (the batch kernel keeps both
-threads busy to within a few per cent, ``engine.bench``'s ``thread_balance``).
+``KERNEL_SAMPLE`` cells (no turn sequences, no Python per cell); per CPU second
+(``steps_per_cpu_s`` against ``kernel_steps_per_cpu_s``) the two say what the map's Python
+adds. The load average is recorded at the start and the end. On a shared machine neither the
+wall time nor the CPU time stands in for a quiet one: with the load average at 5-9 on 2 cores
+the kernels did about 0.8 M steps per CPU second, against the 3.8 M per thread that
+``ctrnn-lab bench`` measured on the same machine when it was quiet.
 
 ``bench_tn_dimension`` returns one JSON-ready dict (``ctrnn-lab bench`` can embed it);
 ``python -m engine.bench_tn GENOME [--grid N] [--max-points N] [--threads T] [--skip-map]``
@@ -43,6 +44,7 @@ def _rates(trials: int, steps: int, seconds: float, cpu_s: float) -> dict:
     return {"trials": int(trials), "steps": int(steps),
             "mean_steps": steps / trials if trials else None, "seconds": seconds,
             "cpu_s": cpu_s, "cpu_per_wall": cpu_s / seconds if seconds else None,
+            "steps_per_cpu_s": steps / cpu_s if cpu_s else None,
             "trials_per_s": trials / seconds if seconds else None,
             "steps_per_s": steps / seconds if seconds else None}
 
@@ -73,7 +75,9 @@ def bench_tn_dimension(genome: str | os.PathLike | Genome, *,
         "n_uncertain": ex.n_uncertain, "alpha": ex.alpha if ex.has_fit else None,
         "alpha_se": ex.alpha_se if ex.has_fit else None,
         "boundary_dimension": ex.boundary_dimension if ex.has_fit else None,
-        "target_s": TARGETS_S["tn_dimension"], "met": d.seconds <= TARGETS_S["tn_dimension"]}
+        "target_s": TARGETS_S["tn_dimension"],  # the target is for the default cap only
+        "met": d.seconds <= TARGETS_S["tn_dimension"] if max_points == DEFAULT_MAX_POINTS
+        else None}
     if map_grid:
         say(f"{name}: TN map {map_grid} x {map_grid}")
         t0, c0 = time.perf_counter(), time.process_time()
@@ -82,15 +86,17 @@ def bench_tn_dimension(genome: str | os.PathLike | Genome, *,
         steps = int(m.steps.sum())
         target = TARGETS_S["tn_map_1001"]
         fig = {"grid": map_grid, **_rates(m.outcome.size, steps, seconds, cpu_s),
-               "steps_per_s_needed": steps / target, "target_s": target,
+               "target_s": target if map_grid == 1001 else None,
+               "steps_per_s_needed": steps / target if map_grid == 1001 else None,
                "met": seconds <= target if map_grid == 1001 else None}
         x, y = grid_axes(map_grid, DEFAULT_WINDOW)
         xx, yy = np.meshgrid(x, y)
         sample = np.column_stack([xx.ravel(), yy.ravel()])[:KERNEL_SAMPLE]
         f = TnOutcome(g.params, g.conditions, threads=threads)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         f(sample)
         fig["kernel_steps_per_s"] = f.steps / (time.perf_counter() - t0)
+        fig["kernel_steps_per_cpu_s"] = f.steps / max(time.process_time() - c0, 1e-9)
         fig["kernel_sample_cells"] = int(sample.shape[0])
         report["tn_map"] = fig
     report["machine"]["load_avg_end"] = list(os.getloadavg())

@@ -281,3 +281,16 @@ def test_cli_text_and_errors(root, capsys, monkeypatch):
         assert msg in err and len(err.strip().splitlines()) == 1
     assert main(["tn-dimension", "no-such-genome.json"]) == 2
     assert "no-such-genome.json" in capsys.readouterr().err
+
+
+def test_bench_reports_where_the_time_goes(champion):
+    from engine.bench_tn import bench_tn_dimension
+
+    r = bench_tn_dimension(champion, max_points=20, map_grid=5, threads=1)
+    dim, m = r["tn_dimension"], r["tn_map"]
+    assert dim["trials"] >= 20 and dim["steps"] > dim["trials"] and dim["levels"] == 6
+    assert dim["met"] is None  # the 5-minute target is for the default cap only
+    assert m["trials"] == 25 and m["mean_steps"] == m["steps"] / 25 and m["met"] is None
+    assert m["kernel_sample_cells"] == 25 and m["kernel_steps_per_s"] > 0
+    assert len(r["machine"]["load_avg_start"]) == 3
+    json.dumps(r)
