@@ -7,6 +7,9 @@ process start in the app's lifespan and stop with it (so tests, and ``ctrnn-lab 
 their lifetime). The browser is one client of this API; scripts are others (the OpenAPI page at
 ``/docs`` lists every endpoint).
 
+Every request passes the lab's door first (``app.security``): the Host must name the lab, a
+change must come from the lab's own page (or from a client that is not a browser), bodies are
+JSON of bounded size and nesting, and a lab bound to anything but loopback requires its token.
 Request bodies are pydantic models (``app.schemas``), only here at the HTTP edge; their bounds
 are the engine's. Every mistake a caller can make is a 4xx answer whose ``error`` says what is
 wrong; a 500 is a bug.
@@ -28,6 +31,7 @@ from app.lab.pacing import Clock
 from app.resources import shipped_genomes_dir, static_dir
 from app.routes import API_ROUTERS
 from app.routes.page import mount_page
+from app.security import TOKEN_HEADER, DoorPolicy, LabGuard, is_loopback, new_token
 
 STATIC_DIR = static_dir()
 DEFAULT_GENOME_DIR = shipped_genomes_dir()
@@ -52,6 +56,10 @@ class LabConfig:
     sse_poll_s: float = 0.1  # how often an event stream looks for new events
     sse_heartbeat_s: float = 15.0
     clock: Clock = time.monotonic  # the lab's pacing clock (tests pass a fake one)
+    # the token every /api request must carry (app.security); None on loopback, and a fresh
+    # one is made for a lab bound to anything else
+    token: str | None = None
+    allow_hosts: tuple = ()  # more Host names the lab answers to (serve --allow-host)
 
 
 def _validation_message(errors) -> str:
@@ -129,13 +137,36 @@ async def lifespan(app: FastAPI):
         server.stop()
 
 
+def _document_token(app: FastAPI) -> None:
+    """Name the token in the OpenAPI schema, so that /docs has an *Authorize* button."""
+    from fastapi.openapi.utils import get_openapi
+
+    def openapi():
+        if app.openapi_schema is None:
+            schema = get_openapi(title=app.title, version=app.version,
+                                 description=app.description, routes=app.routes)
+            schema.setdefault("components", {})["securitySchemes"] = {
+                "labToken": {"type": "apiKey", "in": "header", "name": TOKEN_HEADER}}
+            schema["security"] = [{"labToken": []}]
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi
+
+
 def create_app(config: LabConfig | None = None) -> FastAPI:
     """The lab's FastAPI app (its parts start in the lifespan)."""
     app = FastAPI(title="ctrnn-lab", lifespan=lifespan,
                   description="The lab of Paine & Tani (2005): an evolved CTRNN drives a "
                               "simulated Khepera II through an 8-goal H-maze. Every action of "
                               "the page is an endpoint here, so experiments can be scripted.")
-    app.state.config = config or LabConfig()
+    config = app.state.config = config or LabConfig()
+    if config.token is None and not is_loopback(config.host):
+        config.token = new_token()
+    app.add_middleware(LabGuard, policy=DoorPolicy.for_host(config.host, config.token,
+                                                            tuple(config.allow_hosts)))
+    if config.token is not None:
+        _document_token(app)
     install_error_handlers(app)
     app.add_exception_handler(RequestValidationError, _validation_error)
     for router in API_ROUTERS:

@@ -34,7 +34,7 @@ def genome_dir(tmp_path_factory):
 def client(genome_dir, tmp_path_factory):
     app = create_app(LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0,
                                worker_threads=1, data_dir=tmp_path_factory.mktemp("data")))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://127.0.0.1") as c:
         assert c.app.state.worker.ready.wait(60), "the worker process did not start"
         yield c
 
@@ -457,7 +457,7 @@ def test_an_absent_or_unusable_preferred_genome_falls_back(genome_dir, tmp_path)
                            ("broken", "genome 'broken' cannot be used")):
         app = create_app(LabConfig(genome_dir=genome_dir, genome=preferred, viser_port=0,
                                    worker=False, data_dir=tmp_path))
-        with TestClient(app) as c:
+        with TestClient(app, base_url="http://127.0.0.1") as c:
             s = c.get("/api/state").json()
             assert s["genome"]["name"] == "rand-b"  # the first usable one
             assert why in s["note"] and "first usable genome instead" in s["note"]
@@ -466,7 +466,7 @@ def test_an_absent_or_unusable_preferred_genome_falls_back(genome_dir, tmp_path)
 def test_no_genome_loaded(tmp_path):
     app = create_app(LabConfig(genome_dir=tmp_path, viser_port=0, worker=False,
                                data_dir=tmp_path / "data"))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://127.0.0.1") as c:
         s = c.get("/api/state").json()
         assert s["genome"] is None and s["trial"] is None
         assert_error(c.post("/api/trial", json={"session": 1}), 409, "no genome is loaded")

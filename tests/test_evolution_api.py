@@ -29,7 +29,7 @@ def client(tmp_path_factory, data_dir):
     genome_dir = make_genomes(tmp_path_factory.mktemp("genomes"))
     app = create_app(LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0,
                                worker_threads=1, data_dir=data_dir))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://127.0.0.1") as c:
         assert c.app.state.worker.ready.wait(60), "the worker process did not start"
         yield c
 
@@ -143,13 +143,13 @@ def test_a_run_stopped_with_the_server_resumes_after_a_restart(tmp_path, referen
         else None
     config = LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0, worker_threads=1,
                        data_dir=tmp_path / "data")
-    with TestClient(create_app(config)) as c:
+    with TestClient(create_app(config), base_url="http://127.0.0.1") as c:
         assert c.app.state.worker.ready.wait(60)
         run = c.post("/api/evolution", json={"network": "bottleneck", "seed": 5,
                                              "generations": GENERATIONS}).json()["run"]
         wait_evolution(c, what=lambda s: s["generation"] >= 1)
     # the server stopped mid-run; a new one shows the run, stopped, and resumes it
-    with TestClient(create_app(config)) as c:
+    with TestClient(create_app(config), base_url="http://127.0.0.1") as c:
         s = c.get("/api/evolution").json()
         assert s["run"] == run and s["status"] == "stopped" and 1 <= s["generation"]
         assert c.post("/api/evolution/replay", json={}).status_code == 200

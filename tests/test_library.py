@@ -40,7 +40,7 @@ def make_app(genome_dir, data_dir):
 
 @pytest.fixture(scope="module")
 def client(genome_dir, data_dir):
-    with TestClient(make_app(genome_dir, data_dir)) as c:
+    with TestClient(make_app(genome_dir, data_dir), base_url="http://127.0.0.1") as c:
         yield c
 
 
@@ -59,6 +59,7 @@ def genome_bytes(rng_seed=0, network="bottleneck", **origin) -> bytes:
 
 
 def upload(client, filename, data, **kw):
+    kw.setdefault("headers", {"content-type": "application/json"})  # what the page sends
     return client.post("/api/library", params={"filename": filename}, content=data, **kw)
 
 
@@ -204,9 +205,9 @@ def test_shipped_genomes_are_read_only_and_unknown_ones_404(lib):
 
 def test_saved_genomes_survive_a_server_restart(genome_dir, tmp_path):
     data = genome_bytes(7, seed=3)
-    with TestClient(make_app(genome_dir, tmp_path)) as c:
+    with TestClient(make_app(genome_dir, tmp_path), base_url="http://127.0.0.1") as c:
         assert upload(c, "kept.json", data).status_code == 201
-    with TestClient(make_app(genome_dir, tmp_path)) as c:
+    with TestClient(make_app(genome_dir, tmp_path), base_url="http://127.0.0.1") as c:
         e = c.get("/api/library/kept").json()
         assert e["source"] == "saved" and e["usable"] and e["seed"] == 3
         assert c.get("/api/library/kept/file").content == data

@@ -4,14 +4,21 @@ The HTTP server (uvicorn) listens on 127.0.0.1:PORT; the viser scene on its own 
 one is taken, viser takes the next free one, which the page reads back from ``/api/scene``).
 Saved genomes and evolution runs live in the data folder (``--data-dir``).
 Ctrl-C or SIGTERM shuts the servers and the worker down in order.
+
+The lab answers only requests that name it and changes state only for its own page
+(``app.security``). Bound to anything but loopback (``--host 0.0.0.0``), it requires a token,
+printed with the page's address (``http://HOST:PORT/?token=T``) like Jupyter's; ``--token``
+sets one (on loopback too).
 """
 
 from __future__ import annotations
 
+import re
 import signal
 from pathlib import Path
 
 from app.commands import CommandError
+from app.security import WILDCARD_HOSTS, is_loopback
 
 
 def register(sub) -> None:
@@ -20,7 +27,15 @@ def register(sub) -> None:
     p.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
     p.add_argument("--viser-port", type=int, default=8080,
                    help="port of the 3-D scene (default 8080; the next free one if taken)")
-    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on (default 127.0.0.1); any other than loopback "
+                        "requires a token (printed at start), and the 3-D scene's port is "
+                        "then open to anyone who can reach it (it shows the scene only)")
+    p.add_argument("--token", metavar="TOKEN",
+                   help="the token every API request must carry (X-Lab-Token header or "
+                        "?token=); default: none on loopback, a fresh one otherwise")
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="another name the lab is reached by (its Host header); repeatable")
     p.add_argument("--genome", metavar="PATH_OR_NAME",
                    help="genome to open with: a genome file, or a name in the genome folder "
                         "(default: bottleneck-best, else the folder's first usable genome)")
@@ -33,6 +48,15 @@ def register(sub) -> None:
     p.add_argument("--worker-threads", type=int, metavar="N",
                    help="numba threads of the worker process (default: cores - 1)")
     p.set_defaults(func=run_serve)
+
+
+_TOKEN_RE = re.compile(r"^[A-Za-z0-9_-]{16,200}$")
+
+
+def _page_url(host: str, port: int, token: str | None) -> str:
+    shown = "127.0.0.1" if host in WILDCARD_HOSTS else host
+    shown = f"[{shown}]" if ":" in shown else shown
+    return f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
 
 
 def _check_port(value: int, what: str) -> None:
@@ -75,9 +99,12 @@ def run_serve(args) -> int:
         (data_dir / "runs").mkdir(exist_ok=True)
     except OSError as e:
         raise CommandError(f"cannot create the data folder {data_dir}: {e.strerror or e}") from None
+    if args.token is not None and not _TOKEN_RE.match(args.token):
+        raise CommandError("--token must be 16-200 letters, digits, '-' or '_'")
     config = LabConfig(genome_dir=genome_dir, genome=genome, extra_genomes=extra,
                        host=args.host, viser_port=args.viser_port,
-                       worker_threads=args.worker_threads, data_dir=data_dir)
+                       worker_threads=args.worker_threads, data_dir=data_dir,
+                       token=args.token, allow_hosts=tuple(args.allow_host))
     app = create_app(config)
 
     class Server(uvicorn.Server):
@@ -87,9 +114,18 @@ def run_serve(args) -> int:
                 lab = app.state.lab
                 port = self.servers[0].sockets[0].getsockname()[1] if self.servers else args.port
                 name = lab.genome_name or f"none (no genome file in {genome_dir})"
-                print(f"ctrnn-lab: the lab is at http://{args.host}:{port}/  "
+                print(f"ctrnn-lab: the lab is at {_page_url(args.host, port, config.token)}  "
                       f"(3-D scene on port {app.state.viser.get_port()}, genome {name}; "
                       "Ctrl-C stops)", flush=True)
+                if config.token is not None:
+                    print("ctrnn-lab: the lab requires this token: open the address above "
+                          "(the page keeps the token for its tab), or send it as the "
+                          "X-Lab-Token header from scripts", flush=True)
+                if not is_loopback(args.host):
+                    print(f"ctrnn-lab: listening on {args.host}, not only this machine: the "
+                          f"3-D scene on port {app.state.viser.get_port()} is not covered by "
+                          "the token (it shows the maze and the robot and takes no command; "
+                          "anyone who can reach that port can watch it)", flush=True)
 
     server = Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
                                    timeout_graceful_shutdown=2))
