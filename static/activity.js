@@ -2,7 +2,7 @@
 // of the current trial, drawn as it runs, with its events marked (turns, P1 / P2, the end, and
 // the cuts and clamps with what they did). Marks are the server's (engine.live builds them).
 
-import {$} from "./api.js";
+import {$, authHeaders} from "./api.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
 import {current} from "./store.js";
 
@@ -90,7 +90,7 @@ export async function pollTrace() {
   traceBusy = true;
   try {
     // no trial_id: the answer is about the current trial, whichever it is by now
-    const r = await fetch(`/api/trace?since=${traceUpto}`);
+    const r = await fetch(`/api/trace?since=${traceUpto}`, {headers: authHeaders()});
     if (!r.ok) return;
     const d = await r.json();
     if (d.trial_id !== traceTrial) { traceTrial = null; return; }  // a new trial: restart

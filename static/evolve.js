@@ -2,7 +2,7 @@
 // fitness curve live (server-sent events from /api/evolution/events), replay the best so far,
 // save the champion into the library.
 
-import {$, api} from "./api.js";
+import {$, api, withToken} from "./api.js";
 import {loadLibrary} from "./library.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
 import {refresh} from "./store.js";
@@ -131,7 +131,7 @@ export function initEvolution() {
   };
   // EventSource reconnects by itself (a server restart): every connection starts with a
   // snapshot, so nothing is missed or drawn twice.
-  const source = new EventSource("/api/evolution/events");
+  const source = new EventSource(withToken("/api/evolution/events"));
   for (const kind of ["snapshot", "generation", "status", "saved"]) {
     source.addEventListener(kind, (ev) => onEvolutionEvent(JSON.parse(ev.data)));
   }

@@ -2,7 +2,7 @@
 // download, delete, load. Every check is the server's (the same as loading a file); the page
 // only shows its answer. Also the header's genome menu.
 
-import {$, api} from "./api.js";
+import {$, api, authHeaders, withToken} from "./api.js";
 import {act, current, onState} from "./store.js";
 
 let library = null;  // the last GET /api/library
@@ -13,10 +13,6 @@ function libMessage(text, ok) {
   el.classList.toggle("ok", !!ok);
 }
 
-function esc(text) {
-  return String(text).replace(/[&<>"']/g, (c) => ({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;"}[c]));
-}
-
 function goalsText(g) {
   if (g.goals_reevaluated_mean !== null && g.goals_reevaluated_mean !== undefined) {
     return `${g.goals_reevaluated_mean} (mean of 10)`;
@@ -24,7 +20,21 @@ function goalsText(g) {
   return g.goals === null || g.goals === undefined ? "" : String(g.goals);
 }
 
-function show(v) { return v === null || v === undefined ? "" : esc(v); }
+function show(v) { return v === null || v === undefined ? "" : String(v); }
+
+// An element with attributes and children (strings become text nodes: no data is ever
+// parsed as markup).
+function el(tag, attrs, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs || {})) {
+    if (v === null || v === undefined || v === false) continue;
+    if (k === "className") e.className = v;
+    else if (k.startsWith("data-")) e.dataset[k.slice(5)] = v;
+    else e.setAttribute(k, v === true ? "" : String(v));
+  }
+  e.append(...children.filter((c) => c !== null && c !== undefined));
+  return e;
+}
 
 function currentName() {
   const s = current();
@@ -40,48 +50,63 @@ export async function loadLibrary() {
   renderGenomeSelect(d.genomes, d.current);
 }
 
+function libraryRow(g, now) {
+  const cls = [g.name === now ? "current" : "", g.usable ? "" : "unusable"].filter(Boolean).join(" ");
+  const actions = el("td", {className: "actions"},
+    g.usable ? el("button", {className: "lib-load", "data-name": g.name}, "load") : null, " ",
+    el("a", {className: "lib-download", download: true,
+             href: withToken(`/api/library/${encodeURIComponent(g.name)}/file`)}, "download"), " ",
+    el("button", {className: "lib-delete", "data-name": g.name, disabled: !!g.read_only,
+                  title: g.read_only ? "shipped genomes are read-only" : null}, "delete"));
+  const tr = el("tr", {className: cls || null, "data-name": g.name}, el("td", {}, g.name),
+                el("td", {}, show(g.source)));
+  if (!g.usable) {
+    const error = show(g.error);
+    tr.append(el("td", {colspan: 5, title: error}, `unusable: ${error.slice(0, 90)}`), actions);
+    return tr;
+  }
+  const version = show(g.model_version);
+  tr.append(el("td", {}, show(g.network)), el("td", {}, goalsText(g)), el("td", {}, show(g.seed)),
+            el("td", {}, show(g.generation)),
+            el("td", {title: version}, version.split("/").pop()), actions);
+  return tr;
+}
+
 function renderLibrary() {
   const d = library;
   if (!d) return;
   const now = currentName();
   $("lib-folder").textContent = `shipped: ${d.shipped_folder} (read-only); saved: ${d.saved_folder}`;
-  const rows = d.genomes.map((g) => {
-    const name = esc(g.name);
-    const cls = [g.name === now ? "current" : "", g.usable ? "" : "unusable"].filter(Boolean).join(" ");
-    const actions = [
-      g.usable ? `<button class="lib-load" data-name="${name}">load</button>` : "",
-      `<a class="lib-download" href="/api/library/${encodeURIComponent(g.name)}/file" download>download</a>`,
-      `<button class="lib-delete" data-name="${name}" ${g.read_only ? "disabled title=\"shipped genomes are read-only\"" : ""}>delete</button>`,
-    ].join(" ");
-    if (!g.usable) {
-      return `<tr class="${cls}" data-name="${name}"><td>${name}</td><td>${esc(g.source)}</td>` +
-        `<td colspan="5" title="${esc(g.error)}">unusable: ${esc(g.error.slice(0, 90))}</td><td class="actions">${actions}</td></tr>`;
-    }
-    return `<tr class="${cls}" data-name="${name}"><td>${name}</td><td>${esc(g.source)}</td><td>${esc(g.network)}</td>` +
-      `<td>${goalsText(g)}</td><td>${show(g.seed)}</td><td>${show(g.generation)}</td>` +
-      `<td title="${esc(g.model_version)}">${esc(g.model_version.split("/").pop())}</td><td class="actions">${actions}</td></tr>`;
-  }).join("");
   const body = $("lib-table").tBodies[0];
-  if (body.dataset.html !== rows) { body.innerHTML = rows; body.dataset.html = rows; }
+  const key = JSON.stringify([now, d.genomes]);
+  if (body.dataset.shown !== key) {
+    body.replaceChildren(...d.genomes.map((g) => libraryRow(g, now)));
+    body.dataset.shown = key;
+  }
 }
 
 // The header's genome menu: every usable genome, plus the loaded one if it is a run's
 // (run:RUN:GEN, replayed from the evolution panel or opened from a shared URL).
 function renderGenomeSelect(genomes, now) {
   const sel = $("genome");
-  const opt = (g) => g.usable ?
-    `<option value="${esc(g.name)}">${esc(g.name)} (${esc(g.network)})</option>` :
-    `<option value="${esc(g.name)}" disabled>${esc(g.name)} (unusable)</option>`;
-  const groups = [["shipped", (g) => g.source !== "saved"], ["saved", (g) => g.source === "saved"]];
-  let html = groups.map(([label, keep]) => {
-    const items = genomes.filter(keep);
-    return items.length ? `<optgroup label="${label}">${items.map(opt).join("")}</optgroup>` : "";
-  }).join("");
-  if (now && !genomes.some((g) => g.name === now)) {
-    const label = now.startsWith("run:") ? "from an evolution run" : "loaded, not in the library";
-    html += `<optgroup label="${label}"><option value="${esc(now)}">${esc(now)}</option></optgroup>`;
+  const key = JSON.stringify([now, genomes.map((g) => [g.name, g.usable, g.network, g.source])]);
+  if (sel.dataset.shown !== key) {
+    const opt = (g) => g.usable ?
+      el("option", {value: g.name}, `${g.name} (${show(g.network)})`) :
+      el("option", {value: g.name, disabled: true}, `${g.name} (unusable)`);
+    const groups = [["shipped", (g) => g.source !== "saved"], ["saved", (g) => g.source === "saved"]];
+    const nodes = [];
+    for (const [label, keep] of groups) {
+      const items = genomes.filter(keep);
+      if (items.length) nodes.push(el("optgroup", {label}, ...items.map(opt)));
+    }
+    if (now && !genomes.some((g) => g.name === now)) {
+      const label = now.startsWith("run:") ? "from an evolution run" : "loaded, not in the library";
+      nodes.push(el("optgroup", {label}, el("option", {value: now}, now)));
+    }
+    sel.replaceChildren(...nodes);
+    sel.dataset.shown = key;
   }
-  if (sel.dataset.html !== html) { sel.innerHTML = html; sel.dataset.html = html; }
   if (now && sel.value !== now) sel.value = now;
 }
 
@@ -93,7 +118,8 @@ async function uploadGenome() {
     return;
   }
   const r = await fetch(`/api/library?filename=${encodeURIComponent(f.name)}`,
-                        {method: "POST", body: f, headers: {"Content-Type": "application/json"}});
+                        {method: "POST", body: f,
+                         headers: {...authHeaders(), "Content-Type": "application/json"}});
   const d = await r.json().catch(() => ({}));
   if (!r.ok) {
     libMessage(`${f.name} refused: ${d.error || `HTTP ${r.status}`}`);
