@@ -39,15 +39,23 @@ from .constants import BN_CLAMP_RANGE, MAX_STEPS, TN0_RANGE
 from .maze import build_maze
 from .network import NetworkParams, topology
 from .seeds import TAG_MAP, derive_seeds
-from .trial import Lesion, LesionError, TrialResult, clamp_arrays, initial_gamma, lesion_masks, \
-    run_trial, run_trials
+from .trial import (
+    Lesion,
+    LesionError,
+    TrialResult,
+    clamp_arrays,
+    initial_gamma,
+    lesion_masks,
+    run_trial,
+    run_trials,
+)
 
 __all__ = [
     "AnalysisError", "GridError", "WindowError", "LesionError", "MAX_GRID", "DEFAULT_WINDOW",
     "BN_DEFAULT_WINDOW",
     "grid_axes", "trace_trial", "BnMap", "bn_clamp_map", "CutLowerComparison",
     "cut_lower_comparison", "TnMap", "PointOutcomes", "tn_points", "tn_map", "map_clusters",
-    "time_constants", "lesioned", "lesion_outcomes", "pick_session", "bench_tn_map",
+    "time_constants", "lesioned", "lesion_outcomes", "pick_session",
 ]
 
 MAX_GRID = 1001  # cells per side: 1001 x 1001 is about a million trials (minutes, not hours)
@@ -379,16 +387,6 @@ def tn_map(params: NetworkParams, grid: int = 21, window=DEFAULT_WINDOW,
                  seq, noise, time.perf_counter() - t0)
 
 
-def bench_tn_map(params: NetworkParams, grid: int = 21, conditions: Conditions | None = None,
-                 *, threads: int | None = None) -> float:
-    """Seconds for one ``tn_map`` of an N x N grid over [-10, 10]^2, noise off, after a
-    one-cell warm-up that loads the compiled kernels (numba's cache)."""
-    tn_map(params, 1, conditions=conditions, threads=threads)
-    t0 = time.perf_counter()
-    tn_map(params, grid, conditions=conditions, threads=threads)
-    return time.perf_counter() - t0
-
-
 def map_clusters(outcome: np.ndarray, goal_sequences: dict[int, str]) -> list[dict]:
     """How the turn sequences of a TN map cluster, per depth k = 1..len(sequence): cells that
     reached a goal are grouped by the first k turns of their goal's sequence.
@@ -566,7 +564,7 @@ ROLE_NAMES = {"motor": "motor", "lower": "other lower", "hidden": "hidden",
 
 
 def time_constants(genomes: Sequence[NetworkParams]) -> dict:
-    """tau per neuron role across genomes (paper Fig. 7).
+    """Tau per neuron role across genomes (paper Fig. 7).
 
     Returns, per network kind: ``tau`` (G, N) per genome and neuron, ``mean`` and ``std`` per
     neuron (over genomes), ``roles``/``labels`` per neuron; and per kind and role the pooled

@@ -64,7 +64,7 @@ TARGET_UNCERTAIN = 100  # a level stops growing at this many uncertain points ..
 #: with every level at the cap an estimate runs 13 x 200,000 = 2.6 M trials, about 1.8 G steps
 #: at the shipped champions' 570-780 steps per trial: under 5 minutes at the 6.5 M steps/s that
 #: ``ctrnn-lab bench`` measures on 2 quiet cores. The larger eps reach 100 uncertain points long
-#: before the cap, so a real estimate runs far fewer (``engine.bench_tn`` times one).
+#: before the cap, so a real estimate runs far fewer (``app.bench.bench_tn`` times one).
 DEFAULT_MAX_POINTS = 200_000
 MIN_FIT_UNCERTAIN = 30  # levels with fewer uncertain points are left out of the fit
 DEFAULT_SEED = 0

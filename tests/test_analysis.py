@@ -123,7 +123,9 @@ def test_progress_is_reported_in_chunks(champion, monkeypatch):
 
 
 def test_bench_tn_map_returns_seconds(champion):
-    s = A.bench_tn_map(champion.params, 3, champion.conditions)
+    from app.bench.bench import bench_tn_map
+
+    s = bench_tn_map(champion.params, 3, champion.conditions)
     assert 0 < s < 60
 
 

@@ -235,7 +235,7 @@ def test_tn_dimension_of_the_champion_small_cap(champion):
 
 
 def test_engine_module_loads_no_web_stack(root):
-    code = ("import sys, json, engine.tn_dimension, engine.bench_tn;"
+    code = ("import sys, json, engine.tn_dimension;"
             "print(json.dumps([m for m in ('fastapi', 'viser', 'plotly', 'tqdm', 'uvicorn') "
             "if m in sys.modules]))")
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
@@ -284,7 +284,7 @@ def test_cli_text_and_errors(root, capsys, monkeypatch):
 
 
 def test_bench_reports_where_the_time_goes(champion):
-    from engine.bench_tn import bench_tn_dimension
+    from app.bench.bench_tn import bench_tn_dimension
 
     r = bench_tn_dimension(champion, max_points=20, map_grid=5, threads=1)
     dim, m = r["tn_dimension"], r["tn_map"]

@@ -450,7 +450,6 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
 
 def measure_tn_maps(champion: str, quick: bool, threads: int, say) -> dict:
     """Seconds for a 21 x 21 and a 201 x 201 TN map of the champion (noise off, warm cache)."""
-    from engine.analysis import bench_tn_map
     from engine.genome_file import load_genome
 
     g = load_genome(champion)
@@ -527,3 +526,14 @@ if __name__ == "__main__":
         print("usage: python -m app.bench.bench --python-worker|--process-worker SPEC.json "
               "(this is ctrnn-lab bench's helper)", file=sys.stderr)
         sys.exit(2)
+
+
+def bench_tn_map(params, grid: int = 21, conditions=None, *, threads: int | None = None) -> float:
+    """Seconds for one ``tn_map`` of an N x N grid over [-10, 10]^2, noise off, after a
+    one-cell warm-up that loads the compiled kernels (numba's cache)."""
+    from engine.analysis import tn_map
+
+    tn_map(params, 1, conditions=conditions, threads=threads)
+    t0 = time.perf_counter()
+    tn_map(params, grid, conditions=conditions, threads=threads)
+    return time.perf_counter() - t0

@@ -17,7 +17,7 @@ the kernels did about 0.8 M steps per CPU second, against the 3.8 M per thread t
 ``ctrnn-lab bench`` measured on the same machine when it was quiet.
 
 ``bench_tn_dimension`` returns one JSON-ready dict (``ctrnn-lab bench`` can embed it);
-``python -m engine.bench_tn GENOME [--grid N] [--max-points N] [--threads T] [--skip-map]``
+``python -m app.bench.bench_tn GENOME [--grid N] [--max-points N] [--threads T] [--skip-map]``
 prints it.
 """
 
@@ -31,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import DEFAULT_WINDOW, grid_axes, tn_map
-from .genome_file import Genome, load_genome
-from .tn_dimension import DEFAULT_MAX_POINTS, DEFAULT_SEED, TnOutcome, tn_dimension
-from .trial import resolve_threads
+from engine.analysis import DEFAULT_WINDOW, grid_axes, tn_map
+from engine.genome_file import Genome, load_genome
+from engine.tn_dimension import DEFAULT_MAX_POINTS, DEFAULT_SEED, TnOutcome, tn_dimension
+from engine.trial import resolve_threads
 
 TARGETS_S = {"tn_dimension": 300.0, "tn_map_1001": 60.0}  # issue 10 item 5, on 2 cores
 KERNEL_SAMPLE = 20_000  # cells of the map timed through the batch kernel alone
@@ -104,10 +104,10 @@ def bench_tn_dimension(genome: str | os.PathLike | Genome, *,
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m engine.bench_tn``: print ``bench_tn_dimension``'s report as JSON."""
+    """``python -m app.bench.bench_tn``: print ``bench_tn_dimension``'s report as JSON."""
     import argparse
 
-    p = argparse.ArgumentParser(prog="python -m engine.bench_tn", description=__doc__.split(
+    p = argparse.ArgumentParser(prog="python -m app.bench.bench_tn", description=__doc__.split(
         "\n")[0])
     p.add_argument("genome")
     p.add_argument("--grid", type=int, default=1001, help="TN map cells per side (default 1001)")
