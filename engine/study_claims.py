@@ -34,6 +34,8 @@ CLAIMS_VERSION = 1
 #: The paper's figure beside each claim, where it gives one.
 PAPER_FIGURES = {
     "motor_fast": "Fig. 3 (one genome)", "bn_turns": "Fig. 3 (one genome)",
+    "tn_slower_than_motor": "Fig. 7 (20 runs)", "bn_avoid_collision_region": "3.2.1",
+    "tn_second_turn_order": "Fig. 6 (one genome)", "tn_independence": "measure",
     "bn_regions": "Fig. 4 (one genome)", "lower_level_alone": "3.2.1 (one genome)",
     "cut_lower_similar": "Fig. 5 (one genome)", "tn_map_goals": "Fig. 6 (one genome)",
     "tn_first_turn_order": "Fig. 6 (one genome)", "tn_hierarchy": "Fig. 6 (one genome)",
