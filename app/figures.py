@@ -35,10 +35,59 @@ GOAL_COLOURS = qualitative.Set3 + qualitative.Pastel1  # goal g gets GOAL_COLOUR
 COLLISION_COLOUR = "#222222"
 TIMEOUT_COLOUR = "#ffffff"
 BN_MAP_COLOURS = {BN_COLLISION: ("collision", "#000000"), BN_LEFT: ("left turn (P1)", "#9a9a9a"),
-                  BN_RIGHT: ("right turn (P2)", "#ffffff"), BN_NONE: ("neither", "#f2d16b")}
+                  BN_RIGHT: ("right turn (P2)", "#ffffff"),
+                  BN_NONE: ("neither (no turn, no collision)", "#f2d16b")}
 MAX_LABELLED_GRID = 41  # goal numbers are written into cells up to this grid size
 
 _LAYOUT = dict(template="plotly_white", font=dict(size=12), margin=dict(l=60, r=20, t=60, b=50))
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``n`` and ``word``, in the plural unless ``n`` is 1 ("1 goal", "3 goals")."""
+    return f"{n} {word if n == 1 else (many or word + 's')}"
+
+
+def outcome_label(outcome_name: str, goal: int, p_first: str = "") -> str:
+    """A trial's outcome as one short label: "goal 5", "collision", "timeout", "P1 (L)"."""
+    if goal > 0:
+        return f"goal {goal}"
+    if outcome_name == "checkpoint":
+        return "P1 (L)" if p_first == "L" else "P2 (R)"
+    return outcome_name
+
+
+def repeat_summary(rows: list[dict]) -> dict:
+    """What N repeats of one trial reached: trials per outcome label (goals in order, then the
+    others), and how many reached a goal (a BN-map trial: a checkpoint)."""
+    counts: dict[str, int] = {}
+    for r in rows:
+        label = outcome_label(r["outcome_name"], r["goal"], r.get("p_first", ""))
+        counts[label] = counts.get(label, 0) + 1
+
+    def order(label):
+        return (0, int(label.split()[1])) if label.startswith("goal ") else (1, label)
+
+    success = sum(1 for r in rows if r["goal"] > 0 or r["outcome_name"] == "checkpoint")
+    return {"counts": {k: counts[k] for k in sorted(counts, key=order)}, "n": len(rows),
+            "success": success, "success_rate": success / len(rows) if rows else 0.0}
+
+
+def session_bn_paths(params, conditions) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The (BN1, BN2) gamma paths of the intact, noise-free sessions that reach a goal, as
+    the report draws them over the BN clamp map (name -> (BN1 gammas, BN2 gammas))."""
+    from engine.analysis import trace_trial
+
+    top = params.topology
+    if not top.has_levels:
+        return {}
+    bn = list(top.bottleneck)
+    out = {}
+    for k in range(params.tn0.shape[0]):
+        t = trace_trial(params, conditions, session=k + 1)
+        if t.outcome > 0:
+            out[f"session {k + 1}: goal {t.outcome}"] = (t.trace.gamma[:, bn[0]],
+                                                         t.trace.gamma[:, bn[1]])
+    return out
 
 
 def _discrete_colourscale(colours: list[str]) -> list:
@@ -220,7 +269,8 @@ def bn_map_figure(bn: BnMap, paths: dict[str, tuple[np.ndarray, np.ndarray]] | N
     cnt = bn.counts()
     fig.update_layout(**_LAYOUT, height=560, plot_bgcolor="#cccccc",
                       title=title or (f"BN clamp map, upper level cut ({bn.grid}x{bn.grid}): "
-                                      f"L {cnt['L']}, R {cnt['R']}, collision {cnt['C']}"))
+                                      f"L {cnt['L']}, R {cnt['R']}, collision {cnt['C']}, "
+                                      f"neither {cnt['-']}"))
     return fig
 
 
@@ -269,7 +319,7 @@ def tn_map_figure(tm: TnMap, points: np.ndarray | None = None, title: str = "",
     _map_axes(fig, "TN1 initial gamma", "TN2 initial gamma", (x0 - hx, x1 + hx, y0 - hy, y1 + hy))
     fig.update_layout(**_LAYOUT, height=600, plot_bgcolor="#cccccc",
                       title=title or (f"TN initial-state map ({tm.grid}x{tm.grid}): "
-                                      f"{len(tm.goals_found)} goals"))
+                                      f"{plural(len(tm.goals_found), 'goal')}"))
     return fig
 
 

@@ -3,8 +3,13 @@
 ``LabScene`` owns every viser handle. ``build(maze)`` draws the maze (walls as blocks on the
 wall side of each boundary segment, corridors, goals 1-8 with their regions, the first-turn
 checkpoints P1 / P2, home); ``update(frame)`` moves the robot (body, heading, the 8 IR rays
-shaded by reading) and extends its trail, all inside one ``server.atomic()`` block so the
-browser applies a frame at once. Scene node names are paths (``/maze/walls``, ``/robot/body``).
+from green to red as a wall comes near) and extends its trail, all inside one
+``server.atomic()`` block so the browser applies a frame at once; ``mark(pose)`` puts a ghost
+of the robot where it was at a step of the trace the user points at. Scene node names are
+paths (``/maze/walls``, ``/robot/body``, ``/marker``).
+
+viser's own control panel is docked to the right edge and collapsed to a rail, so it never
+lies over the maze (the lab has no viser controls; the page is its control panel).
 
 Units: the engine works in mm; the scene in metres (viser's camera defaults suit a 2 m maze).
 """
@@ -42,8 +47,10 @@ def goal_colour(number: int) -> tuple[int, int, int]:
     the map look alike."""
     return _rgb255(GOAL_COLOURS[(number - 1) % len(GOAL_COLOURS)])
 
-RAY_IDLE = np.array([150, 150, 150], dtype=np.float64)
-RAY_HOT = np.array([255, 30, 0], dtype=np.float64)
+RAY_IDLE = np.array([30, 170, 90], dtype=np.float64)  # green: nothing within range
+RAY_HOT = np.array([235, 20, 0], dtype=np.float64)  # red: touching a wall
+RAY_THICKNESS = 4.5  # screen pixels
+MARKER_COLOUR = (250, 200, 40)
 
 
 def _box_mesh(boxes: list[tuple[float, float, float, float, float, float]]):
@@ -109,7 +116,9 @@ def ray_segments(readings: np.ndarray, range_mm: float) -> tuple[np.ndarray, np.
         pts[k, 0] = (fwd * MM, left * MM, RAY_Z_MM * MM)
         pts[k, 1] = ((fwd + length * math.cos(a)) * MM, (left + length * math.sin(a)) * MM,
                      RAY_Z_MM * MM)
-    w = np.clip(readings, 0.0, 1.0)[:, None]
+    # the square root reddens a ray plainly as soon as a wall is in range (a reading of 0.1
+    # is a third of the way to red)
+    w = np.sqrt(np.clip(readings, 0.0, 1.0))[:, None]
     col = RAY_IDLE[None, :] * (1 - w) + RAY_HOT[None, :] * w
     colors = np.repeat(col[:, None, :], 2, axis=1).astype(np.uint8)
     return pts.astype(np.float32), colors
@@ -152,6 +161,9 @@ class LabScene:
         server.scene.configure_default_lights(cast_shadow=False)
         server.scene.configure_environment_map(hdri=None)
         server.gui.configure_theme(show_logo=False, show_share_button=False)
+        # off the maze: docked to the right edge and collapsed to its rail (a floating panel,
+        # even minimised, lies over the scene)
+        server.gui.main_panel.dock_right()
         server.gui.main_panel.minimize()
         self._robot = server.scene.add_frame("/robot", show_axes=False)
         self._body = server.scene.add_cylinder(
@@ -163,8 +175,11 @@ class LabScene:
             dimensions=(14 * MM, 22 * MM, 6 * MM),
             position=((BODY_RADIUS_MM - 10) * MM, 0.0, (BODY_HEIGHT_MM + 3) * MM))
         pts, cols = ray_segments(np.zeros(len(SENSOR_POSES)), self.sensor_range_mm)
-        self._rays = server.scene.add_line_segments("/robot/rays", pts, cols, thickness=3.0,
+        self._rays = server.scene.add_line_segments("/robot/rays", pts, cols,
+                                                    thickness=RAY_THICKNESS,
                                                     thickness_units="screen")
+        self._marker = None  # the ghost at a step of the trace (``mark``)
+        self._marker_label = None
 
     # --- the maze ----------------------------------------------------------------------------
     def build(self, maze: MazeSpec) -> None:
@@ -241,6 +256,40 @@ class LabScene:
             self.frames += 1
             self._times.append(time.monotonic())
             self.last_frame = frame
+
+    def mark(self, pose, label: str = "") -> None:
+        """A ghost of the robot at ``pose`` (x_mm, y_mm, heading_rad) with ``label`` above it
+        (the step the trace points at); None removes it."""
+        with self._lock:
+            with self.server.atomic():
+                if pose is None:
+                    for h in (self._marker, self._marker_label):
+                        if h is not None:
+                            h.visible = False
+                else:
+                    x, y, h = pose
+                    if self._marker is None:
+                        self._marker = self.server.scene.add_frame("/marker", show_axes=False)
+                        self.server.scene.add_cylinder(
+                            "/marker/body", radius=BODY_RADIUS_MM * MM,
+                            height=BODY_HEIGHT_MM * MM, color=MARKER_COLOUR, opacity=0.55,
+                            position=(0.0, 0.0, BODY_HEIGHT_MM / 2 * MM), cast_shadow=False)
+                        self.server.scene.add_box(
+                            "/marker/heading", color=(60, 60, 70),
+                            dimensions=(14 * MM, 22 * MM, 6 * MM),
+                            position=((BODY_RADIUS_MM - 10) * MM, 0.0,
+                                      (BODY_HEIGHT_MM + 3) * MM))
+                    self._marker.position = (x * MM, y * MM, 0.0)
+                    self._marker.wxyz = heading_wxyz(h)
+                    self._marker.visible = True
+                    if self._marker_label is None:
+                        self._marker_label = self.server.scene.add_label(
+                            "/marker_label", label, position=(x * MM, y * MM, 0.08),
+                            anchor="bottom-center", font_screen_scale=1.2)
+                    self._marker_label.text = label
+                    self._marker_label.position = (x * MM, y * MM, 0.08)
+                    self._marker_label.visible = True
+            self.server.flush()
 
     def _update_trail(self, trial_id: int, path: np.ndarray) -> None:
         s = self.server.scene

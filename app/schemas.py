@@ -239,3 +239,29 @@ class EvolutionPick(_Body):
                                       "newest generation's best)")
     name: Optional[str] = Field(None, description="save: the library name "
                                                   "(default RUN-champion or RUN-genN)")
+
+
+# --- the page's trial tools (app.routes.tools) -------------------------------------------------
+
+class AgainRequest(_Body):
+    """The current trial's setup once more, with another noise seed."""
+
+    seed: Optional[Seed] = Field(None, description="this seed (absent or null: a fresh one)")
+    play: bool = True
+
+
+class MarkerRequest(_Body):
+    """Where the scene marks the current trial's robot (the trace's hover)."""
+
+    step: Optional[Annotated[int, Field(ge=0)]] = Field(
+        ..., description="the step whose pose is marked (0: home); null removes the mark")
+
+
+class RepeatRequest(_Body):
+    """N noisy trials of the current trial's setup, in the worker."""
+
+    repeats: Annotated[int, AfterValidator(_check_repeats)] = Field(
+        20, description=f"trials, 1-{MAX_REPEATS}, each with a fresh noise seed")
+    sensor_noise: Optional[bool] = Field(None, description="absent: the trial's own; both off "
+                                         "in the trial: both on (else every repeat is equal)")
+    motor_noise: Optional[bool] = None

@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 from app.lab import Frame
-from app.scene import TRAIL_CHUNK, LabScene, heading_wxyz, ray_segments, wall_blocks
+from app.scene import (
+    RAY_HOT,
+    RAY_IDLE,
+    TRAIL_CHUNK,
+    LabScene,
+    heading_wxyz,
+    ray_segments,
+    wall_blocks,
+)
 from engine.constants import SENSOR_POSES
 from engine.maze import build_maze
 
@@ -35,7 +43,11 @@ def test_rays_reach_where_the_sensor_sees_and_redden_with_the_reading():
     assert length_mm[5] == pytest.approx(0.0, abs=1e-3)
     fwd, left, _ = SENSOR_POSES[2]
     assert pts[2, 0, 0] == pytest.approx(fwd / 1000) and pts[2, 0, 1] == pytest.approx(left / 1000)
-    assert cols[0, 0].tolist() == [150, 150, 150] and cols[5, 0].tolist() == [255, 30, 0]
+    # green with nothing in range, red touching, and plainly reddened already at half range
+    assert cols[0, 0].tolist() == RAY_IDLE.tolist() and cols[5, 0].tolist() == RAY_HOT.tolist()
+    assert RAY_IDLE[1] > RAY_IDLE[0] and RAY_HOT[0] > RAY_HOT[1]
+    half = (cols[2, 0].astype(float) - RAY_IDLE) / (RAY_HOT - RAY_IDLE)
+    assert np.all(half > 0.6) and np.all(half < 0.8)  # sqrt(0.5) of the way to red
 
 
 def test_heading_quaternion_turns_x_onto_the_heading():

@@ -7,9 +7,16 @@ same lab without corrupting it; the browser only reads and asks, it never holds 
 of anything.
 
 The running trial owns its levels: a cut or clamp asked for while it runs goes to the trial
-(``change_levels`` / ``change_clamp``) and is recorded there, and what the lab shows of its
-levels is read from the trial. Only a change asked for when no trial runs (none yet, or it has
-ended) is kept here, as the levels the next trial starts with.
+(``change_levels`` / ``change_clamp``) and is recorded there, and what the lab shows of the
+trial's levels is read from the trial. The lab keeps one more set of levels, the *standing*
+ones: what the level controls were last set to (``set_lesion`` / ``set_clamp``), the levels a
+trial starts with when it is not given its own. A trial given its own levels (a BN-map cell:
+clamped, upper level cut; a TN-map cell: intact) has them for itself only: the next trial
+started without levels runs with the standing ones again.
+
+Noise: a trial started without a seed draws a fresh one (``fresh_seed``), unless a seed was
+set for the next trial (``update_controls(seed=...)``, used once); ``again`` runs the current
+trial's setup once more with a new (or a given) seed, and ``reset`` with the same one.
 
 Time: a playing trial advances in the server, paced by the lab's clock (``app.lab.pacing``);
 the scene's frames interpolate between steps (``app.lab.frames``). JSON views of the state are
@@ -18,6 +25,7 @@ built by ``app.lab.views``.
 
 from __future__ import annotations
 
+import secrets
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -30,9 +38,11 @@ from app.lab.maps import MapCache
 from app.lab.pacing import Clock, Pacer, check_speed, steps_to_show
 from app.library import GenomeLibrary
 from app.limits import MAX_STEP_REQUEST
+from engine import kernels
 from engine.constants import MAX_STEPS
 from engine.genome_file import Genome
 from engine.live import (
+    SEED_RANGE,
     ScheduledTrial,
     TrialSetup,
     check_bn_clamp,
@@ -48,15 +58,37 @@ FAST_BUDGET_S = 0.004  # compute time per frame at "as fast as possible"
 HISTORY = 50  # finished trials kept
 
 
+#: Origins of trials whose own settings (noise, levels) are theirs only, never the lab's.
+ONE_OFF_ORIGINS = ("tn-map", "bn-map")
+#: Kernels whose compiled form the lab loads before the first trial (numba's cache).
+WARM_KERNELS = ("trial_init", "trial_advance", "sense")
+
+
+def fresh_seed() -> int:
+    """A new noise seed from the operating system's randomness, in ``SEED_RANGE``."""
+    lo, hi = SEED_RANGE
+    return lo + secrets.randbelow(hi - lo)
+
+
+def kernels_cached() -> bool:
+    """Whether numba's cache holds the lab's kernels (False: the first start compiles them)."""
+    try:
+        return all(Path(getattr(kernels, k)._cache._cache_file._index_path).exists()
+                   for k in WARM_KERNELS)
+    except AttributeError:  # another numba: assume compiled (the start says how long it took)
+        return True
+
+
 @dataclass
 class Controls:
-    """The lab's controls that are not the trial's: speed, noise and seed of the next trial,
-    and the TN pair (a session's, or the sliders') it starts from."""
+    """The lab's controls that are not the trial's: speed and noise of the next trial, a seed
+    set for it (None: a fresh one), and the TN pair (a session's, or the sliders') it starts
+    from."""
 
     speed: float | None = 1.0
     sensor_noise: bool = False
     motor_noise: bool = False
-    seed: int = 0
+    next_seed: int | None = None  # used by the next trial started without a seed, once
     session: int | None = 1
     tn0: tuple[float, float] = (0.0, 0.0)
 
@@ -88,6 +120,8 @@ class Lab:
     def __init__(self, genome_dir: str | Path, genome: str | None = None, *,
                  extra_genomes: tuple = (), library: GenomeLibrary | None = None,
                  clock: Clock = time.monotonic):
+        self.default_genome = genome  # where the page goes when the loaded genome is deleted
+        self.kernels = {"cached": True, "seconds": None, "worker_ready": False}
         self.lock = threading.RLock()
         self.changed = threading.Event()  # set on every change (wakes the replay loop)
         self.library = library or GenomeLibrary(genome_dir, extra_genomes)
@@ -99,7 +133,7 @@ class Lab:
         self.genome_name = ""
         self.run: Run | None = None
         self._next_id = 1
-        self._next_levels: Levels | None = None  # asked for while no trial ran
+        self.standing = Levels()  # the level controls: what a trial not given levels starts with
         self.history: list[dict] = []
         self.maps = MapCache()
         self._frames: FrameBuilder | None = None
@@ -117,6 +151,8 @@ class Lab:
                 if item["usable"]:
                     self.select_genome(item["name"])
                     break
+        if self.genome is not None:
+            self.default_genome = self.genome_name
 
     # --- helpers ---------------------------------------------------------------------------
     def _touch(self, wake: bool = True) -> None:
@@ -142,24 +178,40 @@ class Lab:
             raise Conflict(f"{what} is not available for genome {self.genome_name!r}: {reason}")
 
     def levels(self) -> Levels:
-        """The levels the next trial starts with: those asked for since the last trial ended,
-        else the current trial's own levels now."""
+        """The levels a trial not given its own starts with: the standing ones (what the level
+        controls were last set to), never those a BN-map cell gave its trial."""
         with self.lock:
-            if self._next_levels is not None:
-                return self._next_levels
-            if self.run is None:
-                return Levels()
-            t = self.run.trial
-            return Levels(t.lesion.cut_upper, t.lesion.cut_lower, t.bn_clamp)
+            return self.standing
 
-    def warm_up(self) -> None:
-        """Load the compiled kernels (numba's cache) now, so the first click is fast."""
+    def warm_up(self, say=None) -> dict:
+        """Load the compiled kernels (numba's cache) now, so the first click is fast; on a
+        first start (an empty cache) numba compiles them, and ``say(text)`` is told so before
+        and how long it took after. ``{"cached", "seconds"}``, also kept in ``kernels``."""
+        cached = kernels_cached()
+        if not cached and say is not None:
+            say("compiling the simulation kernels (first start only; later starts load them "
+                "from numba's cache)...")
+        t0 = time.perf_counter()
         with self.lock:
             if self.genome is not None:
                 t = ScheduledTrial(self.params, self.genome.conditions,
                                    TrialSetup(self.controls.tn0), max_steps=2)
                 t.advance_to(1)
                 self._frames.sensing.readings(t.view().pose)
+        seconds = time.perf_counter() - t0
+        if say is not None:
+            say(f"kernels compiled in {seconds:.1f} s" if not cached else
+                f"kernels loaded from numba's cache in {seconds:.1f} s")
+        with self.lock:
+            self.kernels.update(cached=cached, seconds=round(seconds, 2))
+        return {"cached": cached, "seconds": seconds}
+
+    def worker_ready(self) -> None:
+        """The worker has finished a job with its kernels: they are compiled there too."""
+        with self.lock:
+            if not self.kernels["worker_ready"]:
+                self.kernels["worker_ready"] = True
+                self._touch()
 
     # --- genome ----------------------------------------------------------------------------
     def select_genome(self, name: str) -> None:
@@ -169,7 +221,9 @@ class Lab:
         with self.lock:
             self.genome, self.params = genome, params
             self.genome_name = name
-            self.maps.clear()
+            self.maps.select(name, genome)  # maps of it computed before are shown again
+            if not params.topology.has_levels:
+                self.standing = Levels()
             c = self.controls
             c.session = 1
             c.tn0 = tuple(float(v) for v in params.tn0[0])
@@ -192,7 +246,7 @@ class Lab:
             if motor_noise is not None:
                 self.controls.motor_noise = bool(motor_noise)
             if seed is not None:
-                self.controls.seed = check_seed(seed)
+                self.controls.next_seed = check_seed(seed)
             if tn0 is not None:
                 self.controls.tn0 = check_tn0(tn0)
                 self.controls.session = None
@@ -211,11 +265,10 @@ class Lab:
             trial = self._running_trial()
             if trial is not None:
                 trial.change_levels(cut_upper, cut_lower)
-            else:
-                lv = self.levels()
-                self._next_levels = replace(
-                    lv, cut_upper=lv.cut_upper if cut_upper is None else bool(cut_upper),
-                    cut_lower=lv.cut_lower if cut_lower is None else bool(cut_lower))
+            lv = self.standing
+            self.standing = replace(
+                lv, cut_upper=lv.cut_upper if cut_upper is None else bool(cut_upper),
+                cut_lower=lv.cut_lower if cut_lower is None else bool(cut_lower))
             self._touch()
 
     def set_clamp(self, bn) -> None:
@@ -230,8 +283,7 @@ class Lab:
             trial = self._running_trial()
             if trial is not None:
                 trial.change_clamp(value)
-            else:
-                self._next_levels = replace(self.levels(), bn_clamp=value)
+            self.standing = replace(self.standing, bn_clamp=value)
             self._touch()
 
     # --- trials ----------------------------------------------------------------------------
@@ -249,13 +301,16 @@ class Lab:
             pair = check_tn0(tn0)
         else:
             pair, session = c.tn0, c.session
+        if seed is None:  # a seed set for this trial, else a fresh one
+            seed, c.next_seed = (c.next_seed, None) if c.next_seed is not None else (
+                fresh_seed(), None)
         setup = TrialSetup(
             pair, session, levels.bn_clamp if bn_clamp is ... else bn_clamp,
             levels.cut_upper if cut_upper is None else bool(cut_upper),
             levels.cut_lower if cut_lower is None else bool(cut_lower),
             c.sensor_noise if sensor_noise is None else bool(sensor_noise),
             c.motor_noise if motor_noise is None else bool(motor_noise),
-            c.seed if seed is None else seed, bool(stop_at_checkpoint),
+            seed, bool(stop_at_checkpoint),
             schedule_from_dicts(schedule))
         for use in setup.level_uses():
             self._check_levels(use)
@@ -267,7 +322,6 @@ class Lab:
         run = Run(self._next_id, setup, origin, trial, Pacer(self.clock, playing=play))
         self._next_id += 1
         self.run = run
-        self._next_levels = None  # the new trial's levels are the lab's now
         self.controls.tn0, self.controls.session = setup.tn0, setup.session
         self._touch()
         return run
@@ -278,14 +332,16 @@ class Lab:
                     schedule=None) -> int:
         """A new trial from home (it replaces the current one); returns its id.
 
-        Absent arguments come from the controls (levels: ``levels()``). ``genome`` loads that
-        genome first and the noise settings and seed become the controls: a shared URL starts
-        its trial in one step, and a refusal anywhere changes nothing. ``schedule`` lists cuts
-        and clamps at given steps (``engine.live`` events or their JSON form).
+        Absent arguments come from the controls (levels: ``levels()``, the standing ones; no
+        seed: a fresh one). Given levels are this trial's only. Given noise settings become
+        the controls (a shared URL starts its trial in one step), except for a trial from a
+        map cell (``ONE_OFF_ORIGINS``), which is the cell's trial and changes no control.
+        ``genome`` loads that genome first; a refusal anywhere changes nothing. ``schedule``
+        lists cuts and clamps at given steps (``engine.live`` events or their JSON form).
         """
         with self.lock:
             before = (self.genome, self.params, self.genome_name, self.maps.copy(), self._frames,
-                      self.run, replace(self.controls), self._next_levels)
+                      self.run, replace(self.controls), self.standing)
             try:
                 if genome is not None and genome != self.genome_name:
                     self.select_genome(genome)
@@ -295,17 +351,16 @@ class Lab:
                     sensor_noise=sensor_noise, motor_noise=motor_noise, seed=seed,
                     schedule=schedule)
                 run = self._new_run(setup, origin, play)
-                c = self.controls  # given noise settings and seed are the lab's from now on
-                if sensor_noise is not None:
-                    c.sensor_noise = setup.sensor_noise
-                if motor_noise is not None:
-                    c.motor_noise = setup.motor_noise
-                if seed is not None:
-                    c.seed = setup.seed
+                c = self.controls  # given noise settings are the lab's from now on
+                if origin not in ONE_OFF_ORIGINS:
+                    if sensor_noise is not None:
+                        c.sensor_noise = setup.sensor_noise
+                    if motor_noise is not None:
+                        c.motor_noise = setup.motor_noise
                 return run.id
             except Exception:
                 (self.genome, self.params, self.genome_name, self.maps, self._frames, self.run,
-                 self.controls, self._next_levels) = before
+                 self.controls, self.standing) = before
                 self._touch()
                 raise
 
@@ -314,6 +369,43 @@ class Lab:
         with self.lock:
             run = self._need_run()
             return self._new_run(run.setup.again(), run.origin, play=False).id
+
+    def again(self, seed: int | None = None, play: bool = True) -> int:
+        """The current trial's setup once more from home with another noise seed (``seed``,
+        else a fresh one): the same TN pair, levels, noise switches and every cut and clamp at
+        the step it was made (``replay_schedule``). Returns the new trial's id."""
+        with self.lock:
+            run = self._need_run()
+            seed = fresh_seed() if seed is None else check_seed(seed)
+            return self._new_run(replace(self.current_setup(), seed=seed), run.origin, play).id
+
+    def current_setup(self) -> TrialSetup:
+        """The current trial's setup with every cut and clamp of it at its step (what runs
+        the same trial again, noise aside)."""
+        with self.lock:
+            run = self._need_run()
+            return replace(run.setup, schedule=tuple(run.trial.replay_schedule()))
+
+    def finish(self) -> None:
+        """Compute the current trial to its end and show the end at once ("to the end")."""
+        with self.lock:
+            run = self._need_running()
+            run.trial.advance_to(MAX_STEPS)
+            run.pacer.settle(float(run.trial.steps), run.trial.steps)
+            run.pacer.anchor()
+            self._finish_if_done(run)
+            self._touch()
+
+    def pose_at_step(self, step: int) -> tuple[int, tuple[float, float, float]]:
+        """The current trial's pose after ``step`` control steps (0: home), within the steps
+        shown; the step used and the pose (the trace's hover marks the robot there)."""
+        with self.lock:
+            run = self._need_run()
+            if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+                raise LabError(f"step must be a step number >= 0, got {step!r}")
+            shown = min(int(run.pacer.position + 1e-9), run.trial.steps)
+            k = min(step, shown)
+            return k, self._frames.pose_at(run.trial, float(k))
 
     def _need_run(self) -> Run:
         self._need_genome()
@@ -441,15 +533,28 @@ class Lab:
             return self.genome_name, genome
 
     def latest_map(self, kind: str) -> dict:
-        """The latest finished ``kind`` map ("tn", "bn") of the current genome."""
+        """The ``kind`` map ("tn", "bn") of the current genome that the lab shows."""
         with self.lock:
             return self.maps.latest(self.genome_name, kind)
 
-    def store_map(self, kind: str, genome_name: str, entry: dict) -> bool:
-        """Keep a finished map if it belongs to the current genome."""
+    def store_map(self, kind: str, genome_name: str, entry: dict, genome=None) -> bool:
+        """Keep a finished map of ``genome_name`` (``genome``: the genome it was computed
+        for; a map of a genome since replaced under that name is dropped); it becomes the
+        one shown if it belongs to the current genome. Whether it is the current genome's."""
         with self.lock:
-            if genome_name != self.genome_name:
-                return False
-            self.maps.store(genome_name, kind, entry)
+            self.kernels["worker_ready"] = True
+            kept = self.maps.store(genome_name, kind, entry, genome)
             self._touch()
-            return True
+            return kept and genome_name == self.genome_name
+
+    def show_cached_map(self, kind: str, grid: int, window, *, sensor_noise=False,
+                        motor_noise=False, seed=0, session=1) -> dict | None:
+        """Show a map of the current genome computed before with these settings again (the
+        entry), or None if there is none."""
+        with self.lock:
+            entry = self.maps.find(self.genome_name, kind, grid, window, sensor_noise,
+                                   motor_noise, seed, session)
+            if entry is not None:
+                self.maps.show(self.genome_name, kind, entry)
+                self._touch()
+            return entry

@@ -1,41 +1,111 @@
-"""The finished maps of the lab: per genome and kind ("tn", "bn"), the latest one computed."""
+"""The finished maps of the lab, kept per genome for the server's lifetime.
+
+Per genome and kind ("tn", "bn") the cache keeps every map computed (each with the settings
+it was computed with: grid, window, noise, seed, session) and which of them the lab shows.
+Loading another genome and coming back shows its maps again; a genome replaced under the same
+name (deleted and uploaded again) is recognised by its fingerprint and its old maps dropped.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import json
+
 from app.errors import NotFound
+
+MAPS_PER_GENOME = 24  # maps kept per genome and kind (zoomed windows add up)
+SETTINGS = ("grid", "window", "sensor_noise", "motor_noise", "seed", "session")
+
+
+def fingerprint(genome) -> str:
+    """What identifies a genome's behaviour: its bits, network and conditions."""
+    h = hashlib.sha1(genome.network.encode())
+    h.update(genome.bits.tobytes())
+    h.update(json.dumps(genome.conditions.to_dict(), sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _settings(entry: dict) -> tuple:
+    return tuple(tuple(entry.get(k)) if k == "window" else entry.get(k) for k in SETTINGS)
 
 
 class MapCache:
-    """The latest finished map of each kind, per genome (not thread-safe: the lab's lock
+    """Maps per genome and kind, and the one shown of each (not thread-safe: the lab's lock
     guards it)."""
 
     def __init__(self):
-        self._maps: dict[tuple[str, str], dict] = {}
+        self._maps: dict[tuple[str, str], list[dict]] = {}
+        self._shown: dict[tuple[str, str], dict] = {}
+        self._prints: dict[str, str] = {}
 
-    def store(self, genome: str, kind: str, entry: dict) -> None:
-        """Keep ``entry`` (job, grid, genome, map, figure) as the latest ``kind`` map of
-        ``genome``."""
-        self._maps[(genome, kind)] = entry
+    def select(self, genome: str, g=None) -> None:
+        """``genome`` (the ``Genome`` ``g``) is loaded: forget its maps if it is another
+        genome than the one they were computed for."""
+        if g is None:
+            return
+        fp = fingerprint(g)
+        if self._prints.get(genome, fp) != fp:
+            self.forget(genome)
+        self._prints[genome] = fp
+
+    def forget(self, genome: str) -> None:
+        """Drop every map of ``genome``."""
+        for key in [k for k in self._maps if k[0] == genome]:
+            del self._maps[key]
+            self._shown.pop(key, None)
+
+    def store(self, genome: str, kind: str, entry: dict, g=None) -> bool:
+        """Keep ``entry`` (job, grid, genome, map, figure and its settings) as a ``kind`` map
+        of ``genome`` and show it; False (dropped) when ``g``, the genome it was computed
+        for, is not the genome now known by that name."""
+        if g is not None:
+            fp = fingerprint(g)
+            if self._prints.setdefault(genome, fp) != fp:
+                return False
+        maps = self._maps.setdefault((genome, kind), [])
+        maps[:] = [m for m in maps if _settings(m) != _settings(entry)]
+        maps.append(entry)
+        del maps[:-MAPS_PER_GENOME]
+        self._shown[(genome, kind)] = entry
+        return True
+
+    def find(self, genome: str, kind: str, grid, window, sensor_noise=False, motor_noise=False,
+             seed=0, session=1) -> dict | None:
+        """The map of ``genome`` computed with these settings, if kept."""
+        want = _settings({"grid": grid, "window": window, "sensor_noise": sensor_noise,
+                          "motor_noise": motor_noise, "seed": seed, "session": session})
+        for m in self._maps.get((genome, kind), []):
+            if _settings(m) == want:
+                return m
+        return None
+
+    def show(self, genome: str, kind: str, entry: dict) -> None:
+        """Show ``entry`` (one of the kept maps) as the ``kind`` map of ``genome``."""
+        self._shown[(genome, kind)] = entry
 
     def latest(self, genome: str, kind: str) -> dict:
-        """The latest map, or ``NotFound`` that says how to compute one."""
-        entry = self._maps.get((genome, kind))
+        """The map shown, or ``NotFound`` that says how to compute one."""
+        entry = self._shown.get((genome, kind))
         if entry is None:
             raise NotFound(f"no {kind.upper()} map yet for genome {genome!r}: "
                            f"POST /api/maps/{kind} computes one")
         return entry
 
     def summary(self, genome: str) -> dict:
-        """Kind -> {job, grid, genome} of the maps of ``genome`` (what ``/api/state`` lists)."""
-        return {kind: {key: v[key] for key in ("job", "grid", "genome")}
-                for (g, kind), v in self._maps.items() if g == genome}
+        """Kind -> {job, grid, genome, window} of the maps shown for ``genome`` (what
+        ``/api/state`` lists)."""
+        return {kind: {key: (list(v[key]) if key == "window" else v[key])
+                       for key in ("job", "grid", "genome", "window") if key in v}
+                for (g, kind), v in self._shown.items() if g == genome}
 
     def clear(self) -> None:
-        """Forget every map (a genome was loaded: the lab shows only maps computed since)."""
-        self._maps = {}
+        """Forget every map."""
+        self._maps, self._shown, self._prints = {}, {}, {}
 
     def copy(self) -> "MapCache":
         """A copy (to roll back a refused genome switch)."""
         other = MapCache()
-        other._maps = dict(self._maps)
+        other._maps = {k: list(v) for k, v in self._maps.items()}
+        other._shown = dict(self._shown)
+        other._prints = dict(self._prints)
         return other

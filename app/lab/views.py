@@ -81,17 +81,22 @@ def genome_view(name: str, g, p) -> dict:
 def snapshot(lab: "Lab") -> dict:
     """The lab's whole state (the server adds its worker, scene and evolution)."""
     c, lv = lab.controls, lab.levels()
+    seed = lab.run.setup.seed if lab.run is not None else c.next_seed
     return {
         "version": lab.version,
         "genome": None if lab.genome is None else genome_view(lab.genome_name, lab.genome,
                                                               lab.params),
         "genome_dir": str(lab.library.folder), "note": lab.note,
+        "default_genome": lab.default_genome,
         "lesion_unavailable": lab.lesion_unavailable(),
+        # seed: the current trial's; next_seed: the one set for the next trial (None: fresh)
         "controls": {"speed": "max" if c.speed is None else c.speed,
                      "sensor_noise": c.sensor_noise, "motor_noise": c.motor_noise,
-                     "seed": c.seed, "session": c.session, "tn0": list(c.tn0),
+                     "seed": seed, "next_seed": c.next_seed,
+                     "session": c.session, "tn0": list(c.tn0),
                      "bn_clamp": None if lv.bn_clamp is None else list(lv.bn_clamp),
                      "cut_upper": lv.cut_upper, "cut_lower": lv.cut_lower},
+        "kernels": dict(lab.kernels),
         "limits": page_limits(),
         "trial": lab.trial_status() if lab.run is not None else None,
         "history": list(lab.history[-10:]),

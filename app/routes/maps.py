@@ -15,21 +15,33 @@ from app.worker import BatchJob, BnMapJob, TnMapJob, Worker
 router = APIRouter(prefix="/api", tags=["maps and jobs"])
 
 
-def _submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker):
+def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker) -> dict:
+    """Show the current genome's ``kind`` map of these settings if it is kept (an entry with
+    ``"cached": true``), else submit it to the worker (its job entry)."""
     name, genome = lab.current_genome("a BN clamp map" if kind == "bn" else None)
     window = body.window_or_default
+    settings = dict(grid=body.grid, window=list(window), sensor_noise=body.sensor_noise,
+                    motor_noise=body.motor_noise, seed=body.seed, session=body.session)
+    kept = lab.show_cached_map(kind, **settings)
+    if kept is not None:
+        return {"id": kept["job"], "kind": f"{kind}_map", "status": "done", "cached": True,
+                "genome": name, "grid": body.grid, "window": list(window)}
     common = dict(genome=genome.to_dict(), genome_name=name, grid=body.grid, window=window,
                   sensor_noise=body.sensor_noise, motor_noise=body.motor_noise, seed=body.seed)
     job = TnMapJob(**common) if kind == "tn" else BnMapJob(**common, session=body.session)
 
     def done(entry):
-        lab.store_map(kind, name, {"job": entry["id"], "grid": body.grid, "genome": name,
+        lab.store_map(kind, name, {"job": entry["id"], "genome": name, **settings,
                                    "map": entry["result"]["map"],
-                                   "figure": entry["result"]["figure"]})
+                                   "figure": entry["result"]["figure"]}, genome)
 
-    entry = worker.submit(job, {"genome": name, "grid": body.grid, "window": list(window)},
-                          on_result=done)
-    return JSONResponse(status_code=202, content=entry)
+    return worker.submit(job, {"genome": name, "grid": body.grid, "window": list(window)},
+                         on_result=done)
+
+
+def _submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker):
+    entry = submit_map(kind, body, lab, worker)
+    return JSONResponse(status_code=200 if entry.get("cached") else 202, content=entry)
 
 
 @router.post("/maps/tn", status_code=202,
@@ -48,7 +60,8 @@ def bn_map(body: MapRequest, lab: LabDep, worker: WorkerDep):
 
 @router.get("/maps/{kind}", summary="The latest finished map of the current genome")
 def get_map(kind: Literal["tn", "bn"], lab: LabDep):
-    """Job, grid, genome and the map's cells (outcome, sequence, steps per cell)."""
+    """Job, grid, window, genome, noise settings and the map's cells (outcome, sequence,
+    steps per cell)."""
     return {k: v for k, v in lab.latest_map(kind).items() if k != "figure"}
 
 

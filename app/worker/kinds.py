@@ -7,6 +7,9 @@ what becomes of it when the worker dies.
 - ``batch`` (``BatchJob``): the genome re-evaluated ``repeats`` times with fresh noise, 12
   sessions x 2 trials each (``engine.evaluate.evaluate_population`` with the re-evaluation seed
   stream), the model's measure of a genome's goals (MODEL.md section 5);
+- ``repeat`` (``RepeatJob``): one trial setup of the lab (``engine.live.TrialSetup``, its cuts
+  and clamps included) run once per given noise seed, each exactly as the lab would run it, and
+  what each reached (the page's *repeat x N*);
 - ``evolve`` (``EvolveJob``): an ``engine.evolution.EvolutionRun`` in its run folder, one
   generation at a time. It runs in the background: between two generations the worker runs any
   other job that waits, so its cores never run two jobs at once. The run checkpoints after
@@ -62,6 +65,16 @@ class BatchJob:
 
 
 @dataclass(frozen=True)
+class RepeatJob:
+    """One trial of ``setup`` (``TrialSetup.to_dict``) of ``genome`` per seed of ``seeds``."""
+
+    genome: dict
+    genome_name: str
+    setup: dict
+    seeds: tuple
+
+
+@dataclass(frozen=True)
 class EvolveJob:
     """An evolution run in ``run_dir`` with ``config`` (``RunConfig.to_dict``)."""
 
@@ -95,15 +108,16 @@ def run_tn_map(job: TnMapJob, threads: int, progress) -> dict:
 
 
 def run_bn_map(job: BnMapJob, threads: int, progress) -> dict:
-    """The map and its figure."""
-    from app.figures import bn_map_figure
+    """The map and its figure, with the BN paths of the goal-reaching sessions over it."""
+    from app.figures import bn_map_figure, session_bn_paths
     from engine.analysis import bn_clamp_map
 
     g = _genome(job)
     m = bn_clamp_map(g.params, job.grid, job.window, g.conditions, session=job.session,
                      sensor_noise=job.sensor_noise, motor_noise=job.motor_noise, seed=job.seed,
                      threads=threads, progress=progress)
-    return {"map": m.to_dict(), "figure": _figure(bn_map_figure(m))}
+    paths = session_bn_paths(g.params, g.conditions)
+    return {"map": m.to_dict(), "figure": _figure(bn_map_figure(m, paths))}
 
 
 def run_batch(job: BatchJob, threads: int, progress) -> dict:
@@ -129,6 +143,27 @@ def run_batch(job: BatchJob, threads: int, progress) -> dict:
     return {"repeats": rows, "mean_goals_reached": float(goals.mean()),
             "min_goals_reached": int(goals.min()), "max_goals_reached": int(goals.max()),
             "sensor_noise": job.sensor_noise, "motor_noise": job.motor_noise, "seed": job.seed}
+
+
+def run_repeat(job: RepeatJob, threads: int, progress) -> dict:
+    """Each seed's outcome (as the lab's trial result), and how many reached a goal."""
+    from app.figures import repeat_summary
+    from engine.constants import MAX_STEPS
+    from engine.live import ScheduledTrial, TrialSetup
+
+    g = _genome(job)
+    params = g.params
+    base = TrialSetup(**job.setup)
+    rows = []
+    progress(0, len(job.seeds))
+    for k, seed in enumerate(job.seeds):
+        t = ScheduledTrial(params, g.conditions, replace(base, seed=int(seed)))
+        t.advance_to(MAX_STEPS)
+        r = t.result().to_dict(with_trace=False)
+        rows.append({"seed": int(seed), **{key: r[key] for key in (
+            "outcome", "outcome_name", "goal", "sequence", "steps", "p_first")}})
+        progress(k + 1, len(job.seeds))
+    return {"repeats": rows, "setup": job.setup, **repeat_summary(rows)}
 
 
 class Background:
@@ -224,6 +259,7 @@ JOB_KINDS: dict[str, JobKind] = {k.name: k for k in (
     JobKind("tn_map", TnMapJob, "TN map", run=run_tn_map),
     JobKind("bn_map", BnMapJob, "BN map", run=run_bn_map),
     JobKind("batch", BatchJob, "batch", run=run_batch),
+    JobKind("repeat", RepeatJob, "repeats", run=run_repeat),
     JobKind("evolve", EvolveJob, "evolution", begin=Evolving,
             after_death=lambda job: replace(job, resume=True)),
 )}
