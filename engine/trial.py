@@ -22,7 +22,7 @@ from . import kernels as K
 from .conditions import Conditions
 from .constants import AXLE_MM, BODY_RADIUS_MM, MAX_STEPS, sensor_table
 from .maze import build_maze, maze_arrays
-from .network import NetworkParams, Topology
+from .network import BOTTLENECK_SIDES, NetworkParams, Topology
 
 
 class LesionError(ValueError):
@@ -79,17 +79,33 @@ def kernel_maze(cond: Conditions) -> tuple:
 
 @dataclass(frozen=True)
 class Lesion:
-    """Which weights are cut. ``cut_upper`` / ``cut_lower`` need a network with levels."""
+    """Which weights are cut. ``cut_upper`` / ``cut_lower`` need a network with levels.
+
+    ``cut_lower`` cuts the lowest bottleneck from the level below it (the motors' level),
+    ``cut_upper`` the highest bottleneck from the level above it (the TNs' level): in a
+    two-level network the BNs from the lower and the upper level (MODEL.md section 7).
+    ``cut_bottlenecks`` names any cut of a network with several bottlenecks (three-level,
+    MODEL.md section 10): (bottleneck index, lowest first, and ``"below"`` or ``"above"``).
+    """
 
     cut_upper: bool = False
     cut_lower: bool = False
     neurons: tuple[int, ...] = ()  # every weight into and out of these neurons is zeroed
     connections: tuple[tuple[int, int], ...] = ()  # (i, j): w_ij zeroed
+    cut_bottlenecks: tuple[tuple[int, str], ...] = ()  # (bottleneck, "below" | "above")
 
     @property
     def any(self) -> bool:
         """True when the lesion cuts something."""
-        return self.cut_upper or self.cut_lower or bool(self.neurons) or bool(self.connections)
+        return (self.cut_upper or self.cut_lower or bool(self.neurons)
+                or bool(self.connections) or bool(self.cut_bottlenecks))
+
+    def level_cuts(self, n_bottlenecks: int) -> list[tuple[int, str]]:
+        """The level cuts as (bottleneck, side) for a network with ``n_bottlenecks``."""
+        cuts = [(0, "below")] if self.cut_lower else []
+        if self.cut_upper:
+            cuts.append((n_bottlenecks - 1, "above"))
+        return cuts + [(int(b), side) for b, side in self.cut_bottlenecks]
 
 
 def lesion_masks(top: Topology, lesion: Lesion) -> tuple[np.ndarray, np.ndarray]:
@@ -97,19 +113,18 @@ def lesion_masks(top: Topology, lesion: Lesion) -> tuple[np.ndarray, np.ndarray]
     n = top.n_neurons
     wm = np.ones((n, n))
     sm = np.ones((5, 8))
-    if (lesion.cut_upper or lesion.cut_lower) and not top.has_levels:
-        raise LesionError(
-            f"the {top.kind} network has no levels: 'cut upper' and 'cut lower' are defined "
-            "only for the bottleneck network")
-    bn = list(top.bottleneck)
-    if lesion.cut_lower:
-        lower = list(top.lower)
-        wm[np.ix_(bn, lower)] = 0.0
-        wm[np.ix_(lower, bn)] = 0.0
-    if lesion.cut_upper:
-        upper = list(top.upper)
-        wm[np.ix_(bn, upper)] = 0.0
-        wm[np.ix_(upper, bn)] = 0.0
+    if (lesion.cut_upper or lesion.cut_lower or lesion.cut_bottlenecks) and not top.has_levels:
+        raise LesionError(no_levels_reason(top))
+    for b, side in lesion.level_cuts(len(top.bottlenecks)):
+        if not 0 <= b < len(top.bottlenecks) or side not in BOTTLENECK_SIDES:
+            raise LesionError(f"the {top.kind} network has bottlenecks 0-"
+                              f"{len(top.bottlenecks) - 1}, each cut 'below' or 'above'; "
+                              f"got ({b}, {side!r})")
+        level = top.bottlenecks[b]
+        bn = list(level.neurons)
+        other = list(getattr(level, side))
+        wm[np.ix_(bn, other)] = 0.0
+        wm[np.ix_(other, bn)] = 0.0
     for i in lesion.neurons:
         if not 0 <= i < n:
             raise LesionError(f"neuron {i} does not exist (the {top.kind} network has {n})")
@@ -124,8 +139,19 @@ def lesion_masks(top: Topology, lesion: Lesion) -> tuple[np.ndarray, np.ndarray]
     return wm, sm
 
 
+def no_levels_reason(top: Topology) -> str:
+    """Why ``top`` has no levels to cut (a masked genome: no two-neuron separator)."""
+    if top.masked:
+        return (f"this {top.kind} genome has no levels: no two-neuron separator between its "
+                "TNs and motors emerged in its connections, so 'cut upper' and 'cut lower' "
+                "are not defined for it (MODEL.md section 10)")
+    return (f"the {top.kind} network has no levels: 'cut upper' and 'cut lower' are defined "
+            "only for a network with bottleneck neurons")
+
+
 def clamp_arrays(top: Topology, bn_clamp) -> tuple[np.ndarray, np.ndarray]:
-    """(N,) clamp mask and values that hold the two BNs at ``bn_clamp`` (None: none held)."""
+    """(N,) clamp mask and values that hold the two BNs at ``bn_clamp`` (None: none held):
+    the lowest bottleneck's pair (BN1, BN2)."""
     n = top.n_neurons
     mask = np.zeros(n, dtype=np.bool_)
     val = np.zeros(n)
@@ -135,7 +161,7 @@ def clamp_arrays(top: Topology, bn_clamp) -> tuple[np.ndarray, np.ndarray]:
         b = np.asarray(bn_clamp, dtype=np.float64)
         if b.shape != (2,) or not np.all(np.isfinite(b)):
             raise LesionError("a BN clamp is two finite numbers (gamma of BN1, BN2)")
-        for i, v in zip(top.bottleneck, b):
+        for i, v in zip(top.bottlenecks[0].neurons, b):
             mask[i] = True
             val[i] = v
     return mask, val
