@@ -465,22 +465,43 @@ def _partial(s: dict) -> str:
     return f" (partial: {done} of {planned} planned pairs)" if done < planned else ""
 
 
+def with_pairs(summary: dict, runs: list[dict]) -> dict:
+    """A summary written before pairs were reported, completed from its runs (in memory)."""
+    if "pairs" in summary:
+        return summary
+    fresh = summarise(runs, Conditions.from_dict(summary["conditions"]), summary["generations"])
+    return dict(summary, pairs=fresh["pairs"], kinds={
+        k: dict(v, **{x: fresh["kinds"][k][x] for x in fresh["kinds"][k] if x not in v})
+        for k, v in summary["kinds"].items()})
+
+
 def comparison_markdown(summaries: list[dict]) -> str:
-    """Every condition side by side with the paper's figures (one row per condition)."""
-    head = ("| condition | runs x gens | bottleneck goals | full goals | paired p | "
-            ">= 5 goals (B / F) | median tau motor / BN / TN (B) | median tau motor / TN (F) |\n"
-            "|---|---|---|---|---|---|---|---|\n")
-    rows = ["| **paper** (Webots 4) | 20 x 200 | 5.1 | 2.3 | 0.015 | 14/20 / 6/20 | 1 / 41 / 52 |"
-            " |"]
+    """Every condition side by side with the paper's figures (one row per condition): goals of
+    each kind, the bottleneck-minus-full difference with its 95 % interval, its p, and any
+    third kind the study holds."""
+    head = ("| condition | runs x gens | bottleneck goals | full goals | B - F [95 % CI] | "
+            "paired p | >= 5 goals (B / F) | median tau motor / BN / TN (B) | "
+            "median tau motor / TN (F) | other kinds |\n"
+            "|---|---|---|---|---|---|---|---|---|---|\n")
+    rows = ["| **paper** (Webots 4) | 20 x 200 | 5.1 | 2.3 | +2.8 | 0.015 | 14/20 / 6/20 | "
+            "1 / 41 / 52 | | full11: \"similar\" |"]
     for s in summaries:
         kb, kf = s["kinds"]["bottleneck"], s["kinds"]["full"]
         p = s["paired_t_test"]["goals_reevaluated"]["p"]
         tb, tf = kb["median_tau"], kf["median_tau"]
+        pair = s.get("pairs", {}).get("bottleneck-full", {}).get("goals_reevaluated")
+        diff = ("" if not pair else f"{pair['mean']:+.2f} [{pair['ci95'][0]:+.2f}, "
+                                    f"{pair['ci95'][1]:+.2f}]")
+        others = "; ".join(
+            f"{k}: {_ms(v['goals_reevaluated'])} ({len(v['seeds'])} runs"
+            + (f", B - {k} {s['pairs'][f'bottleneck-{k}']['goals_reevaluated']['mean']:+.2f}"
+               if f"bottleneck-{k}" in s.get("pairs", {}) else "") + ")"
+            for k, v in s["kinds"].items() if k not in KINDS and v["seeds"])
         rows.append(
             f"| {s['condition_label']} | {s['runs']} x {s['generations']}"
             f"{_partial(s)} | "
-            f"{_ms(kb['goals_reevaluated'])} | {_ms(kf['goals_reevaluated'])} | "
+            f"{_ms(kb['goals_reevaluated'])} | {_ms(kf['goals_reevaluated'])} | {diff} | "
             f"{'n/a' if p is None else f'{p:.3g}'} | {kb['runs_ge5']}/{s['runs']} / "
             f"{kf['runs_ge5']}/{s['runs']} | {tb['motor']:.0f} / {tb['bottleneck']:.0f} / "
-            f"{tb['task']:.0f} | {tf['motor']:.0f} / {tf['task']:.0f} |")
+            f"{tb['task']:.0f} | {tf['motor']:.0f} / {tf['task']:.0f} | {others} |")
     return head + "\n".join(rows) + "\n"

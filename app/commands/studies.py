@@ -54,7 +54,13 @@ def run(args) -> int:
         for folder, summary in studies:
             write_outputs(folder, summary)
             print(f"wrote {folder / 'figures.html'}", file=sys.stderr)
-    print(comparison_markdown([summary for _, summary in studies]), end="")
+    from engine.experiment import with_pairs
+
+    complete = []
+    for folder, summary in studies:
+        runs = folder / "runs.json"
+        complete.append(with_pairs(summary, _read_json(runs)) if runs.exists() else summary)
+    print(comparison_markdown(complete), end="")
     if args.claims:
         from engine.study_claims import fractions_markdown, study_claims
 
