@@ -68,7 +68,9 @@ def run_serve(args) -> int:
     """Serve the lab until Ctrl-C or SIGTERM; the exit status (1 if it never started)."""
     import uvicorn
 
+    from app.lab.lab import kernels_cached
     from app.library import default_data_dir
+    from app.routes.tools import default_maps
     from app.server import DEFAULT_GENOME, DEFAULT_GENOME_DIR, LabConfig, create_app
     from engine.genome_file import GenomeFileError, load_genome
 
@@ -106,12 +108,21 @@ def run_serve(args) -> int:
                        worker_threads=args.worker_threads, data_dir=data_dir,
                        token=args.token, allow_hosts=tuple(args.allow_host))
     app = create_app(config)
+    if not kernels_cached():  # the lab's start (its lifespan) compiles them: say so first
+        print("ctrnn-lab: compiling the simulation kernels (first start only: later starts "
+              "load them from numba's cache)...", flush=True)
 
     class Server(uvicorn.Server):
         async def startup(self, sockets=None):
             await super().startup(sockets)
             if self.started:
                 lab = app.state.lab
+                k = lab.kernels
+                if k["seconds"] is not None:
+                    print(f"ctrnn-lab: kernels {'loaded' if k['cached'] else 'compiled'} in "
+                          f"{k['seconds']:.1f} s", flush=True)
+                if lab.genome is not None and app.state.worker is not None:
+                    default_maps(lab, app.state.worker)  # ready when the page opens
                 port = self.servers[0].sockets[0].getsockname()[1] if self.servers else args.port
                 name = lab.genome_name or f"none (no genome file in {genome_dir})"
                 print(f"ctrnn-lab: the lab is at {_page_url(args.host, port, config.token)}  "
