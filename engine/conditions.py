@@ -61,6 +61,7 @@ class ConditionField:
 
     @property
     def pattern_doc(self) -> str:
+        """The values ``pattern`` accepts, as the docs and the error messages say them."""
         return {r"mvg:[1-9][0-9]{0,3}": "mvg:N (N = 1..9999 generations)"}.get(self.pattern,
                                                                                 self.pattern)
 
@@ -103,6 +104,15 @@ CONDITION_TABLE: tuple[ConditionField, ...] = (
                    "the 32 levels of a weight gene (w, ws): lo + (hi - lo) k / 31 (endpoints) "
                    "or lo + (hi - lo) k / 32, which holds 0 (zero)", ("endpoints", "zero"),
                    section="9"),
+    ConditionField("connection_cost", float, 0.0, 0.0, 100.0, "per connection",
+                   "fitness F - connection_cost x (enabled connections): a masked genome's "
+                   "enable bits that are 1, any other kind's fixed weight count (a constant "
+                   "that leaves selection unchanged)", section="10"),
+    ConditionField("goal_schedule", str, "all", None, None, "",
+                   "the goals F_goal rewards: all, or mvg:N, alternating every N generations "
+                   "between the goals whose sequence starts with L and those that start with "
+                   "R, L first; every goal count still counts all goals", ("all",),
+                   pattern=r"mvg:[1-9][0-9]{0,3}", section="10"),
 )
 _FIELDS = {f.name: f for f in CONDITION_TABLE}
 

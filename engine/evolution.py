@@ -9,7 +9,9 @@ A run directory holds:
   interrupted, because every random stream is derived from (seed, generation, ...) and the
   checkpoint holds everything else;
 - ``history.jsonl``: one row per generation (best / mean F, F_OA, F_goal, goals of the best,
-  the population's maximum goals, motor noise, seconds);
+  the population's maximum goals, motor noise, seconds; under a ``goal_schedule`` also the
+  rewarded set and the best's goals in it, for a masked network or a ``connection_cost`` the
+  best's connections: MODEL.md section 10);
 - ``best/gen-NNNN.json``: the best genome of each generation;
 - ``champion.json``: the final champion with the run's result: the last generation's best
   re-evaluated 10 times with fresh noise (noise as at the end of the run), its mean goals the
@@ -32,13 +34,16 @@ from typing import Callable
 
 import numpy as np
 
-from .conditions import Conditions, ConditionError
+from .conditions import ConditionError, Conditions
 from .constants import GOAL_REWARD, MODEL_VERSION
 from .evaluate import evaluate_population
+from .fitness import goals_reached_in
 from .ga import POPULATION, initial_population, next_population
 from .genome import bits_from_string, bits_to_string
 from .genome_file import Genome, atomic_write_text, save_genome
-from .network import NETWORK_KINDS
+from .goal_schedule import adaptation_summary, goal_mask, rewarded_set
+from .graph import graph_measures
+from .network import NETWORK_KINDS, topology
 from .seeds import TAG_REEVALUATION
 
 CHECKPOINT_FORMAT = "ctrnn-lab-checkpoint"
@@ -103,10 +108,13 @@ class GenerationReport:
     motor_noise: bool
     seconds: float
     steps: int
+    extra: dict = field(default_factory=dict)  # section 10's figures, only where they apply
 
     def to_dict(self) -> dict:
-        """The report as a JSON-ready dict."""
-        return dict(self.__dict__)
+        """The report as a JSON-ready dict (``extra``'s keys at the top level)."""
+        d = {k: v for k, v in self.__dict__.items() if k != "extra"}
+        d.update(self.extra)
+        return d
 
 
 def _body_hash(body: dict) -> str:
@@ -219,15 +227,24 @@ class EvolutionRun:
         cfg = self.config
         g = self.generation
         t0 = time.perf_counter()
+        which = rewarded_set(cfg.conditions, g)
+        rewarded = None if which == "all" else goal_mask(cfg.conditions, which)
         ev = evaluate_population(cfg.network, self.population, cfg.conditions, run_seed=cfg.seed,
                                  generation=g, motor_noise=self.motor_noise, sensor_noise=True,
-                                 threads=self.threads)
+                                 threads=self.threads, rewarded=rewarded)
         best = int(np.argsort(-ev.fitness, kind="stable")[0])
         seconds = time.perf_counter() - t0
+        extra = {}
+        if rewarded is not None:
+            extra["rewarded"] = which
+            extra["best_goals_rewarded"] = int(goals_reached_in(
+                ev.trial_goals[best:best + 1], cfg.conditions.n_goals, rewarded)[0])
+        if topology(cfg.network).masked or cfg.conditions.connection_cost:
+            extra["best_connections"] = int(ev.connections[best])
         rep = GenerationReport(g, float(ev.fitness[best]), float(ev.fitness.mean()),
                                float(ev.f_oa[best]), float(ev.f_goal[best]),
                                int(ev.goals_reached[best]), int(ev.goals_reached.max()),
-                               self.motor_noise, round(seconds, 4), ev.total_steps)
+                               self.motor_noise, round(seconds, 4), ev.total_steps, extra)
         save_genome(Genome(cfg.network, self.population[best], cfg.conditions,
                            {"source": "evolve", "seed": cfg.seed, "generation": g,
                             "fitness": rep.best_fitness, "goals": rep.best_goals,
@@ -282,6 +299,10 @@ class EvolutionRun:
             "generations": cfg.generations,
             "seconds": round(sum(h["seconds"] for h in self.history), 2),
         }
+        if topology(cfg.network).masked:  # MODEL.md section 10: the evolved graph
+            result["graph"] = graph_measures(best.params)
+        if cfg.conditions.goal_schedule != "all":
+            result["adaptation"] = adaptation_summary(self.history)
         origin = dict(best.origin)
         origin.update({"source": "evolve", "seed": cfg.seed, "generation": last})
         save_genome(Genome(cfg.network, best.bits, cfg.conditions, origin, result), champion_path)

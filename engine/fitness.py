@@ -6,6 +6,9 @@
 - F_goal: per session with trial goals (g1, g2): g1 = g2 = g gives goal g 20; g1 != g2 gives g1
   10 and g2 0; a single goal gives it 10. F_goal = sum over goals of the max over sessions.
 - Goals reached: the number of goals that scored 20 (the paper's performance measure).
+- Readings of MODEL.md section 10: under ``goal_schedule`` F_goal sums only the rewarded goals
+  (goals reached still counts all); ``connection_cost`` subtracts cost x connections
+  (``connection_penalty``).
 """
 
 from __future__ import annotations
@@ -31,10 +34,34 @@ def session_rewards(goals: np.ndarray, n_goals: int) -> np.ndarray:
     return r[..., 1:]
 
 
-def goal_fitness(goals: np.ndarray, n_goals: int) -> tuple[np.ndarray, np.ndarray]:
-    """(P, M, 2) -> (F_goal (P,), goals reached (P,))."""
+def goal_fitness(goals: np.ndarray, n_goals: int,
+                 rewarded: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(P, M, 2) -> (F_goal (P,), goals reached (P,)).
+
+    ``rewarded`` (n_goals,) bool, goal g at index g - 1: F_goal sums only those goals (None:
+    all); goals reached always counts every goal."""
     best = session_rewards(goals, n_goals).max(axis=1)
-    return best.sum(axis=1), (best >= 2 * GOAL_REWARD).sum(axis=1)
+    reached = (best >= 2 * GOAL_REWARD).sum(axis=1)
+    if rewarded is None:
+        return best.sum(axis=1), reached
+    rewarded = np.asarray(rewarded, dtype=bool)
+    if rewarded.shape != (n_goals,):
+        raise ValueError(f"rewarded has shape {rewarded.shape}, expected ({n_goals},)")
+    return (best * rewarded).sum(axis=1), reached
+
+
+def goals_reached_in(goals: np.ndarray, n_goals: int, which: np.ndarray) -> np.ndarray:
+    """(P, M, 2) -> (P,) the goals of the mask ``which`` (n_goals,) that scored 20."""
+    best = session_rewards(goals, n_goals).max(axis=1)
+    return ((best >= 2 * GOAL_REWARD) & np.asarray(which, dtype=bool)).sum(axis=1)
+
+
+def connection_penalty(fitness: np.ndarray, connections: np.ndarray,
+                       cost: float) -> np.ndarray:
+    """F - cost x connections; ``fitness`` itself (the same array) when cost is 0."""
+    if cost == 0:
+        return fitness
+    return fitness - cost * np.asarray(connections, dtype=np.float64)
 
 
 def obstacle_fitness(fsum: np.ndarray, max_steps: int = MAX_STEPS) -> np.ndarray:

@@ -4,6 +4,9 @@ A population matrix in, fitness in, next population out (evosax style); evaluati
 ``engine.evaluate``. Population 80 random bit strings; the 20 best are parents (stable sort by
 fitness, ties to the lower index); each makes 4 copies with independent per-bit flip
 probability 0.02; the best parent's first copy is unmutated (elitism). No crossover.
+A masked genome's enable bits (MODEL.md section 10) are bits like any other: drawn with the
+rest of the initial population from the run seed's stream, hence 1 with probability 0.5, and
+mutated at the same rate.
 """
 
 from __future__ import annotations
