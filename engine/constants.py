@@ -46,7 +46,7 @@ def sensor_table() -> np.ndarray:
 
 
 #: Farthest a sensor origin sits from the robot centre (for wall culling).
-SENSOR_ORIGIN_MAX_MM = max(math.hypot(f, l) for f, l, _ in SENSOR_POSES)
+SENSOR_ORIGIN_MAX_MM = max(math.hypot(fwd, left) for fwd, left, _ in SENSOR_POSES)
 
 # --- evaluation (paper section 2.1, MODEL.md section 5) --------------------------------------
 N_SESSIONS = 12  # M: sessions per evaluation, one evolved TN pair each

@@ -77,7 +77,8 @@ class MazeSpec:
     def bounds(self) -> tuple[float, float, float, float]:
         """(x0, x1, y0, y1) in mm of the union of the corridors."""
         c = np.array(self.corridors)
-        return float(c[:, 0].min()), float(c[:, 1].max()), float(c[:, 2].min()), float(c[:, 3].max())
+        return (float(c[:, 0].min()), float(c[:, 1].max()), float(c[:, 2].min()),
+                float(c[:, 3].max()))
 
     def is_free(self, x: float, y: float) -> bool:
         """True when (x, y) lies in some corridor, edges included."""
@@ -207,7 +208,8 @@ class MazeArrays:
     walls: np.ndarray  # (W, 4) float64
     grid: np.ndarray  # (5,) float64: x0, y0, cell_mm, nx, ny
     cell_start: np.ndarray  # (nx*ny + 1,) int64
-    cell_walls: np.ndarray  # int64 wall indices, cell c owns cell_walls[cell_start[c]:cell_start[c+1]]
+    # int64 wall indices: cell c owns cell_walls[cell_start[c]:cell_start[c+1]]
+    cell_walls: np.ndarray
     junctions: np.ndarray  # (J, 6) float64: cx, cy, ax, ay, lx, ly
     goals: np.ndarray  # (G, 4) float64 goal regions x0, x1, y0, y1; row g-1 is goal g
     goal_paths: np.ndarray  # (G,) int64: bits of the canonical path (for reporting)
@@ -251,7 +253,8 @@ def maze_arrays(conditions: Conditions | None = None) -> MazeArrays:
     cell_start = np.zeros(len(lists) + 1, dtype=np.int64)
     np.cumsum(counts, out=cell_start[1:])
     cell_walls = np.concatenate(lists).astype(np.int64) if lists else np.zeros(0, np.int64)
-    junctions = np.array([(*j.centre, *j.arrival, *j.left) for j in maze.junctions], dtype=np.float64)
+    junctions = np.array([(*j.centre, *j.arrival, *j.left) for j in maze.junctions],
+                         dtype=np.float64)
     goals = np.array([g.region for g in maze.goals], dtype=np.float64)
     goal_paths = np.array([sum(1 << (len(g.sequence) - 1 - k) for k, t in enumerate(g.sequence)
                                if t == "R") for g in maze.goals], dtype=np.int64)

@@ -5,8 +5,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine.genome import (LEVELS, bits_from_string, bits_to_levels, bits_to_string, decode,
-                           decode_population, encode, genome_table, levels_to_bits, n_bits)
+from engine.genome import (
+    LEVELS,
+    bits_from_string,
+    bits_to_levels,
+    bits_to_string,
+    decode,
+    decode_population,
+    encode,
+    genome_table,
+    levels_to_bits,
+    n_bits,
+)
 from engine.network import topology
 
 KINDS = ["bottleneck", "full"]

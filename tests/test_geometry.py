@@ -24,7 +24,7 @@ BAND_MM = 0.01
 
 
 def free_poses(cond, n, rng):
-    """n random poses with the centre uniform over the free space (corridors overlap at
+    """N random poses with the centre uniform over the free space (corridors overlap at
     junctions, so a corridor is picked by area and the overlap is slightly over-sampled)."""
     rects = np.array(build_maze(cond).corridors)
     area = (rects[:, 1] - rects[:, 0]) * (rects[:, 3] - rects[:, 2])

@@ -35,7 +35,7 @@ def _quiet_uint64_overflow():
 
 
 def free_poses(cond, n, rng, margin=0.0):
-    """n random (x, y, heading) with the centre in a corridor (``margin`` mm inside it)."""
+    """N random (x, y, heading) with the centre in a corridor (``margin`` mm inside it)."""
     maze = build_maze(cond)
     rects = np.array(maze.corridors)
     area = (rects[:, 1] - rects[:, 0] - 2 * margin) * (rects[:, 3] - rects[:, 2] - 2 * margin)

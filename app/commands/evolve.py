@@ -45,6 +45,7 @@ non_negative_int = _int_at_least(0)
 
 
 def register(sub) -> None:
+    """Add the ``evolve`` sub-command."""
     from engine.network import NETWORK_KINDS
 
     p = sub.add_parser("evolve", help="evolve a controller with the paper's GA (resumable)")
@@ -63,6 +64,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    """Evolve (or resume) one run with a progress bar; the exit status."""
     from tqdm import tqdm
 
     from engine.evolution import EvolutionRun, RunConfig, RunError
