@@ -36,6 +36,7 @@ from engine.genome_file import (
     atomic_write_text,
     genome_from_bytes,
     load_genome,
+    read_regular_file,
 )
 
 MAX_UPLOAD_BYTES = MAX_FILE_BYTES  # the loader's own limit: an upload is a file to load
@@ -275,7 +276,7 @@ class GenomeLibrary:
     def save(self, name: str, source: Path) -> dict:
         """Copy a genome file (a run's best or champion) into the saved folder as ``name``."""
         try:
-            data = Path(source).read_bytes()
+            data = read_regular_file(source, MAX_UPLOAD_BYTES, "genome file")
         except OSError as e:
             raise NotFound(f"cannot read {source}: {e.strerror or e}") from None
         return self.add(f"{name}.json", data)

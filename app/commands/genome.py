@@ -7,8 +7,11 @@ from pathlib import Path
 
 from app.commands import CommandError
 
+MAX_BITS_FILE_BYTES = 1_000_000  # a bit string of any network, with room for whitespace
+
 
 def register(sub) -> None:
+    """Add ``genome import`` and ``genome show`` to the command line's sub-parsers."""
     from engine.network import NETWORK_KINDS
 
     p = sub.add_parser("genome", help="import a raw bit string, or show a genome file")
@@ -31,16 +34,20 @@ def register(sub) -> None:
 
 
 def run_import(args) -> int:
+    """``genome import``: write a genome file from a raw bit string; the exit status."""
     from engine.conditions import ConditionError, Conditions
     from engine.genome import bits_from_string
-    from engine.genome_file import Genome, save_genome
+    from engine.genome_file import Genome, read_regular_file, save_genome
 
     text = args.bits
     if text.startswith("@"):
-        try:
-            text = Path(text[1:]).read_text()
+        try:  # a regular file only: a FIFO or a device is refused before a read could block
+            data = read_regular_file(text[1:], MAX_BITS_FILE_BYTES, "bit-string file")
+            text = data.decode("utf-8")
         except OSError as e:
-            raise CommandError(f"cannot read {text[1:]}: {e.strerror}") from None
+            raise CommandError(f"cannot read {text[1:]}: {e.strerror or e}") from None
+        except UnicodeDecodeError:
+            raise CommandError(f"cannot read {text[1:]}: not UTF-8 text") from None
     try:
         bits = bits_from_string(text, args.net)
     except ValueError as e:
@@ -61,6 +68,7 @@ def run_import(args) -> int:
 
 
 def genome_summary(path: str) -> dict:
+    """What ``genome show`` prints: kind, conditions, origin, neurons, the 12 sessions."""
     from engine.evaluate import session_outcomes
     from engine.genome_file import GenomeFileError, load_genome
 
@@ -82,6 +90,7 @@ def genome_summary(path: str) -> dict:
 
 
 def run_show(args) -> int:
+    """``genome show``: print a genome file's summary (``--json``: one JSON object)."""
     s = genome_summary(args.file)
     if args.json:
         print(json.dumps(s))
@@ -93,7 +102,8 @@ def run_show(args) -> int:
         print("origin: " + ", ".join(f"{k}={v}" for k, v in s["origin"].items()))
     print("\nneuron          role        tau     theta")
     for n in s["neurons"]:
-        print(f"  {n['index']:2d} {n['label']:<10} {n['role']:<10} {n['tau']:6.2f}  {n['theta']:+.3f}")
+        print(f"  {n['index']:2d} {n['label']:<10} {n['role']:<10} {n['tau']:6.2f}  "
+              f"{n['theta']:+.3f}")
     print("\nsession  TN1 gamma(0)  TN2 gamma(0)  outcome        steps")
     for r in s["sessions"]:
         o = r["goal"]
