@@ -205,8 +205,16 @@ def _json_default(o):
 
 
 def _read_umask() -> int:
-    """The process's umask, read once (setting it is the only way to read it: set and put back
-    at import, before any thread of this process writes a file)."""
+    """The process's umask, read once: from ``/proc/self/status`` where there is one (Linux:
+    nothing changes), else by setting it and putting it back at import, before this module
+    writes any file."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
