@@ -497,7 +497,10 @@ def run_upper_level(params: NetworkParams, w: np.ndarray, gamma0: np.ndarray,
     gamma (T, n), A (T, n) after each step, and the neuron indices (BNs then upper level).
     """
     top = params.topology
-    idx = tuple(sorted(set(top.bottleneck) | set(top.upper)))
+    # every neuron above the lowest bottleneck's lower side: BNs and upper level (three-level:
+    # BN1-BN4 and the middle and top levels)
+    below = top.bottlenecks[0].below if top.has_levels else ()
+    idx = tuple(i for i in range(top.n_neurons) if i not in below)
     rest = [j for j in range(top.n_neurons) if j not in idx]
     if not top.has_levels or np.any(w[np.ix_(idx, rest)] != 0) or min(idx) < params.ws.shape[0]:
         raise LesionError("the upper level gets input from the robot: cut the lower level first")

@@ -154,3 +154,15 @@ def test_the_command_line_offers_every_kind(tmp_path):
         assert parser.parse_args(["evolve", "--net", kind, "--out", "x"]).net == kind
     with pytest.raises(evolution.RunError, match="three-level.*bottleneck15"):
         run_experiment(tmp_path / "s", 1, 1, kinds=["no-such-kind"])
+
+
+def test_the_cut_lower_comparison_runs_the_middle_and_top_levels_on_their_own():
+    from engine.analysis import cut_lower_comparison
+
+    p = decode("three-level", random_population("three-level", 1, np.random.default_rng(2))[0])
+    c = cut_lower_comparison(p, DEPTH4, session=1, max_steps=120)
+    assert c.neurons == (5, 6, 13, 14) and c.labels == ("BN1", "BN2", "TN1", "TN2")
+    # the autonomous run of neurons 5-14 is the cut robot's own, step for step
+    k = min(c.cut.steps, c.steps)
+    assert k >= 1
+    assert np.array_equal(c.cut_gamma[:k], c.cut.trace.gamma[:k, list(c.neurons)])
