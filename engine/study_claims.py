@@ -59,7 +59,9 @@ def _key(champions: dict[str, list]) -> str:
     h = hashlib.sha256(f"{MODEL_VERSION}/{CLAIMS_VERSION}".encode())
     for kind in sorted(champions):
         for name, g in champions[kind]:
-            h.update(f"{kind}/{name}/{bits_to_string(g.bits)}/{g.conditions.to_json()}".encode())
+            # the label names only the conditions off their defaults: a condition added
+            # later with a neutral default does not make the cached claims stale
+            h.update(f"{kind}/{name}/{bits_to_string(g.bits)}/{g.conditions.label()}".encode())
     return h.hexdigest()
 
 
