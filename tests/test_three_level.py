@@ -3,6 +3,7 @@ genome sizes, what each level cut cuts, and a tiny evolution of each on the 16-g
 
 import argparse
 
+import numba
 import numpy as np
 import pytest
 
@@ -15,6 +16,7 @@ from engine.genome_file import load_genome
 from engine.graph import network_separators
 from engine.network import NETWORK_KINDS, topology
 from engine.trial import Lesion, LesionError, clamp_arrays, lesion_masks, run_trial
+from test_kernels import test_network_step_matches_py_func as _network_step_check
 
 LOWER, MIDDLE, TOP = range(0, 7), range(5, 11), range(9, 15)
 DEPTH4 = Conditions(depth=4)
@@ -166,3 +168,18 @@ def test_the_cut_lower_comparison_runs_the_middle_and_top_levels_on_their_own():
     k = min(c.cut.steps, c.steps)
     assert k >= 1
     assert np.array_equal(c.cut_gamma[:k], c.cut.trace.gamma[:k, list(c.neurons)])
+
+
+def test_the_network_step_kernel_on_fifteen_neurons():
+    # 15 = three blocks of four rows and a last block of three: the kernel's four-row sums
+    # against its own Python and a one-row-at-a-time sum in the definition's order
+    _network_step_check(15)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_three_level_evaluation_is_the_same_on_one_and_two_threads():
+    bits = random_population("three-level", 6, np.random.default_rng(6))
+    a = evaluate_population("three-level", bits, DEPTH4, run_seed=4, generation=2, threads=1)
+    b = evaluate_population("three-level", bits, DEPTH4, run_seed=4, generation=2, threads=2)
+    for name in ("fitness", "f_oa", "f_goal", "trial_goals", "trial_steps"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
