@@ -180,6 +180,7 @@ class LabScene:
                                                     thickness_units="screen")
         self._marker = None  # the ghost at a step of the trace (``mark``)
         self._marker_label = None
+        self.marked = None  # what the ghost shows: {"label", "pose"} or None
 
     # --- the maze ----------------------------------------------------------------------------
     def build(self, maze: MazeSpec) -> None:
@@ -261,6 +262,8 @@ class LabScene:
         """A ghost of the robot at ``pose`` (x_mm, y_mm, heading_rad) with ``label`` above it
         (the step the trace points at); None removes it."""
         with self._lock:
+            self.marked = None if pose is None else {
+                "label": label, "pose": {"x_mm": pose[0], "y_mm": pose[1], "heading_rad": pose[2]}}
             with self.server.atomic():
                 if pose is None:
                     for h in (self._marker, self._marker_label):
@@ -325,7 +328,7 @@ class LabScene:
             clients = len(self.server.get_clients())
             last = self.last_frame
             return {"frames": self.frames, "fps_last_second": len(recent), "clients": clients,
-                    "port": self.server.get_port(),
+                    "port": self.server.get_port(), "marker": self.marked,
                     "last_frame": None if last is None else {
                         "trial_id": last.trial_id, "step": last.step,
                         "pose": {"x_mm": last.pose[0], "y_mm": last.pose[1],

@@ -1,8 +1,10 @@
 // The activity panel (paper Fig. 3): TN and BN activity, the motor neurons and the IR inputs
 // of the current trial, drawn as it runs, with its events marked (turns, P1 / P2, the end, and
-// the cuts and clamps with what they did). Marks are the server's (engine.live builds them).
+// the cuts and clamps with the level and what they did). Marks are the server's (engine.live
+// builds them); a second exit of one junction is labelled as the re-exit after a U-turn.
+// Pointing at the trace marks the robot's pose at that step in the 3-D scene (a ghost).
 
-import {$, authHeaders} from "./api.js";
+import {$, api, authHeaders} from "./api.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
 import {current} from "./store.js";
 
@@ -32,6 +34,7 @@ function newActivityPlot(neurons, colours) {
   // Fig. 3's rows: task and bottleneck neurons, motor neurons, IR inputs
   const layout = {
     margin: {l: 50, r: 10, t: 24, b: 34}, showlegend: true, legend: {x: 1.0, font: {size: 10}},
+    hovermode: "x unified",  // pointing anywhere at a step names it (and marks it in the scene)
     grid: {rows: 3, columns: 1, pattern: "coupled", roworder: "top to bottom"},
     xaxis: {title: {text: "time step"}, rangemode: "tozero"},
     yaxis: {title: {text: "A (TN, BN)"}, range: [-0.02, 1.05]},
@@ -40,15 +43,64 @@ function newActivityPlot(neurons, colours) {
     shapes: [], annotations: [],
   };
   Plotly.newPlot("activity", traces, layout, PLOT_CONFIG);
+  bindHover();
   return {top, mid};
+}
+
+// --- pointing at the trace: the step, and the robot's pose then in the scene -------------------
+let markerWant = undefined;  // the step to mark next (null: none), sent one request at a time
+let markerBusy = false;
+let unmarkTimer = null;
+
+async function sendMarker() {
+  if (markerBusy) return;
+  markerBusy = true;
+  try {
+    while (markerWant !== undefined) {
+      const step = markerWant;
+      markerWant = undefined;
+      let r = null;
+      try { r = await api("POST", "/api/scene/marker", {step}); } catch (e) { /* shown */ }
+      if (r && r.step !== null && step !== null) {
+        const p = r.pose;
+        $("trace-readout").textContent = `step ${r.step}: x ${p.x_mm.toFixed(0)} mm, ` +
+          `y ${p.y_mm.toFixed(0)} mm (marked in the scene)`;
+      }
+    }
+  } finally { markerBusy = false; }
+}
+
+function markStep(step) {
+  clearTimeout(unmarkTimer);
+  markerWant = step;
+  sendMarker();
+}
+
+// (after each Plotly.newPlot: a new plot starts without listeners)
+function bindHover() {
+  const el = $("activity");
+  el.on("plotly_hover", (ev) => {
+    const p = ev.points && ev.points[0];
+    if (p) markStep(Math.max(0, Math.round(Number(p.x))));
+  });
+  el.on("plotly_unhover", () => {
+    clearTimeout(unmarkTimer);
+    unmarkTimer = setTimeout(() => { $("trace-readout").textContent = ""; markStep(null); }, 1500);
+  });
 }
 
 const MARK_COLOURS = {turn: "#4c566a", P1: "#d08770", P2: "#d08770", lesion: "#bf616a",
                       clamp: "#b48ead", goal: "#2e3440", collision: "#bf616a",
                       timeout: "#bf616a"};
 
-function markLabel(e) {
-  if (e.kind === "turn") return e.side;
+function markLabel(e, seen) {
+  if (e.kind === "turn") {
+    // the robot entered an arm, turned round and left the junction again: not a new turn
+    const again = seen.has(e.junction);
+    seen.add(e.junction);
+    return again ? `${e.side} (re-exit after U-turn)` : e.side;
+  }
+  if (e.kind === "clamp" && e.bn) return `clamp (${e.bn.map((v) => v.toFixed(1)).join(", ")})`;
   if (e.kind === "lesion" || e.kind === "clamp") return e.action;
   if (e.kind === "goal") return `goal ${e.goal}`;
   return e.kind in MARK_COLOURS ? e.kind : null;
@@ -56,8 +108,9 @@ function markLabel(e) {
 
 function drawEvents(events) {
   const shapes = [], annotations = [];
+  const seen = new Set();
   for (const e of events) {
-    const label = markLabel(e);
+    const label = markLabel(e, seen);
     if (!label) continue;
     const color = MARK_COLOURS[e.kind];
     const x = e.step + 1;  // the row of step k is drawn at k + 1

@@ -4,6 +4,13 @@ export const $ = (id) => document.getElementById(id);
 
 export function showMessage(text) { $("message").textContent = text; }
 
+// An error shown next to the control that caused it (an element of class field-error);
+// "" clears it.
+export function fieldError(id, text) {
+  const el = $(id);
+  if (el && el.textContent !== text) el.textContent = text;
+}
+
 // The lab's token, where it requires one (served beyond loopback: app/security.py): the
 // address ctrnn-lab serve prints holds it (?token=...); the page keeps it for this tab and
 // takes it out of the address bar, so a shared link never carries it.
@@ -30,9 +37,10 @@ export function withToken(url) {
   return url + (url.includes("?") ? "&" : "?") + "token=" + encodeURIComponent(token);
 }
 
-// One request; a 4xx / 5xx answer is shown in the message line and thrown (with the server's
-// reason); a successful action clears the last error.
-export async function api(method, path, body) {
+// One request; a 4xx / 5xx answer is shown next to the control that asked (``where``, the id
+// of its error element) or else in the message line, and thrown (with the server's reason); a
+// successful action clears the last error there.
+export async function api(method, path, body, where) {
   const opts = {method, headers: authHeaders()};
   if (body !== undefined) {
     opts.headers["Content-Type"] = "application/json";
@@ -42,9 +50,13 @@ export async function api(method, path, body) {
   const data = await r.json().catch(() => ({}));
   if (!r.ok) {
     const msg = data.error || `${method} ${path}: HTTP ${r.status}`;
-    showMessage(msg);
-    throw new Error(msg);
+    if (where) fieldError(where, msg); else showMessage(msg);
+    const e = new Error(msg);
+    e.status = r.status;
+    throw e;
   }
-  if (method !== "GET") showMessage("");  // an action worked: the last error is over
+  if (method !== "GET") {  // an action worked: the last error is over
+    if (where) fieldError(where, ""); else showMessage("");
+  }
   return data;
 }

@@ -1,15 +1,22 @@
-// The controls panel: play / pause / step / reset, speed, noise, the session menu and TN
-// sliders, and the levels (BN clamp, level cuts). Every range comes from the server
-// (/api/state's limits, the engine's tables); the levels shown are the running trial's own.
+// The controls panel: play / pause / step / to the end / reset, speed, noise (the trial's seed,
+// new noise, repeat x N), the session menu and the TN pair (a slider and an exact number field
+// each), and the levels (BN clamp, level cuts). Every range comes from the server (/api/state's
+// limits, the engine's tables) and is enforced here before a request is sent; an error is shown
+// next to the control that caused it. The levels shown are the running trial's own; once it has
+// ended, the standing ones (those the next trial starts with).
 
-import {$} from "./api.js";
+import {$, fieldError} from "./api.js";
+import {startRepeat} from "./repeat.js";
 import {act} from "./store.js";
 
 let editing = null;      // the control the user is dragging (not overwritten by polling)
 let shownLimits = null;  // the limits the fields were built with
+let limits = null;
 
 function setIfIdle(el, value) {
-  if (editing !== el && document.activeElement !== el) el.value = value;
+  if (editing !== el && document.activeElement !== el && el.value !== String(value)) {
+    el.value = value;
+  }
 }
 
 function setRange(el, [lo, hi]) {
@@ -17,57 +24,123 @@ function setRange(el, [lo, hi]) {
   el.max = String(hi);
 }
 
+// The largest seed the page can carry exactly (a JavaScript number) within the engine's range.
+function seedRange() {
+  return [limits.seed[0], Math.min(limits.seed[1], Number.MAX_SAFE_INTEGER)];
+}
+
 // Slider ranges, number-field bounds and the speed menu, from the server's limits.
-export function applyLimits(limits) {
-  const key = JSON.stringify(limits);
+export function applyLimits(lim) {
+  limits = lim;
+  const key = JSON.stringify(lim);
   if (key === shownLimits) return;
   shownLimits = key;
-  for (const id of ["tn1", "tn2"]) setRange($(id), limits.tn0);
-  for (const id of ["bn1", "bn2"]) setRange($(id), limits.bn_clamp);
-  for (const id of ["tn-grid", "bn-grid"]) setRange($(id), limits.page_grid);
-  setRange($("evo-seed"), limits.seed);
-  setRange($("evo-generations"), limits.generations);
+  for (const id of ["tn1", "tn2", "tn1-num", "tn2-num"]) setRange($(id), lim.tn0);
+  for (const id of ["bn1", "bn2"]) setRange($(id), lim.bn_clamp);
+  for (const id of ["tn-grid", "bn-grid"]) setRange($(id), lim.page_grid);
+  setRange($("repeat-n"), lim.repeats);
+  setRange($("seed"), seedRange());
+  setRange($("evo-seed"), lim.seed);
+  setRange($("evo-generations"), lim.generations);
   const speed = $("speed");
   const was = speed.value;
-  speed.replaceChildren(...limits.speeds.map((v) => new Option(`${v}x`, String(v))),
+  speed.replaceChildren(...lim.speeds.map((v) => new Option(`${v}x`, String(v))),
                         new Option("as fast as possible", "max"));
   if (was) speed.value = was;
+}
+
+// A number field's value if it is a number within [lo, hi] (an integer where asked), else
+// null, with the reason next to the field (``errId``).
+export function readField(id, [lo, hi], what, errId, integer = false) {
+  const el = $(id);
+  const text = el.value.trim();
+  const v = Number(text);
+  let why = "";
+  if (text === "" || !Number.isFinite(v)) why = `${what} must be a number`;
+  else if (integer && !Number.isSafeInteger(v)) why = `${what} must be a whole number`;
+  else if (v < lo || v > hi) why = `${what} must be within [${lo}, ${hi}], not ${text}`;
+  el.classList.toggle("invalid", !!why);
+  fieldError(errId, why);
+  return why ? null : v;
 }
 
 function renderSessions(g, c) {
   const sel = $("session");
   if (sel.options.length !== g.sessions.length + 1 || sel.dataset.genome !== g.name) {
     sel.replaceChildren(new Option("(sliders)", ""), ...g.sessions.map((x) =>
-      new Option(`${x.session}: ${x.tn0.map((v) => v.toFixed(2)).join(", ")}`, String(x.session))));
+      new Option(`${x.session}: ${x.tn0.map((v) => v.toFixed(3)).join(", ")}`, String(x.session))));
     sel.dataset.genome = g.name;
   }
   setIfIdle(sel, c.session === null ? "" : String(c.session));
+}
+
+function pairText(p) { return `(${p.map((v) => v.toFixed(2)).join(", ")})`; }
+
+// What this trial does with its levels that the standing levels (the next trial's) do not: a
+// BN-map cell's trial is clamped and cut for itself only.
+function oneOffText(t, c) {
+  if (!t || t.status === "done") return "";
+  const parts = [];
+  const clamp = t.bn_clamp, standing = c.bn_clamp;
+  if (JSON.stringify(clamp) !== JSON.stringify(standing)) {
+    parts.push(clamp ? `BNs clamped at ${pairText(clamp)}` : "BNs free");
+  }
+  for (const [level, key] of [["upper", "cut_upper"], ["lower", "cut_lower"]]) {
+    if (t.lesion[key] !== c[key]) parts.push(`${level} level ${t.lesion[key] ? "cut" : "intact"}`);
+  }
+  if (!parts.length) return "";
+  const from = t.setup.origin === "bn-map" ? "a BN-map cell" : "its setup";
+  return `This trial only (${from}): ${parts.join(", ")}. The next trial runs with the ` +
+    "levels set here.";
+}
+
+function renderHint(t, g) {
+  const el = $("hint");
+  let text = "";
+  if (t && t.status === "paused" && t.step === 0 && !t.result) {
+    const what = t.setup.session ? `Session ${t.setup.session}` : "The trial";
+    text = `${what} is ready: press \u25B6 play` + (g ? ", pick another session, or click a " +
+      "cell of a map (a TN-map cell replays from home what the cell shows)." : ".");
+  }
+  el.hidden = !text;
+  if (el.textContent !== text) el.textContent = text;
 }
 
 export function renderControls(s) {
   applyLimits(s.limits);
   const g = s.genome;
   const c = s.controls;
+  const t = s.trial;
   setIfIdle($("speed"), String(c.speed));
+  $("speed-note").textContent = g ? `1x = real time: one ${g.dt_ms} ms control step per ` +
+    `${g.dt_ms} ms (this genome's dt_ms)` : "";
   $("sensor-noise").checked = c.sensor_noise;
   $("motor-noise").checked = c.motor_noise;
+  if (c.seed !== null && c.seed !== undefined) setIfIdle($("seed"), String(c.seed));
   if (g) renderSessions(g, c);
   for (const [k, v] of [["tn1", c.tn0[0]], ["tn2", c.tn0[1]]]) {
     setIfIdle($(k), v);
-    $(k + "-out").textContent = Number($(k).value).toFixed(2);
+    if (editing !== $(k)) setIfIdle($(k + "-num"), String(v));
   }
+  const done = !t || t.status === "done";
+  $("finish").disabled = done;
+  $("play").disabled = done;
+  renderHint(t, g);
   // levels: disabled (with the engine's reason) for a network without them
   const reason = s.lesion_unavailable;
   $("levels").disabled = reason !== null;
   $("levels-reason").hidden = reason === null;
   $("levels-reason").textContent = reason ? `Lesions and clamps are off: ${reason}.` : "";
-  const t = s.trial;
-  $("clamp").checked = t ? t.bn_clamp !== null : c.bn_clamp !== null;
-  const clampNow = t && t.bn_clamp ? t.bn_clamp : c.bn_clamp;
+  const running = t && t.status !== "done";
+  const clampNow = running ? t.bn_clamp : c.bn_clamp;
+  $("clamp").checked = clampNow !== null;
   if (clampNow) { setIfIdle($("bn1"), clampNow[0]); setIfIdle($("bn2"), clampNow[1]); }
   for (const k of ["bn1", "bn2"]) $(k + "-out").textContent = Number($(k).value).toFixed(2);
-  $("cut-upper").checked = t ? t.lesion.cut_upper : c.cut_upper;
-  $("cut-lower").checked = t ? t.lesion.cut_lower : c.cut_lower;
+  $("cut-upper").checked = running ? t.lesion.cut_upper : c.cut_upper;
+  $("cut-lower").checked = running ? t.lesion.cut_lower : c.cut_lower;
+  const oneOff = oneOffText(t, c);
+  $("levels-oneoff").hidden = !oneOff;
+  if ($("levels-oneoff").textContent !== oneOff) $("levels-oneoff").textContent = oneOff;
 }
 
 function bnValue() { return [Number($("bn1").value), Number($("bn2").value)]; }
@@ -77,10 +150,18 @@ function slider(k, onChange) {
   $(k).onchange = () => { editing = null; onChange(); };
 }
 
+// The TN pair of the exact number fields (null, with the reason beside them, if out of range).
+function tnPair() {
+  const a = readField("tn1-num", limits.tn0, "TN1", "tnpair-error");
+  const b = a === null ? null : readField("tn2-num", limits.tn0, "TN2", "tnpair-error");
+  return a === null || b === null ? null : [a, b];
+}
+
 export function wireControls() {
   $("play").onclick = () => act("POST", "/api/play");
   $("pause").onclick = () => act("POST", "/api/pause");
   $("step").onclick = () => act("POST", "/api/step", {steps: 1});
+  $("finish").onclick = () => act("POST", "/api/trial/finish");
   $("reset").onclick = () => act("POST", "/api/reset");
   $("speed").onchange = (e) => {
     const v = e.target.value;
@@ -88,19 +169,42 @@ export function wireControls() {
   };
   $("sensor-noise").onchange = (e) => act("POST", "/api/controls", {sensor_noise: e.target.checked});
   $("motor-noise").onchange = (e) => act("POST", "/api/controls", {motor_noise: e.target.checked});
+  $("seed").onchange = () => {
+    const seed = readField("seed", seedRange(), "the seed", "noise-error", true);
+    if (seed !== null) act("POST", "/api/trial/again", {seed}, "noise-error");
+  };
+  $("new-noise").onclick = () => act("POST", "/api/trial/again", {}, "noise-error");
+  $("repeat").onclick = () => {
+    const n = readField("repeat-n", limits.repeats, "repeats", "noise-error", true);
+    if (n !== null) startRepeat(n);
+  };
   $("session").onchange = (e) => {
     if (e.target.value) act("POST", "/api/trial", {session: Number(e.target.value), origin: "session", play: true});
   };
   for (const k of ["tn1", "tn2"]) {
-    slider(k, () => act("POST", "/api/controls", {tn0: [Number($("tn1").value), Number($("tn2").value)]}));
+    $(k).oninput = () => { editing = $(k); $(k + "-num").value = $(k).value; };
+    $(k).onchange = () => {
+      editing = null;
+      const pair = tnPair();
+      if (pair) act("POST", "/api/controls", {tn0: pair}, "tnpair-error");
+    };
+    $(k + "-num").onchange = () => {
+      const pair = tnPair();
+      if (!pair) return;
+      $(k).value = $(k + "-num").value;
+      act("POST", "/api/controls", {tn0: pair}, "tnpair-error");
+    };
   }
-  $("run-tn").onclick = () => act("POST", "/api/trial",
-    {tn0: [Number($("tn1").value), Number($("tn2").value)], origin: "controls", play: true});
-  $("clamp").onchange = (e) => act("POST", "/api/clamp", {bn: e.target.checked ? bnValue() : null});
+  $("run-tn").onclick = () => {
+    const pair = tnPair();
+    if (pair) act("POST", "/api/trial", {tn0: pair, origin: "controls", play: true}, "tnpair-error");
+  };
+  $("clamp").onchange = (e) => act("POST", "/api/clamp", {bn: e.target.checked ? bnValue() : null},
+                                   "levels-error");
   for (const k of ["bn1", "bn2"]) {
-    slider(k, () => { if ($("clamp").checked) act("POST", "/api/clamp", {bn: bnValue()}); });
+    slider(k, () => { if ($("clamp").checked) act("POST", "/api/clamp", {bn: bnValue()}, "levels-error"); });
   }
-  $("cut-upper").onchange = (e) => act("POST", "/api/lesion", {cut_upper: e.target.checked});
-  $("cut-lower").onchange = (e) => act("POST", "/api/lesion", {cut_lower: e.target.checked});
+  $("cut-upper").onchange = (e) => act("POST", "/api/lesion", {cut_upper: e.target.checked}, "levels-error");
+  $("cut-lower").onchange = (e) => act("POST", "/api/lesion", {cut_lower: e.target.checked}, "levels-error");
   $("genome").onchange = (e) => act("POST", "/api/genome", {name: e.target.value});
 }

@@ -72,7 +72,10 @@ function renderEvolution() {
     const under = e.conditions && e.conditions !== "default" ? ` (${e.conditions})` : "";
     text = `${e.config.network} seed ${e.config.seed}${under}: ${e.status}, generation ${gens} of ${e.generations}`;
     if (last) text += `; best F ${last.best_fitness.toFixed(2)}, goals ${last.best_goals}, motor noise ${last.motor_noise ? "on" : "off"}`;
-    if (e.status === "done" && e.result) text += `; champion re-evaluated: ${e.result.goals_reevaluated_mean} goals`;
+    if (e.status === "done" && e.result) {
+      const m = e.result.goals_reevaluated_mean;
+      text += `; champion re-evaluated: ${m} goal${m === 1 ? "" : "s"} (mean of 10)`;
+    }
     if (e.status === "failed" && e.error) text += `: ${e.error}`;
   }
   $("evo-status").textContent = text;

@@ -6,10 +6,13 @@
 import {pollTrace} from "./activity.js";
 import {renderControls, wireControls} from "./controls.js";
 import {initEvolution} from "./evolve.js";
+import {renderJobs} from "./jobs.js";
 import {initLibrary} from "./library.js";
 import {renderMaps, wireMaps} from "./maps.js";
+import {renderRepeat} from "./repeat.js";
 import {applySharedUrl, renderShare} from "./share.js";
-import {renderGenomeInfo, renderLog, renderOutcome, renderScene, renderWorker} from "./status.js";
+import {renderGenomeInfo, renderLog, renderOutcome, renderScene, renderSceneReadout,
+        renderWorker} from "./status.js";
 import {onState, refresh} from "./store.js";
 
 const STATE_POLL_MS = 250;
@@ -19,9 +22,12 @@ function render(s) {
   renderGenomeInfo(s);
   renderControls(s);
   renderOutcome(s.trial);
+  renderSceneReadout(s.trial);
   renderLog(s.history);
   renderScene(s.scene);
   renderMaps(s);
+  renderJobs(s);
+  renderRepeat(s);
   renderWorker(s.worker);
   renderShare(s);
 }

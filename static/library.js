@@ -122,7 +122,9 @@ async function uploadGenome() {
                          headers: {...authHeaders(), "Content-Type": "application/json"}});
   const d = await r.json().catch(() => ({}));
   if (!r.ok) {
-    libMessage(`${f.name} refused: ${d.error || `HTTP ${r.status}`}`);
+    const why = d.error || `HTTP ${r.status}`;
+    // the server's reason may say "refused" itself: say it once
+    libMessage(/^refused\b/i.test(why) ? `${f.name}: ${why}` : `${f.name} refused: ${why}`);
   } else {
     libMessage(`${f.name} added to the library as ${d.name}`, true);
     $("lib-file").value = "";
@@ -130,10 +132,22 @@ async function uploadGenome() {
   await loadLibrary();
 }
 
+// Delete a saved genome, after asking; if it is the one loaded, the lab (and the page's
+// address) moves to the default genome.
 async function deleteGenome(name) {
+  const s = current();
+  const loaded = s && s.genome && s.genome.name === name;
+  const fallback = s ? s.default_genome : null;
+  const question = loaded ?
+    `Delete ${name}? It is the genome loaded now: the lab moves to ${fallback || "another genome"}.` :
+    `Delete ${name} from the library?`;
+  if (!window.confirm(question)) { libMessage(`${name} kept`, true); return; }
   try {
     await api("DELETE", `/api/library/${encodeURIComponent(name)}`);
-    libMessage(`${name} deleted`, true);
+    libMessage(`${name} deleted` + (loaded && fallback ? `; the lab shows ${fallback} now` : ""), true);
+    if (loaded && fallback && fallback !== name) {
+      await act("POST", "/api/genome", {name: fallback}, "lib-message");
+    }
   } catch (e) { libMessage(e.message); }
   await loadLibrary();
 }

@@ -1,22 +1,63 @@
 // The TN and BN map panels. The map figures are built on the server (app/figures.py, the
-// paper's look); the page only fits them to its panels and turns a click on a cell into a
-// trial.
+// paper's look) and kept there per genome; the page fits them to its panels, turns a click on
+// a cell into that cell's trial (and marks the cell), and a rectangle dragged on the TN map
+// into that window recomputed at the map's grid (zoom out: the whole TN range again).
+// A genome whose maps were never computed gets its 21 x 21 maps when it is shown.
 
-import {$, api} from "./api.js";
+import {$, api, fieldError} from "./api.js";
+import {readField} from "./controls.js";
+import {isActive, jobStatusText} from "./jobs.js";
 import {MAP_CONFIG, Plotly} from "./plot.js";
-import {act, refresh} from "./store.js";
+import {act, current, refresh} from "./store.js";
 
 const KINDS = ["tn", "bn"];
 const shown = {tn: null, bn: null};    // job id of the map drawn in each panel
 const loading = {tn: null, bn: null};  // job id of the map being fetched for each panel
-const bound = new Set();               // panels whose click handler is installed
+const figures = {tn: null, bn: null};  // the figure drawn (its data and layout)
+const clicked = {tn: null, bn: null};  // the cell clicked last: {x, y, job}
+const bound = new Set();               // panels whose handlers are installed
+const defaultsAsked = new Set();       // genomes whose default maps this page asked for
 
-// What a click on a cell (x, y) of each map starts.
+function wholeWindow() {
+  const s = current();
+  const [lo, hi] = s ? s.limits.tn0 : [-10, 10];
+  return [lo, hi, lo, hi];
+}
+
+function sameWindow(a, b) {
+  return a && b && a.length === 4 && a.every((v, i) => Math.abs(v - b[i]) < 1e-9);
+}
+
+// What a click on a cell (x, y) of each map starts: exactly the trial the cell was computed
+// from (noise off; TN map: intact; BN map: session 1, the BNs clamped, the upper level cut,
+// ending at P1 / P2), for this trial only.
 const CLICKS = {
-  tn: (x, y) => act("POST", "/api/trial", {tn0: [x, y], origin: "tn-map", play: true}),
+  tn: (x, y) => act("POST", "/api/trial", {
+    tn0: [x, y], bn_clamp: null, cut_upper: false, cut_lower: false, sensor_noise: false,
+    motor_noise: false, origin: "tn-map", play: true}, "tn-error"),
   bn: (x, y) => act("POST", "/api/trial", {
-    bn_clamp: [x, y], cut_upper: true, stop_at_checkpoint: true, origin: "bn-map", play: true}),
+    session: 1, bn_clamp: [x, y], cut_upper: true, cut_lower: false, stop_at_checkpoint: true,
+    sensor_noise: false, motor_noise: false, origin: "bn-map", play: true}, "bn-error"),
 };
+
+function cellShape(kind) {
+  const c = clicked[kind], fig = figures[kind];
+  if (!c || !fig || c.job !== shown[kind]) return [];
+  const heat = fig.data.find((t) => t.type === "heatmap");
+  const xs = heat.x, ys = heat.y;
+  const dx = xs.length > 1 ? Math.abs(xs[1] - xs[0]) / 2 : 0.5;
+  const dy = ys.length > 1 ? Math.abs(ys[1] - ys[0]) / 2 : 0.5;
+  return [{type: "rect", xref: "x", yref: "y", x0: c.x - dx, x1: c.x + dx, y0: c.y - dy,
+           y1: c.y + dy, line: {color: "#d62728", width: 3}, name: "clicked cell"}];
+}
+
+function markClicked(kind) {
+  const fig = figures[kind];
+  if (!fig) return;
+  const own = fig.layout.shapes || [];
+  Plotly.relayout(`${kind}-map`, {shapes: [...own, ...cellShape(kind)]});
+  $(`${kind}-map`).dataset.clicked = clicked[kind] ? `${clicked[kind].x},${clicked[kind].y}` : "";
+}
 
 async function loadMap(kind, job) {
   // one fetch and one draw per map: the state poll (every 250 ms) must not start a second
@@ -36,51 +77,114 @@ async function loadMap(kind, job) {
     height: undefined, width: undefined, autosize: true,
     margin: {l: 52, r: 6, t: 26, b: 40},
     title: {text: title, font: {size: 11}, x: 0.01, xanchor: "left"},
-    legend: {font: {size: 9}, x: 1.01, y: 1, tracegroupgap: 2}, uirevision: kind,
+    legend: {font: {size: 9}, x: 1.01, y: 1, tracegroupgap: 2},
+    // a new map (another window) brings its own axes; the user's zoom of one map is kept
+    uirevision: `${kind}:${entry.job}`,
   });
-  Plotly.react(`${kind}-map`, fig.data, layout, MAP_CONFIG);
-  bindClick(kind);
+  figures[kind] = {data: fig.data, layout};
+  layout.shapes = [...(fig.layout.shapes || []), ...cellShape(kind)];
+  await Plotly.react(`${kind}-map`, fig.data, layout, MAP_CONFIG);
+  $(`${kind}-map`).dataset.job = String(entry.job);
+  bindHandlers(kind);
 }
 
-function bindClick(kind) {
+function bindHandlers(kind) {
   if (bound.has(kind)) return;
   bound.add(kind);
-  $(`${kind}-map`).on("plotly_click", (ev) => {
+  const gd = $(`${kind}-map`);
+  gd.on("plotly_click", (ev) => {
     const p = ev.points && ev.points.find((q) => q.data.type === "heatmap");
-    if (p) CLICKS[kind](Number(p.x), Number(p.y));
+    if (!p) return;
+    const x = Number(p.x), y = Number(p.y);
+    CLICKS[kind](x, y);  // the request leaves first; then the cell is marked
+    clicked[kind] = {x, y, job: shown[kind]};
+    markClicked(kind);
   });
+  if (kind === "tn") {
+    // a rectangle dragged on the TN map: that window, recomputed at the map's grid
+    gd.on("plotly_relayout", (ev) => {
+      const keys = ["xaxis.range[0]", "xaxis.range[1]", "yaxis.range[0]", "yaxis.range[1]"];
+      if (!keys.every((k) => k in ev)) return;
+      const [lo, hi] = current().limits.tn0;
+      // within the TN range, to 1e-4 (a window as short as the URL that keeps it)
+      const clip = (v) => Math.round(1e4 * Math.min(hi, Math.max(lo, Number(v)))) / 1e4;
+      const [x0, x1] = [clip(ev[keys[0]]), clip(ev[keys[1]])].sort((a, b) => a - b);
+      const [y0, y1] = [clip(ev[keys[2]]), clip(ev[keys[3]])].sort((a, b) => a - b);
+      if (x1 - x0 < 1e-6 || y1 - y0 < 1e-6) return;
+      const grid = figures.tn ? figures.tn.data.find((t) => t.type === "heatmap").x.length : null;
+      computeMap("tn", [x0, x1, y0, y1], grid);
+    });
+  }
 }
 
-async function computeMap(kind) {
-  const grid = parseInt($(`${kind}-grid`).value, 10);
-  const body = {grid, sensor_noise: false, motor_noise: false};
+// Compute (or show again, if the server keeps it) a map at the grid field's size, or at
+// ``grid`` for a zoom; ``window``: the TN window (default: the whole range).
+export async function computeMap(kind, window, grid) {
+  const s = current();
+  if (grid) $(`${kind}-grid`).value = String(grid);
+  const g = readField(`${kind}-grid`, s.limits.page_grid, "grid", `${kind}-error`, true);
+  if (g === null) return;
+  const body = {grid: g, sensor_noise: false, motor_noise: false};
+  if (window) body.window = window;
   try {
-    await api("POST", `/api/maps/${kind}`, body);
+    await api("POST", `/api/maps/${kind}`, body, `${kind}-error`);
   } catch (e) { return; }
   refresh();
 }
 
-function renderJobs(jobs) {
+function latestJob(s, kind) {
+  const name = s.genome ? s.genome.name : null;
+  const mine = s.worker.jobs.filter((j) => j.kind === `${kind}_map` && j.genome === name);
+  return mine[mine.length - 1];
+}
+
+function renderJobStatus(s) {
   for (const kind of KINDS) {
-    const mine = jobs.filter((j) => j.kind === `${kind}_map`);
-    const j = mine[mine.length - 1];
+    const j = latestJob(s, kind);
     let text = "";
-    if (j && (j.status === "queued" || j.status === "running" || j.status === "cancelling")) {
-      text = `${j.status} ${j.total ? Math.round(100 * j.done / j.total) + "%" : ""}`;
-    } else if (j && j.status === "failed") text = `failed: ${j.error}`;
+    if (j && (isActive(j) || j.status === "failed")) text = jobStatusText(j, s.kernels);
     $(`${kind}-job`).textContent = text;
   }
+}
+
+// A genome shown without its maps gets the 21 x 21 ones (once per page and genome).
+function askDefaults(s) {
+  const g = s.genome;
+  if (!g || !s.worker.alive || defaultsAsked.has(g.name)) return;
+  const want = ["tn", ...(s.lesion_unavailable === null ? ["bn"] : [])];
+  const missing = want.filter((k) => !s.maps[k] && !(latestJob(s, k) && isActive(latestJob(s, k))));
+  if (!missing.length) return;
+  defaultsAsked.add(g.name);
+  api("POST", "/api/maps/defaults", {}, "tn-error").then(refresh, () => {});
 }
 
 export function renderMaps(s) {
   for (const kind of KINDS) {
     const m = s.maps[kind];
     if (m && m.job !== shown[kind] && m.job !== loading[kind]) loadMap(kind, m.job);
-    if (!m && shown[kind] !== null) { shown[kind] = null; Plotly.purge($(kind + "-map")); }
+    if (!m && shown[kind] !== null) {
+      shown[kind] = null;
+      figures[kind] = null;
+      Plotly.purge($(kind + "-map"));  // and its listeners: bound again with the next map
+      bound.delete(kind);
+      $(`${kind}-map`).dataset.job = "";
+    }
   }
-  renderJobs(s.worker.jobs);
+  const tn = s.maps.tn;
+  $("tn-zoom-out").hidden = !(tn && tn.window && !sameWindow(tn.window, wholeWindow()));
+  // the BN map needs levels: its controls are off, with the reason, for a network without
+  const reason = s.lesion_unavailable;
+  $("bn-compute").disabled = reason !== null;
+  $("bn-grid").disabled = reason !== null;
+  $("bn-reason").hidden = reason === null;
+  const why = reason ? `No BN map for this genome: ${reason}.` : "";
+  if ($("bn-reason").textContent !== why) $("bn-reason").textContent = why;
+  if (reason) fieldError("bn-error", "");
+  renderJobStatus(s);
+  askDefaults(s);
 }
 
 export function wireMaps() {
   for (const kind of KINDS) $(`${kind}-compute`).onclick = () => computeMap(kind);
+  $("tn-zoom-out").onclick = () => computeMap("tn", wholeWindow());
 }

@@ -1,7 +1,8 @@
 // Shareable state: the page's URL holds the current trial (genome, session or TN pair, BN
-// clamp, level cuts, noise, seed, and the cuts and clamps made while it ran, with their steps).
+// clamp, level cuts, noise, seed, and the cuts and clamps made while it ran, with their steps)
+// and the TN map's window when it is zoomed (tnwin=x0,x1,y0,y1, with its grid tngrid=N).
 // Opening such a URL in a fresh browser starts that trial in the lab (one POST /api/trial), so
-// it shows the same trial step for step.
+// it shows the same trial step for step, and shows (or computes) that window of the TN map.
 
 import {api, showMessage} from "./api.js";
 
@@ -63,6 +64,11 @@ export function shareQuery(s) {
   if (t.replay_schedule && t.replay_schedule.length) {
     parts.push(["events", t.replay_schedule.map(encodeEvent).join(";")]);
   }
+  const tn = s.maps && s.maps.tn;
+  const [lo, hi] = s.limits.tn0;
+  if (tn && tn.window && tn.window.join(",") !== [lo, hi, lo, hi].join(",")) {
+    parts.push(["tnwin", tn.window.join(",")], ["tngrid", tn.grid]);
+  }
   return parts.map(([k, v]) => `${k}=${v}`).join("&");
 }
 
@@ -93,10 +99,27 @@ export function trialFromQuery(q) {
   return body;
 }
 
-// Start the trial of the URL this page was opened with (if it holds one).
+// The TN map window of a shared URL: {window, grid}, or null (none); throws with what is wrong.
+export function tnWindowFromQuery(q) {
+  if (!q.has("tnwin")) return null;
+  const v = String(q.get("tnwin")).split(",").map(Number);
+  if (v.length !== 4 || v.some((x) => !Number.isFinite(x))) {
+    throw new Error(`tnwin must be four numbers 'x0,x1,y0,y1', not '${q.get("tnwin")}'`);
+  }
+  const grid = q.has("tngrid") ? Number(q.get("tngrid")) : 21;
+  if (!Number.isInteger(grid)) throw new Error(`tngrid must be a whole number, not '${q.get("tngrid")}'`);
+  return {window: v, grid};
+}
+
+// Start the trial of the URL this page was opened with (if it holds one), and show its TN map
+// window.
 export async function applySharedUrl() {
   const q = new URLSearchParams(location.search);
   try {
+    let zoom = null;
+    try { zoom = tnWindowFromQuery(q); } catch (e) {
+      showMessage(`this link's TN map window cannot be shown: ${e.message}`);
+    }
     if (q.has("genome")) {
       let body;
       try { body = trialFromQuery(q); } catch (e) {
@@ -105,7 +128,14 @@ export async function applySharedUrl() {
       }
       try { await api("POST", "/api/trial", body); } catch (e) {
         showMessage(`this link cannot be opened: ${e.message}`);
+        return;
       }
+    }
+    if (zoom) {
+      try {
+        await api("POST", "/api/maps/tn", {grid: zoom.grid, window: zoom.window,
+                                           sensor_noise: false, motor_noise: false}, "tn-error");
+      } catch (e) { /* shown next to the TN map */ }
     }
   } finally { shareReady = true; }
 }

@@ -1,5 +1,6 @@
 // What the page says about the lab: the genome line, the outcome banner, the trial log, the
-// 3-D scene's frame and status, and a notice when the worker process died.
+// 3-D scene's frame, its readout (step and outcome) and status, and a notice when the worker
+// process died.
 
 import {$} from "./api.js";
 
@@ -13,8 +14,19 @@ export function outcomeText(r) {
 
 export function renderGenomeInfo(s) {
   const g = s.genome;
-  $("genome-info").textContent = (g ? `${g.network} network, ${g.neurons.length} neurons` :
-    `no genome in ${s.genome_dir}`) + (s.note ? ` (${s.note})` : "");
+  $("genome-info").textContent = (g ? `${g.network} network, ${g.neurons.length} neurons, ` +
+    `control step ${g.dt_ms} ms` : `no genome in ${s.genome_dir}`) + (s.note ? ` (${s.note})` : "");
+}
+
+// Over the 3-D scene: which trial, at which step, and how it ended.
+export function renderSceneReadout(t) {
+  let text = "";
+  if (t) {
+    text = t.result ? `trial ${t.id}: ${outcomeText(t.result)}, step ${t.result.steps}` :
+      `trial ${t.id}: step ${t.step}, ${t.status}`;
+  }
+  const el = $("scene-readout");
+  if (el.textContent !== text) el.textContent = text;
 }
 
 export function renderOutcome(t) {
@@ -31,12 +43,12 @@ export function renderOutcome(t) {
   }
 }
 
+// A cut or clamp made while a trial ran, with what it did ("@144: cut lower").
 function liveEventText(e) {
-  if (e.kind === "lesion") {
-    const what = !e.cut_upper && !e.cut_lower ? "restored" : "cut";
-    return `@${e.step}: ${e.cut_upper ? "upper " : ""}${e.cut_lower ? "lower " : ""}${what}`;
+  if (e.kind === "clamp") {
+    return `@${e.step}: ${e.bn ? `clamp BNs at (${e.bn.map((v) => v.toFixed(1)).join(", ")})` : "unclamp"}`;
   }
-  return `@${e.step}: clamp ${e.bn ? e.bn.map((v) => v.toFixed(1)) : "off"}`;
+  return `@${e.step}: ${e.action}`;
 }
 
 function logItem(r) {
@@ -44,7 +56,7 @@ function logItem(r) {
   const from = s.bn_clamp ? `BN clamp (${s.bn_clamp.map((v) => v.toFixed(2))})` :
     (s.session ? `session ${s.session}` : `TN (${s.tn0.map((v) => v.toFixed(2))})`);
   const cuts = [s.cut_upper ? "upper cut" : "", s.cut_lower ? "lower cut" : ""].filter(Boolean);
-  const live = (r.live_events || []).map(liveEventText);
+  const live = (r.live_marks || []).map(liveEventText);
   const li = document.createElement("li");
   const outcome = document.createElement("b");
   outcome.textContent = outcomeText(r);

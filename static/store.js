@@ -27,13 +27,16 @@ export async function refresh() {
   for (const view of views) view(s);
 }
 
-// An action (its error is shown by api()), then a fresh state.
-export async function act(method, path, body) {
+// An action (its error is shown by api(), next to ``where`` if given), then a fresh state;
+// the action's answer (null if it was refused).
+export async function act(method, path, body, where) {
   inFlight++;
   actionSeq++;
+  let answer = null;
   try {
-    await api(method, path, body);
+    answer = await api(method, path, body, where);
   } catch (e) { /* shown by api() */ }
   finally { inFlight--; actionSeq++; }
   await refresh();
+  return answer;
 }

@@ -64,9 +64,15 @@ ONE_OFF_ORIGINS = ("tn-map", "bn-map")
 WARM_KERNELS = ("trial_init", "trial_advance", "sense")
 
 
+#: Fresh seeds are drawn below 2^53 (within ``SEED_RANGE``): a JavaScript number, hence the
+#: page and a shared URL, carries every one of them exactly. Any seed of ``SEED_RANGE`` may be
+#: given through the API.
+FRESH_SEED_RANGE = (SEED_RANGE[0], min(SEED_RANGE[1], 2 ** 53))
+
+
 def fresh_seed() -> int:
-    """A new noise seed from the operating system's randomness, in ``SEED_RANGE``."""
-    lo, hi = SEED_RANGE
+    """A new noise seed from the operating system's randomness, in ``FRESH_SEED_RANGE``."""
+    lo, hi = FRESH_SEED_RANGE
     return lo + secrets.randbelow(hi - lo)
 
 

@@ -42,8 +42,10 @@ def trial_status(run: "Run", shown_pose) -> dict:
 def finished_trial(run: "Run", result: TrialResult) -> dict:
     """A finished trial's entry of the history: outcome, setup, events and changes."""
     d = result.to_dict(with_trace=False)
+    changes = run.trial.view().changes
     d.update(trial_id=run.id, setup=setup_view(run), events=result.trace.events,
-             live_events=[c.to_dict() for c in run.trial.view().changes])
+             live_events=[c.to_dict() for c in changes],
+             live_marks=[c.mark() for c in changes])  # with what each did ("cut lower")
     return d
 
 
