@@ -87,17 +87,21 @@ def _sessions_table(an: GenomeAnalyses) -> str:
 
 
 class _Figures:
-    """Numbered figure divs; plotly.js itself is inlined once in the page head."""
+    """Figure divs with their captions; plotly.js itself is inlined once in the page head.
+
+    A caption names the paper's figure it re-draws ("As the paper's Fig. 3"), never a number
+    of its own: the headings already use the paper's numbers, and a second numbering beside
+    them (Figure 1 under "Fig. 3") would say two things."""
 
     def __init__(self):
         self.count = 0
 
-    def __call__(self, fig, caption: str) -> str:
+    def __call__(self, fig, caption: str, paper: str | None = None) -> str:
         self.count += 1
         div = pio.to_html(fig, include_plotlyjs=False, full_html=False, config=PLOT_CONFIG,
                           div_id=f"fig{self.count}", default_height=f"{fig.layout.height}px")
-        return (f"<div class='fig'>{div}<p class='note'>Figure {self.count}. "
-                f"{_e(caption)}</p></div>")
+        lead = f"As the paper's Fig. {paper}: " if paper else ""
+        return f"<div class='fig'>{div}<p class='note'>{_e(lead + caption)}</p></div>"
 
 
 def _genome_section(an: GenomeAnalyses, claims: list[Claim], figs: _Figures, anchor: str) -> str:
@@ -105,7 +109,7 @@ def _genome_section(an: GenomeAnalyses, claims: list[Claim], figs: _Figures, anc
     out = [f"<h2 id='{anchor}'>{_e(an.name)}: {_e(p.kind)} network</h2>"]
     goals = sorted({r["intact"] for r in an.sessions if r["intact"] > 0})
     out.append(f"<p>Goals reached from the 12 evolved TN pairs (noise off): {len(goals)} "
-               f"{_e(goals)}. TN map: {len(an.tn_map.goals_found)} goals "
+               f"{_e(goals)}. TN map: {F.plural(len(an.tn_map.goals_found), 'goal')} "
                f"{_e(an.tn_map.goals_found)}.</p>")
     out.append("<h3>Claims of section 3.2</h3>" + _claims_table(claims))
     out.append("<h3>Sessions</h3><p class='note'>One trial per session from home, noise off; "
@@ -116,7 +120,7 @@ def _genome_section(an: GenomeAnalyses, claims: list[Claim], figs: _Figures, anc
         f"Session {an.shown_session}: {an.trace.outcome_name} {an.trace.sequence}, "
         f"{an.trace.steps} steps")),
         "Activity A of the task and bottleneck neurons (top), the motor neurons (middle) and "
-        "the IR inputs (bottom); dotted lines and arrows mark the junction exits (turns)."))
+        "the IR inputs (bottom); dotted lines and arrows mark the junction exits (turns).", "3"))
     paths = {f"session {k + 1}: {t.outcome_name}": t.trace.pose
              for k, t in enumerate(an.session_traces)}
     out.append(figs(F.maze_figure(build_maze(an.conditions), paths,
@@ -129,8 +133,9 @@ def _genome_section(an: GenomeAnalyses, claims: list[Claim], figs: _Figures, anc
         out.append("<h3>BN clamp map (Fig. 4)</h3>")
         out.append(figs(F.bn_map_figure(an.bn_map, bpaths),
                         "Upper level cut, both BN gammas held at the cell's values for the whole "
-                        "trial, which ends at P1 (left) or P2 (right). Lines: the BN gammas of the "
-                        "intact goal-reaching sessions."))
+                        "trial, which ends at P1 (left) or P2 (right), or collides, or neither "
+                        "(2000 steps without either). Lines: the BN gammas of the intact "
+                        "goal-reaching sessions.", "4"))
         c = an.cut_lower
         out.append("<h3>Lower level cut (Fig. 5)</h3>")
         out.append(figs(F.cut_lower_figure(c),
@@ -139,7 +144,7 @@ def _genome_section(an: GenomeAnalyses, claims: list[Claim], figs: _Figures, anc
                         f"the intact trial's {c.steps} steps. Correlation of gamma per neuron: "
                         + ", ".join(f"{lab} {v:.3f}" for lab, v in zip(c.labels, c.corr_gamma))
                         + "; RMS difference of A: " + ", ".join(
-                            f"{lab} {v:.3f}" for lab, v in zip(c.labels, c.rms_act)) + "."))
+                            f"{lab} {v:.3f}" for lab, v in zip(c.labels, c.rms_act)) + ".", "5"))
     else:
         out.append("<p class='note'>BN clamp map and cut-level comparisons: not defined for a "
                    "fully connected network (it has no levels).</p>")
@@ -147,7 +152,8 @@ def _genome_section(an: GenomeAnalyses, claims: list[Claim], figs: _Figures, anc
     out.append("<h3>TN initial-state map (Fig. 6)</h3>")
     out.append(figs(F.tn_map_figure(tm, p.tn0),
                     f"Goal reached from each (TN1, TN2) initial gamma on a {tm.grid}x{tm.grid} "
-                    f"grid over {list(tm.window)}, noise off; crosses: the 12 evolved pairs."))
+                    f"grid over {list(tm.window)}, noise off; crosses: the 12 evolved pairs.",
+                    "6"))
     return "\n".join(out)
 
 
@@ -202,7 +208,7 @@ def build_report(genomes: list[Genome], *, tn_grid: int = 21, bn_grid: int = 21,
     body.append(_claims_table(pop))
     body.append(figs(F.time_constants_figure(tc),
                      "tau of each neuron: grey dots per genome, squares the mean across genomes "
-                     "with +- one standard deviation."))
+                     "with +- one standard deviation.", "7"))
     summary = {name: {c.key: c.holds for c in cl} for name, cl in claims.items()}
     body.append("<script type='application/json' id='claims-data'>"
                 + json.dumps(summary).replace("</", "<\\/") + "</script>")

@@ -236,7 +236,7 @@ class LabScene:
         span = max(x1 - x0, y1 - y0) * MM
         cam = self.server.initial_camera
         cam.look_at = (cx, cy, 0.0)
-        cam.position = (cx, cy - 0.30 * span, 0.54 * span)
+        cam.position = (cx, cy - 0.34 * span, 0.64 * span)  # the whole maze, also in 4:3
         cam.up = (0.0, 0.0, 1.0)
 
     # --- frames ------------------------------------------------------------------------------

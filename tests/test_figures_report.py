@@ -144,6 +144,25 @@ def test_report_sections_have_the_figures(report):
                   "TN initial-state map (Fig. 6)", "Fig. 7"):
         assert title in page
     assert page.count("class='sessions'") == 2
+    # captions name the paper's figure the heading names, never a numbering of their own
+    assert not re.search(r"Figure \d+\.", page)
+    for k in "34567":
+        assert f"As the paper&#x27;s Fig. {k}: " in page, k
+
+
+def test_words_say_one_goal_and_all_four_bn_outcomes():
+    assert (F.plural(1, "goal"), F.plural(0, "goal"), F.plural(3, "goal")) == (
+        "1 goal", "0 goals", "3 goals")
+    tm = A.TnMap(np.array([0.0]), np.array([0.0]), (-1, 1, -1, 1), np.array([[5]]),
+                 np.ones((1, 1), int), [["RLL"]])
+    assert F.tn_map_figure(tm).layout.title.text.endswith(": 1 goal")
+    out = np.array([[A.BN_LEFT, A.BN_RIGHT], [A.BN_COLLISION, A.BN_NONE]])
+    bn = A.BnMap(np.array([-1.0, 1.0]), np.array([-1.0, 1.0]), (-1, 1, -1, 1), out,
+                 np.ones((2, 2), int), 1)
+    fig = F.bn_map_figure(bn)
+    assert fig.layout.title.text.endswith("L 1, R 1, collision 1, neither 1")
+    assert [t.name for t in fig.data[1:5]] == ["collision", "left turn (P1)", "right turn (P2)",
+                                               "neither (no turn, no collision)"]
 
 
 @pytest.mark.slow
