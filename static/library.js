@@ -123,8 +123,8 @@ async function uploadGenome() {
   const d = await r.json().catch(() => ({}));
   if (!r.ok) {
     const why = d.error || `HTTP ${r.status}`;
-    // the server's reason may say "refused" itself: say it once
-    libMessage(/^refused\b/i.test(why) ? `${f.name}: ${why}` : `${f.name} refused: ${why}`);
+    // the server's reason may begin with "refused:" itself: say it once
+    libMessage(`${f.name} refused: ${why.replace(/^refused:\s*/i, "")}`);
   } else {
     libMessage(`${f.name} added to the library as ${d.name}`, true);
     $("lib-file").value = "";

@@ -99,14 +99,15 @@ class Page:
                                          f"console {self.console[-5:]}")
 
     def compute_map(self, kind, grid):
+        """The page's map of ``grid`` x ``grid`` (the whole window): computed, or shown again
+        where the server keeps it (maps are kept per genome), and drawn."""
         self.page.fill(f"#{kind}-grid", str(grid))
-        before = (self.state()["maps"].get(kind) or {}).get("job")
         self.page.click(f"#{kind}-compute")
-        self.wait(lambda: (self.state()["maps"].get(kind) or {}).get("job") not in (None, before),
-                  what=f"the {kind} map")
+        m = self.wait(lambda: (m := self.state()["maps"].get(kind)) and m["grid"] == grid
+                      and m["window"] == [-10, 10, -10, 10] and m, what=f"the {kind} map")
         wait_js(self.page, f"(() => {{ const g = document.getElementById('{kind}-map');"
-                           " return g.data && g.data.length && g.data[0].type === 'heatmap';"
-                           " })()")
+                           f" return g.dataset.job === '{m['job']}' && g.data"
+                           " && g.data[0].type === 'heatmap'; })()")
         return self.api.get(f"/api/maps/{kind}").json()["map"]
 
     def cell_xy(self, kind, x, y):

@@ -144,11 +144,15 @@ def test_upload_from_the_page_good_and_malformed(page, tmp_path):
                 ".includes('refused')")
     msg = pg.text_content("#lib-message")
     assert "uploaded-bad.json refused" in msg and "not valid JSON" in msg, msg
+    assert "refused: refused" not in msg, msg  # said once
     assert pg.locator("#lib-table tbody tr").count() == rows_before
     assert pg.locator("#lib-table tr[data-name='uploaded-bad']").count() == 0
     # delete the good one; shipped rows cannot be deleted
     assert pg.locator("#lib-table tr[data-name='rand-b'] button.lib-delete").is_disabled()
+    asked = []
+    pg.once("dialog", lambda d: (asked.append(d.message), d.accept()))  # it asks first
     row.locator("button.lib-delete").click()
     page.wait(lambda: not pg.locator("#lib-table tr[data-name='uploaded-good']").count(),
               what="the deleted genome's row to go")
+    assert asked and "uploaded-good" in asked[0]
     page.assert_clean(expected_refusals=1)

@@ -124,6 +124,9 @@ def test_tn_pair_bn_clamp_and_upper_cut_round_trip(browser, server):
         q = parse_qs(urlsplit(pg.url).query)
         assert q["tn"] == ["2.3,-7.1"] and q["cut"] == ["upper"] and q["stop"] == ["checkpoint"]
         assert q["noise"] == ["off"]
+        # ... whose clamp and cut are its own: set them as the lab's levels (the controls) ...
+        first.api.post("/api/lesion", json={"cut_upper": True})
+        first.api.post("/api/clamp", json={"bn": [-3.3, 4.2]})
         # ... then a trial from the TN sliders, with a clamp changed while it runs
         pg.fill("#tn1", "1.7")
         pg.dispatch_event("#tn1", "change")
