@@ -94,11 +94,22 @@ def message_of(exc: Exception) -> str:
 
 
 def install_error_handlers(app) -> None:
-    """Answer every ``LabError`` and every class of ``ERROR_STATUS`` with its status."""
+    """Answer every ``LabError`` and every class of ``ERROR_STATUS`` with its status, and the
+    framework's own refusals (no such path, a method a path does not take) in the same form."""
     from fastapi.responses import JSONResponse
+    from starlette.exceptions import HTTPException
 
     async def handler(request, exc):
         return JSONResponse(status_code=status_of(exc), content={"error": message_of(exc)})
 
+    async def http_error(request, exc: HTTPException):
+        path = request.url.path[:200]
+        message = {404: f"no endpoint {path} (the API is listed at /docs)",
+                   405: f"{request.method[:20]} is not a method of {path}"}.get(
+            exc.status_code, str(exc.detail))
+        return JSONResponse(status_code=exc.status_code, content={"error": message},
+                            headers=getattr(exc, "headers", None))
+
     for cls in (LabError, *ERROR_STATUS):
         app.add_exception_handler(cls, handler)
+    app.add_exception_handler(HTTPException, http_error)

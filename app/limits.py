@@ -22,6 +22,12 @@ GRID_RANGE = (1, MAX_GRID)  # cells per side of a map through the API
 PAGE_GRID_RANGE = (2, 201)  # ... and from the page's grid fields (a 201 x 201 map: seconds)
 MAX_GENERATIONS = 10_000  # generations of one evolution started from the lab
 MAX_REPEATS = 100  # evaluations of one batch job
+MAX_NAME = 100  # characters of a library genome's name (its pattern) and of a run's name
+MAX_GENOME_REF = len("run:") + MAX_NAME + len(":champion")  # ... and of run:RUN:GEN
+MAX_SCHEDULE_EVENTS = 1000  # cuts and clamps of one trial's schedule
+MAX_SETTINGS = 64  # NAME=VALUE conditions of one evolution start
+MAX_CONDITION_TEXT = 200  # characters of one NAME=VALUE
+MAX_QUEUED_JOBS = 16  # jobs waiting in the worker's queue (then 429)
 
 
 def page_limits() -> dict:

@@ -6,25 +6,56 @@ limits come from): TN pairs from the genome table's ``tn0`` field, BN clamps fro
 ``CONDITION_TABLE``, seeds from ``engine.live.SEED_RANGE``. The checks are the engine's own
 functions, so a value refused here is refused with the engine's message, and one accepted here
 is one the engine takes. Bounds also appear in the OpenAPI schema (``/docs``).
+
+Every body is strict (issue 13 item 3): a field takes its own JSON type only, so ``"5"`` is not
+5 and ``true`` is not 1 (pydantic's strict mode; a pair or window is a JSON array of numbers,
+an integer counts as a number), unknown fields are refused, and every string and list has a
+bound: names of genomes, runs and library entries at most ``MAX_NAME`` characters (genome
+names of the library at most 100, by their own pattern), seeds in [0, 2^63), schedules at most
+``MAX_SCHEDULE_EVENTS`` events. A value accepted here does not fail later for a reason that
+could have been seen at the door.
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Literal, Optional, Union
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, WithJsonSchema, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Strict,
+    Tag,
+    WithJsonSchema,
+    model_validator,
+)
 
 from app.lab.pacing import check_speed
-from app.limits import GRID_RANGE, MAX_REPEATS, MAX_STEP_REQUEST, SPEED_RANGE
+from app.library import check_name
+from app.limits import (
+    GRID_RANGE,
+    MAX_CONDITION_TEXT,
+    MAX_GENERATIONS,
+    MAX_GENOME_REF,
+    MAX_NAME,
+    MAX_REPEATS,
+    MAX_SCHEDULE_EVENTS,
+    MAX_SETTINGS,
+    MAX_STEP_REQUEST,
+    SPEED_RANGE,
+)
 from engine.analysis import DEFAULT_WINDOW, check_grid, check_window
 from engine.conditions import Conditions
-from engine.constants import BN_CLAMP_RANGE
+from engine.constants import BN_CLAMP_RANGE, MAX_STEPS
 from engine.evolution import RunConfig
 from engine.live import (
     SEED_RANGE,
     check_bn_clamp,
     check_seed,
     check_session,
+    check_step,
     check_tn0,
     n_sessions,
     schedule_from_dicts,
@@ -34,7 +65,7 @@ from engine.network import NETWORK_KINDS
 
 
 class _Body(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
 
 def _number_in(lo: float, hi: float):
@@ -55,22 +86,61 @@ def _lab_check(check):
     return AfterValidator(validate)
 
 
+# a pair or window is a JSON array (Strict(False) on the tuple) of strict numbers
+Number = Annotated[float, Strict()]
 _TN = tn0_range()
-TnPair = Annotated[tuple[Annotated[float, _number_in(*_TN)], Annotated[float, _number_in(*_TN)]],
-                   AfterValidator(check_tn0)]
-BnPair = Annotated[tuple[Annotated[float, _number_in(*BN_CLAMP_RANGE)],
-                         Annotated[float, _number_in(*BN_CLAMP_RANGE)]],
-                   AfterValidator(check_bn_clamp)]
+TnPair = Annotated[tuple[Annotated[Number, _number_in(*_TN)], Annotated[Number, _number_in(*_TN)]],
+                   Strict(False), AfterValidator(check_tn0)]
+BnPair = Annotated[tuple[Annotated[Number, _number_in(*BN_CLAMP_RANGE)],
+                         Annotated[Number, _number_in(*BN_CLAMP_RANGE)]],
+                   Strict(False), AfterValidator(check_bn_clamp)]
+# a genome's name (a name the library does not hold: 404 with the names it holds)
+GenomeName = Annotated[str, Field(min_length=1, max_length=MAX_GENOME_REF)]
+# a run's name: checked by the engine's rule as the request is answered (RunNameError: 400)
+RunName = str
+# [0, 2^63) as exclusiveMaximum: the OpenAPI model writes bounds as floats, and 2^63 is one
 Seed = Annotated[int, AfterValidator(check_seed),
                  WithJsonSchema({"type": "integer", "minimum": SEED_RANGE[0],
-                                 "maximum": SEED_RANGE[1] - 1})]
+                                 "exclusiveMaximum": SEED_RANGE[1]})]
 Session = Annotated[int, AfterValidator(check_session),
                     WithJsonSchema({"type": "integer", "minimum": 1, "maximum": n_sessions()})]
 Grid = Annotated[int, AfterValidator(check_grid),
                  WithJsonSchema({"type": "integer", "minimum": GRID_RANGE[0],
                                  "maximum": GRID_RANGE[1]})]
-Window = Annotated[tuple[float, float, float, float], AfterValidator(check_window)]
-Speed = Annotated[Union[float, Literal["max"]], _lab_check(check_speed)]
+Window = Annotated[tuple[Number, Number, Number, Number], Strict(False),
+                   AfterValidator(check_window)]
+Speed = Annotated[Union[Number, Literal["max"]], _lab_check(check_speed)]
+def _check_generation(n: int) -> int:
+    if not 0 <= n < MAX_GENERATIONS:
+        raise ValueError(f"generation must be a whole number 0-{MAX_GENERATIONS - 1}, got {n}")
+    return n
+
+
+def _check_generations(n: int) -> int:
+    if n < 1:
+        raise ValueError(f"generations must be at least 1, got {n}")
+    if n > MAX_GENERATIONS:
+        raise ValueError(f"generations must be at most {MAX_GENERATIONS}, got {n}")
+    return n
+
+
+def _check_run_seed(n: int) -> int:
+    if n < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {n}")
+    return check_seed(n)
+
+
+Generation = Annotated[int, AfterValidator(_check_generation),
+                       WithJsonSchema({"type": "integer", "minimum": 0,
+                                       "maximum": MAX_GENERATIONS - 1})]
+Generations = Annotated[int, AfterValidator(_check_generations),
+                        WithJsonSchema({"type": "integer", "minimum": 1,
+                                        "maximum": MAX_GENERATIONS})]
+RunSeed = Annotated[int, AfterValidator(_check_run_seed),
+                    WithJsonSchema({"type": "integer", "minimum": SEED_RANGE[0],
+                                    "exclusiveMaximum": SEED_RANGE[1]})]
+Step = Annotated[int, AfterValidator(check_step),
+                 WithJsonSchema({"type": "integer", "minimum": 0, "maximum": MAX_STEPS - 1})]
 
 
 def _check_steps(n: int) -> int:
@@ -88,8 +158,8 @@ def _check_repeats(n: int) -> int:
 class GenomeChoice(_Body):
     """Load a genome of the library."""
 
-    name: str = Field(description="a genome's name in the library (a file name without "
-                                  ".json, or run:RUN:GEN)")
+    name: GenomeName = Field(description="a genome's name in the library (a file name "
+                                         "without .json, or run:RUN:GEN)")
 
 
 class ControlsPatch(_Body):
@@ -111,8 +181,38 @@ class ControlsPatch(_Body):
         return self
 
 
+class LesionEvent(_Body):
+    """From ``step`` on, the levels are cut as given."""
+
+    step: Step
+    kind: Literal["lesion"]
+    cut_upper: bool = False
+    cut_lower: bool = False
+
+
+class ClampEvent(_Body):
+    """From ``step`` on, the BNs are held at ``bn`` (null: released)."""
+
+    step: Step
+    kind: Literal["clamp"]
+    bn: Optional[BnPair] = None
+
+
+def _event_kind(v):
+    kind = v.get("kind") if isinstance(v, dict) else getattr(v, "kind", None)
+    return kind if kind in ("lesion", "clamp") else None
+
+
+ScheduleEvent = Annotated[
+    Union[Annotated[LesionEvent, Tag("lesion")], Annotated[ClampEvent, Tag("clamp")]],
+    Discriminator(_event_kind, custom_error_type="event_kind",
+                  custom_error_message="kind must be 'lesion' or 'clamp'")]
+
+
 def _check_schedule(events):
-    return None if events is None else list(schedule_from_dicts(events))
+    if events is None:
+        return None
+    return list(schedule_from_dicts([e.model_dump() for e in events]))
 
 
 class TrialStart(_Body):
@@ -127,15 +227,18 @@ class TrialStart(_Body):
     stop_at_checkpoint: bool = Field(False, description="end the trial at P1 / P2 (BN map)")
     play: bool = True
     origin: Literal["controls", "session", "tn-map", "bn-map", "url", "script"] = "script"
-    genome: Optional[str] = Field(None, description="load this genome first (a shared URL)")
+    genome: Optional[GenomeName] = Field(None, description="load this genome first (a shared "
+                                                          "URL)")
     sensor_noise: Optional[bool] = Field(None, description="sensor noise of this trial and "
                                          "the next ones (absent: the lab's control)")
     motor_noise: Optional[bool] = None
     seed: Optional[Seed] = Field(None, description="noise seed of this trial and the next ones")
-    schedule: Annotated[Optional[list[dict]], AfterValidator(_check_schedule)] = Field(
+    schedule: Annotated[Optional[list[ScheduleEvent]],
+                        Field(max_length=MAX_SCHEDULE_EVENTS),
+                        AfterValidator(_check_schedule)] = Field(
         None, description="cuts and clamps at given steps: {step, kind: 'lesion', cut_upper, "
                           "cut_lower} (the cut state from that step on) or {step, kind: "
-                          "'clamp', bn: [BN1, BN2] or null}")
+                          f"'clamp', bn: [BN1, BN2] or null}}; at most {MAX_SCHEDULE_EVENTS}")
 
     @model_validator(mode="after")
     def _one_start(self):
@@ -208,10 +311,13 @@ class EvolutionStart(_Body):
     """A new evolution run (the paper's GA) in the worker."""
 
     network: Literal[NETWORK_KINDS] = "bottleneck"
-    seed: int = Field(1, description="the run's seed (MODEL.md section 6)")
-    generations: int = Field(200, description="generations to evolve (the paper: 200)")
-    set: list[str] = Field([], description="conditions other than the defaults, as NAME=VALUE "
-                                           "(as evolve --set; ranges: CONDITION_TABLE)")
+    seed: RunSeed = Field(1, description="the run's seed (MODEL.md section 6), in [0, 2^63)")
+    generations: Generations = Field(
+        200, description=f"generations to evolve, 1-{MAX_GENERATIONS} (the paper: 200)")
+    set: Annotated[list[Annotated[str, Field(max_length=MAX_CONDITION_TEXT)]],
+                   Field(max_length=MAX_SETTINGS)] = Field(
+        [], description="conditions other than the defaults, as NAME=VALUE (as evolve --set; "
+                        "ranges: CONDITION_TABLE)")
 
     def run_config(self) -> RunConfig:
         """The run's ``RunConfig`` (``RunError`` / ``ConditionError`` with the reason)."""
@@ -227,18 +333,20 @@ class EvolutionStart(_Body):
 class EvolutionResume(_Body):
     """Resume a run."""
 
-    run: Optional[str] = Field(None, description="the run to resume (default: the last one)")
+    run: Optional[RunName] = Field(None, description="the run to resume (default: the last "
+                                                     "one)")
 
 
 class EvolutionPick(_Body):
     """A run's genome to replay or save."""
 
-    run: Optional[str] = Field(None, description="default: the current run")
-    generation: Optional[int] = Field(None, description="the best of this generation "
-                                      "(default: the champion of a finished run, else the "
-                                      "newest generation's best)")
-    name: Optional[str] = Field(None, description="save: the library name "
-                                                  "(default RUN-champion or RUN-genN)")
+    run: Optional[RunName] = Field(None, description="default: the current run")
+    generation: Optional[Generation] = Field(None, description="the best of this generation "
+                                             "(default: the champion of a finished run, else "
+                                             "the newest generation's best)")
+    name: Optional[Annotated[str, Field(max_length=MAX_NAME), _lab_check(check_name)]] = Field(
+        None, description="save: the library name, 1-100 letters, digits, '.', '_' or '-' "
+                          "(default RUN-champion or RUN-genN)")
 
 
 # --- the page's trial tools (app.routes.tools) -------------------------------------------------
