@@ -36,6 +36,9 @@ function el(tag, attrs, ...children) {
   return e;
 }
 
+// A folder under the user's data folder as ~/.local/share/... (the full path is its title).
+function shortPath(path) { return String(path).replace(/^.*?(\/\.local\/share\/)/, "~$1"); }
+
 function currentName() {
   const s = current();
   return s && s.genome ? s.genome.name : (library ? library.current : null);
@@ -76,7 +79,9 @@ function renderLibrary() {
   const d = library;
   if (!d) return;
   const now = currentName();
-  $("lib-folder").textContent = `shipped: ${d.shipped_folder} (read-only); saved: ${d.saved_folder}`;
+  $("lib-folder").textContent = `shipped: ${d.shipped_folder} (read-only); saved: ` +
+    shortPath(d.saved_folder);
+  $("lib-folder").title = `saved genomes: ${d.saved_folder}`;
   const body = $("lib-table").tBodies[0];
   const key = JSON.stringify([now, d.genomes]);
   if (body.dataset.shown !== key) {

@@ -4,7 +4,7 @@
 // into that window recomputed at the map's grid (zoom out: the whole TN range again).
 // A genome whose maps were never computed gets its 21 x 21 maps when it is shown.
 
-import {$, api, fieldError} from "./api.js";
+import {$, api} from "./api.js";
 import {readField} from "./controls.js";
 import {isActive, jobStatusText} from "./jobs.js";
 import {MAP_CONFIG, Plotly} from "./plot.js";
@@ -179,7 +179,6 @@ export function renderMaps(s) {
   $("bn-reason").hidden = reason === null;
   const why = reason ? `No BN map for this genome: ${reason}.` : "";
   if ($("bn-reason").textContent !== why) $("bn-reason").textContent = why;
-  if (reason) fieldError("bn-error", "");
   renderJobStatus(s);
   askDefaults(s);
 }

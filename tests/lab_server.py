@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import subprocess
 import sys
@@ -49,7 +50,7 @@ class LabServer:
     """``ctrnn-lab serve`` in a subprocess; ``url``, ``viser_port`` once started."""
 
     def __init__(self, genome_dir, *, port=None, viser_port=None, genome=None, log=None,
-                 data_dir=None):
+                 data_dir=None, env=None):
         self.port = port or free_port()
         self.requested_viser_port = viser_port or free_port()
         # the user's data (saved genomes, runs): a folder of the test's, never the home folder
@@ -62,7 +63,8 @@ class LabServer:
             args += ["--genome", str(genome)]
         self.log_path = log
         self._log = open(log, "w") if log else subprocess.DEVNULL
-        self.proc = subprocess.Popen(args, cwd=ROOT, stdout=self._log, stderr=subprocess.STDOUT)
+        self.proc = subprocess.Popen(args, cwd=ROOT, stdout=self._log, stderr=subprocess.STDOUT,
+                                     env=None if env is None else {**os.environ, **env})
         self.url = f"http://127.0.0.1:{self.port}"
         self.viser_port = None
 

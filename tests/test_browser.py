@@ -5,8 +5,8 @@ error and no request leaving 127.0.0.1; the viser scene must connect; clicking t
 replay trials in the server (checked through the API, the lab's own record). No test here
 bounds a time: the speed figures (click-to-first-frame latency, scene frames per second at 1x,
 measured from the browser's side: the viser websocket frames Chromium receives) are a
-benchmark, ``CTRNN_LAB_BENCH=1 pytest tests/test_browser.py -k latency``. The last test takes
-the README's screenshots (into docs/ with CTRNN_LAB_SCREENSHOTS=docs; conftest.py).
+benchmark, ``CTRNN_LAB_BENCH=1 pytest tests/test_browser.py -k latency``. The README's
+screenshots are taken by tests/test_lab_tour.py, from a lab on the shipped genomes only.
 """
 
 import os
@@ -361,28 +361,4 @@ def test_lesion_controls_are_disabled_for_a_fully_connected_genome(lab):
     assert lab.page.is_disabled("#cut-lower") and lab.page.is_disabled("#clamp")
     lab.page.select_option("#genome", lab.server.genome)
     wait_js(lab.page, "!document.getElementById('levels').disabled")
-    lab.assert_clean()
-
-
-def test_screenshots_for_the_readme(lab, screenshot_dir):
-    """docs/lab.png (the whole page) and docs/lab-scene.png (the 3-D scene), taken here."""
-    lab.open()
-    lab.compute_map("tn", 21)
-    lab.compute_map("bn", 21)
-    sessions = lab.state()["genome"]["sessions"]
-    lab.page.select_option("#speed", "8")
-    lab.page.select_option("#session", str(sessions[-1]["session"]))
-    lab.wait(lambda: _finished(lab), what="the replay to finish")
-    lab.pump(1.0)  # the trace panel catches up
-    frame = lab.page.frame_locator("#scene")
-    frame.locator("body").evaluate(
-        "b => { const s = document.createElement('style');"
-        " s.textContent = '.mantine-Notifications-root { display: none !important; }';"
-        " b.appendChild(s); }")
-    lab.pump(0.5)
-    docs = screenshot_dir
-    lab.page.screenshot(path=str(docs / "lab.png"), full_page=True)
-    lab.page.locator("#scene").screenshot(path=str(docs / "lab-scene.png"))
-    for name in ("lab.png", "lab-scene.png"):
-        assert (docs / name).stat().st_size > 20_000
     lab.assert_clean()

@@ -42,7 +42,7 @@ def plot_points(page):
                               " goals: d[2].y} : null; })()")
 
 
-def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server, screenshot_dir):
+def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
     pg = page.page
     pg.select_option("#evo-network", "bottleneck")
     pg.fill("#evo-seed", "7")
@@ -85,17 +85,7 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server, scre
     page.wait(lambda: page.state()["trial"]["step"] > 0, what="the champion to drive")
     wait_js(pg, "document.getElementById('genome').value === 'ui-champion'")
     assert "genome=ui-champion" in pg.url
-    # docs/lab-evolve.png for the tour: the curve and the library with the champion
-    a = pg.locator("#evolve-panel").bounding_box()  # in the viewport: + the scroll
-    b = pg.locator("#library-panel").bounding_box()
-    scroll_y = pg.evaluate("window.scrollY")
-    top = min(a["y"], b["y"]) + scroll_y
-    bottom = max(a["y"] + a["height"], b["y"] + b["height"]) + scroll_y
-    pg.screenshot(path=str(screenshot_dir / "lab-evolve.png"), full_page=True,
-                  clip={"x": a["x"], "y": top, "width": b["x"] + b["width"] - a["x"],
-                        "height": bottom - top})
-    assert (screenshot_dir / "lab-evolve.png").stat().st_size > 10_000
-    page.assert_clean()
+    page.assert_clean()  # (docs/lab-evolve.png: tests/test_lab_tour.py, the shipped genomes)
 
 
 def test_evolve_under_other_conditions_from_the_page(page, server):
