@@ -55,47 +55,68 @@ def _champions(folder: Path) -> dict[str, list]:
     return out
 
 
+def _genome_key(kind: str, name: str, g) -> str:
+    """What a champion's cached claims depend on: the model, the checks' version, its bits and
+    the conditions off their defaults (a condition added later with a neutral default does not
+    make the cache stale)."""
+    return hashlib.sha256(f"{MODEL_VERSION}/{CLAIMS_VERSION}/{kind}/{name}/"
+                          f"{bits_to_string(g.bits)}/{g.conditions.label()}".encode()).hexdigest()
+
+
 def _key(champions: dict[str, list]) -> str:
     h = hashlib.sha256(f"{MODEL_VERSION}/{CLAIMS_VERSION}".encode())
     for kind in sorted(champions):
         for name, g in champions[kind]:
-            # the label names only the conditions off their defaults: a condition added
-            # later with a neutral default does not make the cached claims stale
-            h.update(f"{kind}/{name}/{bits_to_string(g.bits)}/{g.conditions.label()}".encode())
+            h.update(_genome_key(kind, name, g).encode())
     return h.hexdigest()
 
 
 def study_claims(folder: str | Path, *, threads: int | None = None, recompute: bool = False,
                  progress: Callable[[str], None] | None = None) -> dict:
-    """Claim fractions per kind and the study-level claims of one study folder (cached)."""
+    """Claim fractions per kind and the study-level claims of one study folder (cached).
+
+    The cache is per champion: a study that gains runs or a kind analyses only the new
+    champions; the fractions and study-level claims are recomputed from the per-champion
+    results (cheap)."""
     folder = Path(folder)
     champions = _champions(folder)
     key = _key(champions)
     cache = folder / CLAIMS_FILE
+    saved: dict = {}
     if cache.exists() and not recompute:
         try:
             saved = json.loads(cache.read_text())
-            if saved.get("key") == key:
-                return saved
         except (OSError, json.JSONDecodeError):
-            pass
+            saved = {}
+        if saved.get("key") == key:
+            return saved
+    old_rows = saved.get("per_genome", {})
+    old_keys = saved.get("genome_keys", {})
+    old_ind = saved.get("independence", {})
     per_genome: dict[str, dict[str, dict]] = {}
     independence: dict[str, dict[int, float]] = {}
+    genome_keys: dict[str, dict[str, str]] = {}
     for kind, items in champions.items():
-        per_genome[kind] = {}
-        independence[kind] = {}
+        per_genome[kind], independence[kind], genome_keys[kind] = {}, {}, {}
         for name, g in items:
+            gk = _genome_key(kind, name, g)
+            seed = int(name.rsplit("-", 1)[1])
+            genome_keys[kind][name] = gk
+            if old_keys.get(kind, {}).get(name) == gk and name in old_rows.get(kind, {}):
+                per_genome[kind][name] = old_rows[kind][name]
+                independence[kind][seed] = float(old_ind[kind][str(seed)])
+                continue
             if progress:
                 progress(f"{folder.name}/{name}")
             an = analyse_genome(g.params, g.conditions, name=name, threads=threads)
             per_genome[kind][name] = {c.key: {"holds": c.holds, "measured": c.measured}
                                       for c in genome_claims(an)}
-            seed = int(name.rsplit("-", 1)[1])
             independence[kind][seed] = float(np.nanmean(an.tn_independence))
     fractions = {kind: _fractions(rows) for kind, rows in per_genome.items()}
     study = _study_level(folder, champions, independence)
     out = {"key": key, "model_version": MODEL_VERSION, "study": folder.name,
-           "fractions": fractions, "per_genome": per_genome, "study_claims": study,
+           "fractions": fractions, "per_genome": per_genome, "genome_keys": genome_keys,
+           "study_claims": study,
            "independence": {k: {str(s): v for s, v in d.items()}
                             for k, d in independence.items()}}
     atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
