@@ -68,6 +68,7 @@ def run_serve(args) -> int:
     """Serve the lab until Ctrl-C or SIGTERM; the exit status (1 if it never started)."""
     import uvicorn
 
+    from app.errors import LabError
     from app.lab.lab import kernels_cached
     from app.library import default_data_dir
     from app.routes.tools import default_maps
@@ -122,7 +123,11 @@ def run_serve(args) -> int:
                     print(f"ctrnn-lab: kernels {'loaded' if k['cached'] else 'compiled'} in "
                           f"{k['seconds']:.1f} s", flush=True)
                 if lab.genome is not None and app.state.worker is not None:
-                    default_maps(lab, app.state.worker)  # ready when the page opens
+                    try:
+                        default_maps(lab, app.state.worker)  # ready when the page opens
+                    except LabError as e:  # the page asks again when it opens
+                        print(f"ctrnn-lab: the genome's maps were not asked for: {e.message}",
+                              flush=True)
                 port = self.servers[0].sockets[0].getsockname()[1] if self.servers else args.port
                 name = lab.genome_name or f"none (no genome file in {genome_dir})"
                 print(f"ctrnn-lab: the lab is at {_page_url(args.host, port, config.token)}  "
