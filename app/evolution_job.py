@@ -15,12 +15,19 @@ and written only by ``engine.evolution`` (``list_runs``, ``read_run``, ``create_
   finished), so it can be resumed;
 - a run's best of any generation (``best/gen-NNNN.json``) and its champion are genome names of
   the library (``run:RUN:GEN``, ``run:RUN:champion``): replayable while the run goes on, and
-  saved into the library with ``save``.
+  saved into the library with ``save``;
+- a full or read-only data folder: ``start`` makes the run folder and writes its
+  ``config.json`` itself, so such a folder is refused at once with 507 and the reason, and no
+  half-made run folder is left; a run whose later write fails (a checkpoint, a generation's
+  best, the champion) stops with a status that says so and resumes from its last good
+  checkpoint (every write is atomic).
 """
 
 from __future__ import annotations
 
+import errno
 import json
+import shutil
 import threading
 import time
 from pathlib import Path
@@ -41,9 +48,19 @@ from engine.evolution import (
     read_run,
     run_genome_file,
 )
+from engine.genome_file import atomic_write_text
 
 ACTIVE = ("queued", "running", "cancelling")
 KEEP_EVENTS = 2000
+
+
+def disk_error(e: OSError, what: str) -> LabError:
+    """507 for a write the data folder refused (full, read-only, ...), with the reason."""
+    reason = e.strerror or str(e)
+    hint = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is used up",
+            errno.EROFS: "the folder is read-only"}.get(e.errno, "")
+    return LabError(f"cannot {what}: {reason}" + (f" ({hint})" if hint else "") +
+                    "; nothing was started", status=507)
 
 
 class EvolutionManager:
@@ -128,17 +145,34 @@ class EvolutionManager:
                            f"got {config.generations}")
         with self.lock:
             self._refuse_if_active("start an evolution")
-            folder = create_run_folder(self.runs_dir, config.network, config.seed, self.clock())
-            return self._submit(folder.name, config.to_dict(), resume=False)
+            folder = self._new_run_folder(config)
+            # the worker starts the run from the config.json written here (a run folder with
+            # a config and no checkpoint starts at generation 0, as a new run does)
+            return self._submit(folder.name, config.to_dict(), resume=False, from_config=True)
 
-    def _submit(self, run_id: str, config: dict, resume: bool) -> dict:
+    def _new_run_folder(self, config: RunConfig) -> Path:
+        """A new run folder holding the run's ``config.json``, or 507 with nothing left."""
+        try:
+            folder = create_run_folder(self.runs_dir, config.network, config.seed, self.clock())
+        except OSError as e:
+            raise disk_error(e, f"create a run folder in {self.runs_dir}") from None
+        try:
+            atomic_write_text(folder / "config.json",
+                              json.dumps(config.to_dict(), indent=1) + "\n")
+        except OSError as e:
+            shutil.rmtree(folder, ignore_errors=True)
+            raise disk_error(e, f"write the new run's files in {self.runs_dir}") from None
+        return folder
+
+    def _submit(self, run_id: str, config: dict, resume: bool, from_config: bool = False) -> dict:
         folder = self.runs_dir / run_id
         history = read_history(folder) if resume else []
+        previous = self.current
         self.current = {"run": run_id, "job": None, "config": config, "status": "queued",
                         "history": history, "generations": config["generations"],
                         "error": None, "result": None, "notes": [], "started": self.clock()}
         try:
-            job = self.worker.submit(EvolveJob(str(folder), config, resume),
+            job = self.worker.submit(EvolveJob(str(folder), config, resume or from_config),
                                      {"run": run_id, "network": config["network"],
                                       "seed": config["seed"],
                                       "generations": config["generations"]},
@@ -146,6 +180,11 @@ class EvolutionManager:
         except RuntimeError as e:
             self.current["status"], self.current["error"] = "failed", str(e)
             raise LabError(f"the background worker is not running ({e})") from None
+        except LabError:  # refused (a full queue): the run shown stays the one it was
+            self.current = previous
+            if from_config:
+                shutil.rmtree(folder, ignore_errors=True)
+            raise
         self.current["job"] = job["id"]
         self._emit("snapshot", state=self.status())
         return self.status()

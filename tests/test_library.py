@@ -237,9 +237,10 @@ from app.library import GenomeLibrary
 from engine.genome import random_population
 from engine.genome_file import Genome
 lib = GenomeLibrary({shipped!r}, saved={saved!r})
-# big files (a padded origin), so that a kill often lands inside a write
+# big files (a padded origin, in strings as long as metadata may hold), so that a kill often
+# lands inside a write
 data = [json.dumps(Genome("bottleneck", random_population("bottleneck", 1,
-        np.random.default_rng(k))[0], origin={{"pad": "x" * 4_000_000}}).to_dict()).encode()
+        np.random.default_rng(k))[0], origin={{"pad": ["x" * 1000] * 3900}}).to_dict()).encode()
         for k in range(2)]
 print("ready", flush=True)
 k = 0

@@ -188,6 +188,21 @@ class Background:
         """Release what it holds (called once, however it ends)."""
 
 
+class RunWriteFailed(ValueError):
+    """An evolution that could not write its files; the message says what stayed."""
+
+    @classmethod
+    def of(cls, e: OSError, run) -> "RunWriteFailed":
+        """The error for ``run`` (an ``EvolutionRun``) whose write raised ``e``."""
+        from engine.evolution import read_history
+
+        kept = len(read_history(run.dir))
+        return cls(f"could not write the run's files in {run.dir} "
+                   f"({e.strerror or e}); the run stopped. Its last good checkpoint "
+                   f"({kept} of {run.config.generations} generations) is kept: resume it "
+                   "once the folder can be written again")
+
+
 class Evolving(Background):
     """The evolution a worker process is running: its run and the run folder's lock."""
 
@@ -211,15 +226,21 @@ class Evolving(Background):
                                tuple(er.history))]
 
     def step(self) -> list[JobReply]:
-        """One generation (and the champion after the last)."""
+        """One generation (and the champion after the last). A write that fails (a full or
+        read-only disk) ends the run with ``RunWriteFailed``: the run folder keeps its last
+        good checkpoint (every write is atomic), and a resume continues from there."""
         er, out = self.run, []
-        if not er.finished:
-            rep = er.step()
-            out += [Generation(self.job_id, rep.to_dict()),
-                    Progress(self.job_id, er.generation, er.config.generations)]
-        if er.finished:
-            out.append(Result(self.job_id, {"result": er.finish(), "history": list(er.history)}))
-            self._done = True
+        try:
+            if not er.finished:
+                rep = er.step()
+                out += [Generation(self.job_id, rep.to_dict()),
+                        Progress(self.job_id, er.generation, er.config.generations)]
+            if er.finished:
+                out.append(Result(self.job_id, {"result": er.finish(),
+                                                "history": list(er.history)}))
+                self._done = True
+        except OSError as e:
+            raise RunWriteFailed.of(e, er) from None
         return out
 
     @property
