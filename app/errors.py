@@ -64,6 +64,12 @@ class TooLarge(LabError):
     status = 413
 
 
+class QueueFull(LabError):
+    """429: the worker's queue holds as many jobs as it takes; wait, or cancel some."""
+
+    status = 429
+
+
 #: Each engine error class and its HTTP status; the nearest class in an error's MRO decides,
 #: so a subclass listed here wins over its base.
 ERROR_STATUS: dict[type[Exception], int] = {

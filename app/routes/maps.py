@@ -1,7 +1,11 @@
-"""Routes of maps and jobs: TN and BN maps and batches computed in the worker, the job table."""
+"""Routes of maps and jobs: TN and BN maps and batches computed in the worker, the job table
+and its queue (bounded: ``app.limits.MAX_QUEUED_JOBS``, then 429; an identical map request
+already queued or running is answered with that job)."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 from typing import Literal
 
 from fastapi import APIRouter
@@ -26,9 +30,14 @@ def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Wo
     if kept is not None:
         return {"id": kept["job"], "kind": f"{kind}_map", "status": "done", "cached": True,
                 "genome": name, "grid": body.grid, "window": list(window)}
-    common = dict(genome=genome.to_dict(), genome_name=name, grid=body.grid, window=window,
+    genome_dict = genome.to_dict()
+    common = dict(genome=genome_dict, genome_name=name, grid=body.grid, window=window,
                   sensor_noise=body.sensor_noise, motor_noise=body.motor_noise, seed=body.seed)
     job = TnMapJob(**common) if kind == "tn" else BnMapJob(**common, session=body.session)
+    # the same map of the same genome (by content: a name may be re-used) is the same job
+    digest = hashlib.sha256(json.dumps(genome_dict, sort_keys=True).encode()).hexdigest()
+    key = (f"{kind}_map", digest, body.grid, tuple(window), body.sensor_noise,
+           body.motor_noise, body.seed, body.session if kind == "bn" else None)
 
     def done(entry):
         lab.store_map(kind, name, {"job": entry["id"], "genome": name, **settings,
@@ -36,7 +45,7 @@ def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Wo
                                    "figure": entry["result"]["figure"]}, genome)
 
     return worker.submit(job, {"genome": name, "grid": body.grid, "window": list(window)},
-                         on_result=done)
+                         on_result=done, key=key)
 
 
 def _submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker):
@@ -81,6 +90,16 @@ def batch(body: BatchRequest, lab: LabDep, worker: WorkerDep):
                    body.motor_noise)
     entry = worker.submit(job, {"genome": name, "repeats": body.repeats})
     return JSONResponse(status_code=202, content=entry)
+
+
+@router.get("/queue", summary="The worker's queue: queued and running jobs, and how many may "
+                             "wait (then 429)")
+def job_queue(worker: MaybeWorkerDep):
+    """Queued jobs in the order they run, running ones, and ``max_queued``; each can be
+    cancelled (``POST /api/jobs/{id}/cancel``)."""
+    if worker is None:
+        return {"max_queued": 0, "queued": [], "running": []}
+    return worker.queue()
 
 
 @router.get("/jobs", summary="Jobs of the worker (without their results)")

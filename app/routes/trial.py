@@ -26,7 +26,8 @@ def get_state(lab: LabDep, worker: MaybeWorkerDep, scene: SceneDep, evolution: E
     """The lab, its controls and limits, the trial, the worker, the scene and the evolution."""
     d = lab.snapshot()
     d["worker"] = {**(worker.status() if worker else NO_WORKER),
-                   "jobs": worker.listing()[-5:] if worker else []}
+                   # every queued and running job, and the last finished ones
+                   "jobs": worker.recent(5) if worker else []}
     d["scene"] = scene.stats()
     d["evolution"] = evolution.status(with_history=False)
     return d

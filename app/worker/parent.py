@@ -11,6 +11,11 @@ the server records why, starts a new process and re-sends what was not finished:
 as they were, a running job of a kind that says how (``JobKind.after_death``: an evolution
 resumes from its checkpoint); any other running job is marked failed with the reason. An
 evolution whose worker dies ``MAX_RESUMES`` times fails instead.
+
+The queue is bounded and visible: at most ``MAX_QUEUED_JOBS`` jobs wait (another is refused
+with ``QueueFull``, 429, and the reason); a job submitted with a ``key`` equal to that of a job
+queued or running is answered with that job instead of queueing a second one (an identical map
+asked for twice); ``queue()`` lists the queued and running jobs, and ``cancel`` cancels each.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ import threading
 import time
 import traceback
 
-from app.errors import UnknownJob
+from app.errors import QueueFull, UnknownJob
+from app.limits import MAX_QUEUED_JOBS
 from app.worker.child import worker_main
 from app.worker.kinds import JOB_KINDS, kind_of
 from app.worker.protocol import (
@@ -44,6 +50,7 @@ from app.worker.protocol import (
 KEEP_JOBS = 20  # finished jobs whose results are kept
 MAX_RESUMES = 3  # worker deaths one resumable job survives
 FINISHED = ("done", "failed", "cancelled")
+WAITING = ("queued", "running")  # a job another identical one is answered with
 QUICK_DEATH_S = 10.0  # a worker dead this soon after its start died starting
 
 
@@ -123,6 +130,8 @@ class Worker:
         self._payloads: dict[int, object] = {}  # job id -> the job dataclass sent
         self._callbacks: dict[int, object] = {}
         self._listeners: dict[int, object] = {}
+        self._keys: dict[int, object] = {}  # job id -> the key it was submitted with
+        self.max_queued = MAX_QUEUED_JOBS
         self.ready = threading.Event()  # the first process is up
         self.restarts = 0
         self.deaths: list[dict] = []
@@ -250,13 +259,27 @@ class Worker:
                     "last_death": dict(self.deaths[-1]) if self.deaths else None}
 
     # --- jobs ------------------------------------------------------------------------------
-    def submit(self, job, describe: dict, on_result=None, listener=None) -> dict:
+    def submit(self, job, describe: dict, on_result=None, listener=None, key=None) -> dict:
         """Queue ``job`` (a job dataclass of ``app.worker.kinds``); its table entry, with
-        ``describe`` merged in. ``on_result(job)`` runs when it is done."""
+        ``describe`` merged in. ``on_result(job)`` runs when it is done. With a ``key``: a job
+        of the same key already queued or running is the answer (its entry, with
+        ``"existing": true``), nothing is queued. ``QueueFull`` (429) when ``max_queued`` jobs
+        wait already."""
         kind = kind_of(job)
         with self._lock:
             if self._current is None or self._closing:
                 raise RuntimeError("the worker process is not running")
+            if key is not None:
+                for other_id, other_key in self._keys.items():
+                    other = self.jobs.get(other_id)
+                    if other_key == key and other is not None and other["status"] in WAITING:
+                        return {**{k: v for k, v in other.items() if k != "result"},
+                                "existing": True}
+            queued = sum(1 for j in self.jobs.values() if j["status"] == "queued")
+            if queued >= self.max_queued:
+                raise QueueFull(f"the worker's queue holds {queued} jobs, the most it takes "
+                                f"({self.max_queued}); wait for some to finish or cancel "
+                                "some (GET /api/queue lists them)")
             job_id = next(self._ids)
             entry = {"id": job_id, "kind": kind.name, "status": "queued", "done": 0,
                      "total": None, "submitted": time.time(), "started": None,
@@ -267,6 +290,8 @@ class Worker:
                 self._callbacks[job_id] = on_result
             if listener is not None:
                 self._listeners[job_id] = listener
+            if key is not None:
+                self._keys[job_id] = key
             self._current.requests.put(Submit(job_id, job))
             return dict(entry)
 
@@ -298,6 +323,22 @@ class Worker:
         with self._lock:
             return [{k: v for k, v in j.items() if k != "result"} for j in self.jobs.values()]
 
+    def queue(self) -> dict:
+        """The jobs queued (in the order they run) and running (with ``cancelling`` ones),
+        and how many may wait."""
+        with self._lock:
+            jobs = [{k: v for k, v in j.items() if k != "result"} for j in self.jobs.values()]
+        return {"max_queued": self.max_queued,
+                "queued": [j for j in jobs if j["status"] == "queued"],
+                "running": [j for j in jobs if j["status"] in ("running", "cancelling")]}
+
+    def recent(self, finished: int = 5) -> list[dict]:
+        """Every queued and running job and the last ``finished`` finished ones, in order."""
+        with self._lock:
+            jobs = [{k: v for k, v in j.items() if k != "result"} for j in self.jobs.values()]
+        done = [j["id"] for j in jobs if j["status"] in FINISHED][-finished:] if finished else []
+        return [j for j in jobs if j["status"] not in FINISHED or j["id"] in done]
+
     def _reply(self, inc: _Incarnation, msg) -> None:
         if isinstance(msg, Ready):
             self.ready.set()
@@ -326,6 +367,7 @@ class Worker:
             if job["status"] in FINISHED:
                 self._listeners.pop(msg.job_id, None)
                 self._payloads.pop(msg.job_id, None)
+                self._keys.pop(msg.job_id, None)
             snapshot = dict(job)
             self._forget_old()
         if callback is not None:
@@ -348,6 +390,7 @@ class Worker:
         for j in finished[:-KEEP_JOBS]:
             del self.jobs[j["id"]]
             self._payloads.pop(j["id"], None)
+            self._keys.pop(j["id"], None)
 
     def stop(self, timeout: float = 3.0) -> None:
         """Ask the worker to stop (a running job is abandoned at its next chunk, an evolution
