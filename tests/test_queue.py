@@ -142,3 +142,18 @@ def test_the_queue_over_http_bounded_merged_listed_and_cancellable(client):
             assert client.get(f"/api/jobs/{job['id']}").json()["status"] == "cancelled"
     finally:
         worker.max_queued = MAX_QUEUED_JOBS
+
+
+def test_an_evolution_refused_by_a_full_queue_leaves_no_run_folder(tmp_path):
+    from app.evolution_job import EvolutionManager
+    from app.library import GenomeLibrary
+    from engine.evolution import RunConfig
+
+    w = table_only_worker()
+    for k in range(MAX_QUEUED_JOBS):
+        w.submit(a_map(seed=k), {})
+    evo = EvolutionManager(w, tmp_path / "runs", GenomeLibrary(tmp_path / "shipped"))
+    with pytest.raises(QueueFull):
+        evo.start(RunConfig("bottleneck", 2, 1))
+    assert list((tmp_path / "runs").iterdir()) == []
+    assert evo.status()["status"] == "none"
