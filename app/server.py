@@ -17,6 +17,7 @@ wrong; a 500 is a bug.
 
 from __future__ import annotations
 
+import threading
 import time
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ from app.security import TOKEN_HEADER, DoorPolicy, LabGuard, is_loopback, new_to
 STATIC_DIR = static_dir()
 DEFAULT_GENOME_DIR = shipped_genomes_dir()
 DEFAULT_GENOME = "bottleneck-best"
+WORKER_STOP_S = 0.5  # how long a stopping lab waits for its worker before it terminates it
 
 
 @dataclass
@@ -131,9 +133,13 @@ async def lifespan(app: FastAPI):
     try:
         yield
     finally:
+        # within the 3 s a stop may take: event streams end, the worker is asked to stop and
+        # terminated if it does not within WORKER_STOP_S (a map is abandoned; an evolution
+        # resumes from its last checkpoint, every write being atomic), then the scene
+        app.state.stopping.set()
         replay.stop()
         if worker is not None:
-            worker.stop()
+            worker.stop(timeout=WORKER_STOP_S)
         server.stop()
 
 
@@ -161,6 +167,7 @@ def create_app(config: LabConfig | None = None) -> FastAPI:
                               "simulated Khepera II through an 8-goal H-maze. Every action of "
                               "the page is an endpoint here, so experiments can be scripted.")
     config = app.state.config = config or LabConfig()
+    app.state.stopping = threading.Event()  # set when the lab is asked to stop
     if config.token is None and not is_loopback(config.host):
         config.token = new_token()
     app.add_middleware(LabGuard, policy=DoorPolicy.for_host(config.host, config.token,

@@ -114,6 +114,10 @@ def run_serve(args) -> int:
               "load them from numba's cache)...", flush=True)
 
     class Server(uvicorn.Server):
+        def handle_exit(self, sig, frame):
+            app.state.stopping.set()  # event streams end now, not after the grace period
+            super().handle_exit(sig, frame)
+
         async def startup(self, sockets=None):
             await super().startup(sockets)
             if self.started:
@@ -144,7 +148,7 @@ def run_serve(args) -> int:
                           "anyone who can reach that port can watch it)", flush=True)
 
     server = Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
-                                   timeout_graceful_shutdown=2))
+                                   timeout_graceful_shutdown=1))
     # uvicorn shuts down gracefully on SIGINT / SIGTERM, then raises the signal again under the
     # handlers it found: make those a plain exit, so Python's own clean-up still runs (the
     # default SIGTERM action would kill the process before it).

@@ -81,14 +81,16 @@ async def evolution_events(request: Request, evo: EvolutionDep, follow: bool = Q
     """The event stream (text/event-stream)."""
     config = request.app.state.config
 
+    stopping = request.app.state.stopping  # set when the server is asked to stop
+
     async def stream():
         snapshot = evo.status()
         seq = snapshot["seq"]
         yield sse("snapshot", {"kind": "snapshot", "state": snapshot}, seq)
         beat = time.monotonic()
         while follow:
-            if await request.is_disconnected():
-                return
+            if stopping.is_set() or await request.is_disconnected():
+                return  # a stopping server ends its streams (the browser reconnects later)
             for e in evo.events_since(seq):
                 seq = e["seq"]
                 yield sse(e["kind"], e, seq)

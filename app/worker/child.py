@@ -4,6 +4,13 @@ One-shot jobs run to the end (their progress reports are where a cancel or a sto
 a background job (an evolution) advances one step whenever no other job waits, so a map asked
 for meanwhile is computed between two generations. The process exits when asked, when its
 parent process is gone, and never on Ctrl-C (the parent stops it in order).
+
+A watchdog thread ends the process within ``PARENT_POLL_S`` of its parent's death, whatever
+the main thread is doing: computing (the kernels release the GIL), waiting for a request, or
+blocked sending a result into a pipe nobody reads any more (the process holds that pipe's
+read end too, so the write never fails, and a normal exit would wait for it forever). It exits
+with ``os._exit``: no clean-up can block; every file the worker writes is written atomically,
+and the kernel releases a run folder's lock.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ import multiprocessing
 import os
 import queue
 import signal
+import threading
 import time
 import traceback
 
@@ -30,6 +38,8 @@ from app.worker.protocol import (
 )
 
 PROGRESS_EVERY_S = 0.1  # at most this often a progress reply per job (and always the last)
+PARENT_POLL_S = 0.25  # how often the watchdog looks for the parent
+ORPHAN_EXIT_STATUS = 3  # the exit status of a worker whose parent died
 
 
 class _Cancelled(Exception):
@@ -170,8 +180,52 @@ class WorkerLoop:
         self.background_kind = None
 
 
+def parent_gone(parent_pid: int, sentinel=None) -> bool:
+    """Whether the process that started this one has died (re-parented, or its sentinel
+    pipe closed)."""
+    if os.getppid() != parent_pid:
+        return True
+    if sentinel is not None:
+        from multiprocessing.connection import wait
+
+        try:
+            return bool(wait([sentinel], timeout=0))
+        except (OSError, ValueError):
+            return True
+    return False
+
+
+def start_watchdog(parent_pid: int | None = None, poll_s: float = PARENT_POLL_S,
+                   exit=os._exit) -> threading.Thread:
+    """A daemon thread that ends this process (``exit(ORPHAN_EXIT_STATUS)``) as soon as its
+    parent is gone."""
+    parent_pid = os.getppid() if parent_pid is None else parent_pid
+    parent = multiprocessing.parent_process()
+    sentinel = getattr(parent, "sentinel", None) if parent is not None else None
+
+    def watch() -> None:
+        from multiprocessing.connection import wait
+
+        while True:
+            if sentinel is not None:
+                try:
+                    wait([sentinel], timeout=poll_s)
+                except (OSError, ValueError):
+                    time.sleep(poll_s)
+            else:
+                time.sleep(poll_s)
+            if parent_gone(parent_pid, sentinel):
+                exit(ORPHAN_EXIT_STATUS)
+                return
+
+    t = threading.Thread(target=watch, name="worker-parent-watchdog", daemon=True)
+    t.start()
+    return t
+
+
 def worker_main(requests, replies, threads: int) -> None:
     """The worker process's entry point."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent
     # stops us in order instead
+    start_watchdog()
     WorkerLoop(requests, replies, threads).run()

@@ -394,23 +394,26 @@ class Worker:
 
     def stop(self, timeout: float = 3.0) -> None:
         """Ask the worker to stop (a running job is abandoned at its next chunk, an evolution
-        after its generation: its checkpoint stays); kill it if it does not exit in
-        ``timeout`` seconds."""
+        after its generation: its checkpoint stays); terminate it if it has not exited
+        ``timeout`` seconds after it was asked (an evolution then resumes from its last
+        checkpoint: every write of a run is atomic), kill it if that fails too."""
+        deadline = time.monotonic() + timeout
         with self._lock:
             self._closing = True
         self._stopped.set()
-        if self._supervisor is not None:
-            self._supervisor.join(2.0)
         inc = self._current
-        if inc is None:
-            return
-        p = inc.process
-        if p.is_alive():
+        if inc is not None and inc.process.is_alive():
             try:
                 inc.requests.put(Stop())
             except (OSError, ValueError):
                 pass
-            p.join(timeout)
+        if self._supervisor is not None:
+            self._supervisor.join(2.0)
+        inc = self._current  # the supervisor may have replaced it meanwhile
+        if inc is None:
+            return
+        p = inc.process
+        p.join(max(0.0, deadline - time.monotonic()))
         if p.is_alive():
             p.terminate()
             p.join(1.0)
