@@ -10,8 +10,14 @@ import pytest
 from engine.conditions import Conditions
 from engine.constants import MODEL_VERSION
 from engine.genome import bits_to_string, decode, n_bits, random_population
-from engine.genome_file import (Genome, GenomeFileError, genome_from_dict, genome_from_text,
-                                load_genome, save_genome)
+from engine.genome_file import (
+    Genome,
+    GenomeFileError,
+    genome_from_dict,
+    genome_from_text,
+    load_genome,
+    save_genome,
+)
 
 
 def make_genome(kind="bottleneck", seed=1, cond=None):

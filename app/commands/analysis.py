@@ -20,6 +20,7 @@ NOISE_CHOICES = ("off", "sensor", "both")
 
 
 def register(sub) -> None:
+    """Add the analysis sub-commands (tn-map, bn-map, trace, report)."""
     tn = sub.add_parser("tn-map", help="goal and turn sequence per TN initial state (Fig. 6)")
     tn.add_argument("genome")
     _grid_args(tn)
@@ -122,6 +123,7 @@ def _grid_cells(args) -> int:
 
 
 def run_tn_map(args) -> int:
+    """Print (or write as JSON) the TN initial-state map; the exit status."""
     from engine.analysis import DEFAULT_WINDOW, tn_map
     g = _load(args.genome)
     cells = _grid_cells(args)
@@ -147,6 +149,7 @@ def run_tn_map(args) -> int:
 
 
 def run_bn_map(args) -> int:
+    """Print (or write as JSON) the BN clamp map; the exit status."""
     from engine.analysis import BN_DEFAULT_WINDOW, bn_clamp_map
     g = _load(args.genome)
     cells = _grid_cells(args)
@@ -170,6 +173,7 @@ def run_bn_map(args) -> int:
 
 
 def run_trace(args) -> int:
+    """Print (or write as JSON) one trial's trace; the exit status."""
     from engine.analysis import cut_lower_comparison, trace_trial
     from engine.trial import Lesion
     g = _load(args.genome)
@@ -227,6 +231,7 @@ def run_trace(args) -> int:
 
 
 def run_report(args) -> int:
+    """Write the self-contained HTML report; the exit status."""
     from app.report import _jsonable, build_report, claims_json
     from engine.analysis import check_grid
     from engine.genome_file import atomic_write_text
