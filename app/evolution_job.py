@@ -39,7 +39,9 @@ from app.worker.kinds import EvolveJob
 from engine.evolution import (
     CHAMPION,
     RunConfig,
+    RunNameError,
     best_generations,
+    check_run_name,
     conditions_label,
     create_run_folder,
     find_run,
@@ -79,8 +81,20 @@ class EvolutionManager:
         self._adopt_newest_run()
 
     # --- the run shown ------------------------------------------------------------------------
+    def _runs(self) -> list:
+        """The run folders of the runs folder whose names are run names (another folder
+        cannot be addressed by the API, so it is not shown either)."""
+        out = []
+        for r in list_runs(self.runs_dir):
+            try:
+                check_run_name(r.name)
+            except RunNameError:
+                continue
+            out.append(r)
+        return out
+
     def _adopt_newest_run(self) -> None:
-        runs = list_runs(self.runs_dir)
+        runs = self._runs()
         if not runs:
             return
         r = runs[0]
@@ -261,7 +275,7 @@ class EvolutionManager:
     def runs(self) -> list[dict]:
         """The runs folder, newest first (the current run with its live status)."""
         out = []
-        for r in list_runs(self.runs_dir):
+        for r in self._runs():
             item = {"run": r.name, "config": r.config, "generations": r.generations,
                     "generations_done": r.generations_done, "finished": r.finished,
                     "modified": r.modified}
