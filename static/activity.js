@@ -50,7 +50,7 @@ function newActivityPlot(neurons, colours) {
 // --- pointing at the trace: the step, and the robot's pose then in the scene -------------------
 let markerWant = undefined;  // the step to mark next (null: none), sent one request at a time
 let markerBusy = false;
-let unmarkTimer = null;
+let markerShown = false;     // whether the scene shows a mark
 
 async function sendMarker() {
   if (markerBusy) return;
@@ -71,22 +71,22 @@ async function sendMarker() {
 }
 
 function markStep(step) {
-  clearTimeout(unmarkTimer);
+  if (step === null && !markerShown && markerWant === undefined) return;
+  markerShown = step !== null;
   markerWant = step;
   sendMarker();
 }
 
-// (after each Plotly.newPlot: a new plot starts without listeners)
+// (after each Plotly.newPlot: a new plot starts without listeners). The mark stays at the last
+// step pointed at, as a cursor does, until another step is pointed at or another trial starts.
 function bindHover() {
   const el = $("activity");
   el.on("plotly_hover", (ev) => {
-    const p = ev.points && ev.points[0];
+    const p = ev.points && ev.points.find((q) => Number.isFinite(Number(q.x)));
     if (p) markStep(Math.max(0, Math.round(Number(p.x))));
   });
-  el.on("plotly_unhover", () => {
-    clearTimeout(unmarkTimer);
-    unmarkTimer = setTimeout(() => { $("trace-readout").textContent = ""; markStep(null); }, 1500);
-  });
+  $("trace-readout").textContent = "";
+  markStep(null);  // a new trial: no step of it pointed at yet
 }
 
 const MARK_COLOURS = {turn: "#4c566a", P1: "#d08770", P2: "#d08770", lesion: "#bf616a",

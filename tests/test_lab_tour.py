@@ -89,6 +89,12 @@ def hover_cell(pg, kind, x, y):
     return px, py, said
 
 
+def clicked_cell(pg, kind):
+    """The cell the page marks as clicked on a map, (x, y)."""
+    text = pg.evaluate(f"document.getElementById('{kind}-map').dataset.clicked")
+    return [float(v) for v in text.split(",")] if text else None
+
+
 def drawn_map(user, kind):
     """The map the page draws: the lab's shown one, once the page has drawn it."""
     m = user.wait(lambda: user.state()["maps"].get(kind), what=f"a {kind} map")
@@ -118,6 +124,38 @@ def test_ready_on_arrival_both_maps_and_session_1_with_a_hint(user, server):
     user.assert_clean(user.refusals)
 
 
+@pytest.mark.slow
+def test_a_first_start_says_it_compiles_and_the_page_says_so_too(browser, tmp_path):
+    """An empty numba cache (a first start): ``serve`` says it compiles and how long it took,
+    and the page calls the worker's first job "compiling kernels", never "running 0 %"."""
+    lab = LabServer(GENOMES, data_dir=tmp_path / "data", log=tmp_path / "serve.log",
+                    env={"NUMBA_CACHE_DIR": str(tmp_path / "empty-numba-cache")}).wait_ready()
+    try:
+        log = lab.log_text()
+        assert "compiling the simulation kernels (first start only" in log
+        assert re.search(r"kernels compiled in \d+\.\d s", log)
+        page = WatchedPage(browser, lab.url).goto()
+        try:
+            assert page.state()["kernels"]["cached"] is False
+            said = page.page.evaluate(
+                "import('/static/jobs.js').then((m) => m.jobStatusText("
+                "{status: 'running', done: 0, total: 441}, {cached: false, worker_ready: false}))")
+            assert said == "compiling kernels (first start only)"
+            seen = set()
+
+            def drawn():
+                seen.add(page.page.text_content("#tn-job"))
+                return page.page.evaluate("document.getElementById('tn-map').dataset.job")
+            page.wait(drawn, what="the first TN map")
+            assert not any("running 0" in t for t in seen), seen
+            assert page.state()["kernels"]["worker_ready"]
+            page.assert_clean()
+        finally:
+            page.close()
+    finally:
+        assert lab.stop() == 0, lab.log_text()
+
+
 def test_a_bn_map_click_is_one_clamped_trial_and_a_tn_map_click_replays_the_cell(user):
     pg = user.page
     bn = drawn_map(user, "bn")["map"]
@@ -142,7 +180,7 @@ def test_a_bn_map_click_is_one_clamped_trial_and_a_tn_map_click_replays_the_cell
     done, _ = finish(user)
     assert done["result"]["outcome_name"] == "checkpoint"
     assert done["result"]["p_first"] == bn["outcome"][r][c]
-    assert pg.evaluate("document.getElementById('bn-map').dataset.clicked") == f"{x},{y}"
+    assert clicked_cell(pg, "bn") == [x, y]  # the clicked cell stays marked
     # the noise controls are on; a TN-map cell still replays the noise-free trial it shows
     pg.check("#sensor-noise")
     pg.check("#motor-noise")
@@ -163,7 +201,7 @@ def test_a_bn_map_click_is_one_clamped_trial_and_a_tn_map_click_replays_the_cell
     res = done["result"]
     assert said == [f"goal {res['goal']}", res["sequence"]]  # what the hovered cell said
     assert res["steps"] == tn["steps"][r][c]
-    assert pg.evaluate("document.getElementById('tn-map').dataset.clicked") == f"{x},{y}"
+    assert clicked_cell(pg, "tn") == [x, y]
     shapes = pg.evaluate("document.getElementById('tn-map').layout.shapes")
     assert any(s.get("name") == "clicked cell" and s["x0"] < x < s["x1"] and s["y0"] < y < s["y1"]
                for s in shapes)
@@ -319,15 +357,16 @@ def test_pointing_at_the_trace_marks_the_pose_and_marks_name_what_happened(user)
         const xa = gd._fullLayout.xaxis, ya = gd._fullLayout.yaxis;
         const r = gd.getBoundingClientRect();
         return [r.left + xa._offset + xa.l2p(k), r.top + ya._offset + ya.l2p(0.5)]; }""", k)
-    pg.mouse.move(at[0] - 3, at[1])
-    pg.mouse.move(*at)
-    wait_js(pg, "document.getElementById('trace-readout').textContent.startsWith('step ')")
-    pg.wait_for_timeout(500)  # the last step pointed at has reached the scene
-    marked = user.api.get("/api/scene").json()["marker"]
+    pg.mouse.move(at[0] - 40, at[1])
+    pg.mouse.move(*at, steps=8)  # along the trace, as a hand does
+
+    def settled():  # the page names the step the scene marks
+        m = user.api.get("/api/scene").json()["marker"]
+        return m and pg.text_content("#trace-readout").startswith(m["label"] + ":") and m
+    marked = user.wait(settled, what="the step named and marked in the scene")
     step = int(marked["label"].split()[1])
     assert abs(step - k) <= 2
     assert [marked["pose"]["x_mm"], marked["pose"]["y_mm"]] == tr["pose"][step - 1][:2]
-    assert pg.text_content("#trace-readout").startswith(f"step {step}:")
     user.assert_clean(user.refusals)
 
 
@@ -444,7 +483,7 @@ def test_any_window_no_sideways_scroll_no_panel_over_the_maze_and_to_the_end(use
         r = rail.first.bounding_box()
         assert r["width"] < 60 and r["x"] > box["x"] + box["width"] - 80, (r, box)
     pg.set_viewport_size({"width": 1400, "height": 1100})
-    # a clamped BN cell whose robot stands still: to the end at once, the scene says how
+    # a clamped BN cell whose robot gets nowhere: to the end at once, the scene says how
     bn = drawn_map(user, "bn")["map"]
     r, c = next((r, c) for r in range(21) for c in range(21) if bn["outcome"][r][c] == "-")
     api_post(user, "/api/controls", {"speed": 1})
@@ -458,8 +497,10 @@ def test_any_window_no_sideways_scroll_no_panel_over_the_maze_and_to_the_end(use
     pg.click("#finish")
     done = user.wait(lambda: (t := trial(user))["status"] == "done" and t, what="to the end")
     assert done["result"]["outcome_name"] == "timeout" and done["result"]["steps"] == 2000
-    wait_js(pg, f"document.getElementById('scene-readout').textContent === "
-                f"'trial {t['id']}: timeout, step 2000'")
+    # (it dithers at the first junction: its exits are named, L R L R ...)
+    readout = "document.getElementById('scene-readout').textContent"
+    wait_js(pg, f"{readout}.startsWith('trial {t['id']}: timeout')"
+                f" && {readout}.endsWith(', step 2000')")
     assert pg.is_disabled("#finish")
     user.assert_clean(user.refusals)
 
