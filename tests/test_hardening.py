@@ -298,3 +298,15 @@ def test_json_depth_counts_brackets_outside_strings_only():
     assert json_depth(b'{"a": "[[[[{{{{"}') == 1
     assert json_depth(rb'{"a": "\" [[[["}') == 1
     assert json_depth(b"[" * 100) == 100
+
+
+def test_the_scheduler_help_and_the_readme_say_a_dask_scheduler_must_be_trusted():
+    from app.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    help_text = sub.choices["experiment"].format_help()
+    assert "pickled code" in help_text and "trust" in help_text
+    row = next(line for line in (ROOT / "README.md").read_text().splitlines()
+               if line.startswith("| `ctrnn-lab experiment"))
+    assert "--scheduler" in row and "pickled code" in row and "trust" in row
