@@ -46,7 +46,9 @@ class WatchedPage:
     def wait(self, predicate, what="condition"):
         """``lab_wait.wait_until`` with Playwright delivering the page's events meanwhile."""
         return wait_until(predicate, what=what,
-                          sleep=lambda s: self.page.wait_for_timeout(1000 * s))
+                          sleep=lambda s: self.page.wait_for_timeout(1000 * s),
+                          detail=lambda: f"page errors {self.errors[-5:]}, "
+                                         f"console {self.console[-5:]}")
 
     def close(self) -> None:
         self.context.close()
