@@ -305,7 +305,7 @@ def test_the_scheduler_help_and_the_readme_say_a_dask_scheduler_must_be_trusted(
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    help_text = sub.choices["experiment"].format_help()
+    help_text = " ".join(sub.choices["experiment"].format_help().split())  # unwrapped
     assert "pickled code" in help_text and "trust" in help_text
     row = next(line for line in (ROOT / "README.md").read_text().splitlines()
                if line.startswith("| `ctrnn-lab experiment"))
