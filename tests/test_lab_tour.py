@@ -352,15 +352,20 @@ def test_pointing_at_the_trace_marks_the_pose_and_marks_name_what_happened(user)
     assert "@40: cut lower" in pg.text_content("#log")
     # pointing at step k of the trace: the step, and the robot's pose then in the scene
     k = min(300, done["result"]["steps"] - 1)
-    pg.locator("#activity").scroll_into_view_if_needed()
-    at = pg.evaluate("""(k) => { const gd = document.getElementById('activity');
-        const xa = gd._fullLayout.xaxis, ya = gd._fullLayout.yaxis;
-        const r = gd.getBoundingClientRect();
-        return [r.left + xa._offset + xa.l2p(k), r.top + ya._offset + ya.l2p(0.5)]; }""", k)
-    pg.mouse.move(at[0] - 40, at[1])
-    pg.mouse.move(*at, steps=8)  # along the trace, as a hand does
+
+    def point():  # along the trace to step k, as a hand does (where the plot is now)
+        pg.locator("#activity").scroll_into_view_if_needed()
+        at = pg.evaluate("""(k) => { const gd = document.getElementById('activity');
+            const xa = gd._fullLayout.xaxis, ya = gd._fullLayout.yaxis;
+            const r = gd.getBoundingClientRect();
+            return [r.left + xa._offset + xa.l2p(k), r.top + ya._offset + ya.l2p(0.5)]; }""",
+                         k)
+        pg.mouse.move(at[0] - 40, at[1])
+        pg.mouse.move(*at, steps=8)
 
     def settled():  # the page names the step the scene marks
+        if not pg.text_content("#trace-readout"):
+            point()
         m = user.api.get("/api/scene").json()["marker"]
         return m and pg.text_content("#trace-readout").startswith(m["label"] + ":") and m
     marked = user.wait(settled, what="the step named and marked in the scene")
