@@ -189,3 +189,18 @@ def test_a_full_disk_while_a_best_genome_is_written_stops_the_run_resumably(
     assert failed and "0 of 3 generations" in failed[0].message, replies
     replies = run_in_worker_loop(EvolveJob(str(run_dir), CONFIG.to_dict(), resume=True))
     assert strip_seconds(read_history(run_dir)) == strip_seconds(uninterrupted.history)
+
+
+@pytest.mark.slow  # the report computes every analysis of the champion first (about 30 s)
+def test_a_report_on_a_full_disk_says_why_and_leaves_no_file(tmp_path, monkeypatch, capsys):
+    from app.cli import main
+    from lab_server import ROOT
+
+    monkeypatch.setattr(genome_file.os, "replace", raising(FULL))
+    out = tmp_path / "report.html"
+    rc = main(["report", str(ROOT / "genomes" / "bottleneck-best.json"), "--out", str(out),
+               "--grid", "2", "--bn-grid", "2", "--threads", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "cannot write" in err and "No space left" in err, err
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # no report, no temporary file
