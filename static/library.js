@@ -146,7 +146,7 @@ async function deleteGenome(name) {
   const question = loaded ?
     `Delete ${name}? It is the genome loaded now: the lab moves to ${fallback || "another genome"}.` :
     `Delete ${name} from the library?`;
-  if (!window.confirm(question)) { libMessage(`${name} kept`, true); return; }
+  if (!confirm(question)) { libMessage(`${name} kept`, true); return; }
   try {
     await api("DELETE", `/api/library/${encodeURIComponent(name)}`);
     libMessage(`${name} deleted` + (loaded && fallback ? `; the lab shows ${fallback} now` : ""), true);

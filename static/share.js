@@ -111,8 +111,8 @@ export function tnWindowFromQuery(q) {
   return {window: v, grid};
 }
 
-// Start the trial of the URL this page was opened with (if it holds one), and show its TN map
-// window.
+// Start the trial of the URL this page was opened with (if it holds one), and show the TN
+// map window it names.
 export async function applySharedUrl() {
   const q = new URLSearchParams(location.search);
   try {

@@ -142,7 +142,9 @@ def test_the_page_is_es_modules_with_no_ranges_of_its_own(client, root):
             continue
         seen.add(name)
         text = client.get(f"/static/{name}").text
-        assert "use strict" not in text and "window." not in text.replace("window.Plotly", "")
+        assert "use strict" not in text
+        # no globals shared through window (a property named window, j.window, is no global)
+        assert not re.search(r"(?<![\w.$])window\.(?!Plotly\b)", text), name
         for names, source in IMPORT_RE.findall(text):
             exported = set(EXPORT_RE.findall((root / "static" / source).read_text()))
             wanted = {n.strip() for n in names.split(",")}
