@@ -96,8 +96,9 @@ BnPair = Annotated[tuple[Annotated[Number, _number_in(*BN_CLAMP_RANGE)],
                    Strict(False), AfterValidator(check_bn_clamp)]
 # a genome's name (a name the library does not hold: 404 with the names it holds)
 GenomeName = Annotated[str, Field(min_length=1, max_length=MAX_GENOME_REF)]
-# a run's name: checked by the engine's rule as the request is answered (RunNameError: 400)
-RunName = str
+# a run's name: at most MAX_NAME characters here, then the engine's rule as the request is
+# answered (RunNameError: 400)
+RunName = Annotated[str, Field(max_length=MAX_NAME)]
 # [0, 2^63) as exclusiveMaximum: the OpenAPI model writes bounds as floats, and 2^63 is one
 Seed = Annotated[int, AfterValidator(check_seed),
                  WithJsonSchema({"type": "integer", "minimum": SEED_RANGE[0],

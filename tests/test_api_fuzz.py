@@ -77,6 +77,8 @@ STRICT = [
     ("/api/evolution/save", {"name": "x" * (MAX_NAME + 1)}),
     ("/api/evolution/save", {"name": "../up"}), ("/api/evolution/save", {"generation": "1"}),
     ("/api/evolution/save", {"generation": -1}), ("/api/evolution/resume", {"run": 5}),
+    ("/api/evolution/resume", {"run": "r" * (MAX_NAME + 1)}),
+    ("/api/evolution/replay", {"run": "r" * (MAX_NAME + 1)}),
 ]
 
 
