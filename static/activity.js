@@ -48,6 +48,7 @@ function newActivityPlot(neurons, colours) {
 }
 
 // --- pointing at the trace: the step, and the robot's pose then in the scene -------------------
+let lastSent = null;         // the step last asked for (a move within one step asks nothing)
 let markerWant = undefined;  // the step to mark next (null: none), sent one request at a time
 let markerBusy = false;
 let markerShown = false;     // whether the scene shows a mark
@@ -72,21 +73,38 @@ async function sendMarker() {
 
 function markStep(step) {
   if (step === null && !markerShown && markerWant === undefined) return;
+  if (step !== null && step === lastSent && markerWant === undefined) return;
+  lastSent = step;
   markerShown = step !== null;
   markerWant = step;
   sendMarker();
 }
 
-// (after each Plotly.newPlot: a new plot starts without listeners). The mark stays at the last
-// step pointed at, as a cursor does, until another step is pointed at or another trial starts.
+// The step under the pointer, read from the plot's x axis at every move (plotly's own hover
+// events are throttled and may leave out the last move: the mark would lag the pointer).
+function stepUnder(ev) {
+  const gd = $("activity");
+  const full = gd._fullLayout;
+  if (!full || !full.xaxis || !columns) return null;
+  const box = gd.getBoundingClientRect();
+  const x = ev.clientX - box.left - full._size.l, y = ev.clientY - box.top - full._size.t;
+  if (x < 0 || x > full._size.w || y < 0 || y > full._size.h) return null;
+  const step = Math.round(full.xaxis.p2l(x));
+  return Math.min(Math.max(step, 0), traceUpto);
+}
+
+// Once per page: the plot element stays (Plotly.newPlot draws into it again). The mark stays at
+// the last step pointed at, as a cursor does, until another step or another trial.
 function bindHover() {
   const el = $("activity");
-  el.on("plotly_hover", (ev) => {
-    const p = ev.points && ev.points.find((q) => Number.isFinite(Number(q.x)));
-    if (p) markStep(Math.max(0, Math.round(Number(p.x))));
-  });
   $("trace-readout").textContent = "";
   markStep(null);  // a new trial: no step of it pointed at yet
+  if (el.dataset.pointer) return;
+  el.dataset.pointer = "1";
+  el.addEventListener("mousemove", (ev) => {
+    const step = stepUnder(ev);
+    if (step !== null) markStep(step);
+  });
 }
 
 const MARK_COLOURS = {turn: "#4c566a", P1: "#d08770", P2: "#d08770", lesion: "#bf616a",
