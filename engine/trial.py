@@ -481,3 +481,19 @@ def run_trials(tau, theta, w, ws, genome_of, gamma0, seeds, conditions: Conditio
     finally:
         numba.set_num_threads(prev)
     return out
+
+
+#: The kernels a live trial needs first (what a lab warms up on start).
+WARM_KERNELS = ("trial_init", "trial_advance", "sense")
+
+
+def kernels_cached() -> bool:
+    """Whether numba's cache holds the live trial's kernels (False: the first start compiles
+    them)."""
+    from pathlib import Path
+
+    try:
+        return all(Path(getattr(K, k)._cache._cache_file._index_path).exists()
+                   for k in WARM_KERNELS)
+    except AttributeError:  # another numba: assume compiled (the start says how long it took)
+        return True

@@ -38,7 +38,6 @@ from app.lab.maps import MapCache
 from app.lab.pacing import Clock, Pacer, check_speed, steps_to_show
 from app.library import GenomeLibrary
 from app.limits import MAX_STEP_REQUEST
-from engine import kernels
 from engine.constants import MAX_STEPS
 from engine.genome_file import Genome
 from engine.live import (
@@ -53,6 +52,7 @@ from engine.live import (
     schedule_from_dicts,
 )
 from engine.network import NetworkParams
+from engine.trial import kernels_cached
 
 FAST_BUDGET_S = 0.004  # compute time per frame at "as fast as possible"
 HISTORY = 50  # finished trials kept
@@ -61,7 +61,6 @@ HISTORY = 50  # finished trials kept
 #: Origins of trials whose own settings (noise, levels) are theirs only, never the lab's.
 ONE_OFF_ORIGINS = ("tn-map", "bn-map")
 #: Kernels whose compiled form the lab loads before the first trial (numba's cache).
-WARM_KERNELS = ("trial_init", "trial_advance", "sense")
 
 
 #: Fresh seeds are drawn below 2^53 (within ``SEED_RANGE``): a JavaScript number, hence the
@@ -74,15 +73,6 @@ def fresh_seed() -> int:
     """A new noise seed from the operating system's randomness, in ``FRESH_SEED_RANGE``."""
     lo, hi = FRESH_SEED_RANGE
     return lo + secrets.randbelow(hi - lo)
-
-
-def kernels_cached() -> bool:
-    """Whether numba's cache holds the lab's kernels (False: the first start compiles them)."""
-    try:
-        return all(Path(getattr(kernels, k)._cache._cache_file._index_path).exists()
-                   for k in WARM_KERNELS)
-    except AttributeError:  # another numba: assume compiled (the start says how long it took)
-        return True
 
 
 @dataclass
