@@ -183,6 +183,8 @@ class Conditions(_ConditionsFields):
         unknown = sorted(set(d) - set(_FIELDS))
         if unknown:
             raise ConditionError(f"unknown condition {unknown[0]!r}; known: {', '.join(_FIELDS)}")
+        for name, value in d.items():
+            _check_json_type(_FIELDS[name], value)
         return cls(**d)
 
     def with_overrides(self, assignments: list[str] | dict) -> "Conditions":
@@ -268,6 +270,33 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if name not in _FIELDS:
         raise ConditionError(f"unknown condition {name!r}; known: {', '.join(_FIELDS)}")
     return name, value.strip()
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_json_type(f: ConditionField, value: Any) -> None:
+    """Refuse a value of the wrong JSON type: a file holds numbers as numbers.
+
+    ``--set`` text goes through ``with_overrides``, which parses; a saved file was written
+    from ``to_dict`` and holds each condition as its own type, so ``"dt_ms": "64"`` in a file
+    is a hand edit or another program's file, and converting it would hide that.
+    """
+    if f.kind is str:
+        ok = isinstance(value, str)
+        wanted = "a string"
+    elif f.kind is tuple:
+        ok = value is None or (isinstance(value, (list, tuple))
+                               and all(_is_number(v) for v in value))
+        wanted = "a list of numbers (or null: the depth's default)"
+    else:
+        ok = _is_number(value)
+        wanted = "a number"
+    if not ok:
+        shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:40] + "..."
+        raise ConditionError(f"{f.name} must be {wanted} in a saved file, got "
+                             f"{type(value).__name__} {shown}")
 
 
 def _coerce(f: ConditionField, value: Any) -> Any:

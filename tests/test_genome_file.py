@@ -78,6 +78,12 @@ def _broken(**changes):
     (dict(conditions={"gravity": 9.8}), "unknown condition 'gravity'"),
     (dict(conditions={"slip": 5.0}), "bad conditions: slip = 5 is out of range"),
     (dict(conditions="slow"), "bad conditions"),
+    # numbers as numbers: a string is a hand edit, not converted behind the reader's back
+    (dict(conditions={"dt_ms": "64"}), "dt_ms must be a number in a saved file, got str '64'"),
+    (dict(conditions={"depth": True}), "depth must be a number in a saved file, got bool"),
+    (dict(conditions={"segment_lengths_mm": "450,600,400,250"}),
+     "segment_lengths_mm must be a list of numbers"),
+    (dict(conditions={"f_oa_norm": 1}), "f_oa_norm must be a string in a saved file"),
     (dict(origin=[1, 2]), "'origin' must be a JSON object"),
 ])
 def test_bad_fields_name_the_problem(change, message):
