@@ -73,7 +73,19 @@ def _grid_args(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _load(path: str):
+def load_genome_arg(path: str):
+    """The genome file a command was given: the one way a command loads a genome.
+
+    Args:
+        path: the genome file's path, as typed on the command line.
+
+    Returns:
+        The ``engine.genome_file.Genome``.
+
+    Raises:
+        CommandError: the file cannot be read or is not a valid genome file; the message is
+            the loader's reason.
+    """
     from engine.genome_file import GenomeFileError, load_genome
     try:
         return load_genome(path)
@@ -82,8 +94,14 @@ def _load(path: str):
 
 
 @contextmanager
-def _engine_errors():
-    """Engine argument errors (ValueError subclasses with their own message) -> one line."""
+def engine_errors():
+    """Engine argument errors (ValueError subclasses with their own message) -> one line.
+
+    Raises:
+        CommandError: in place of an ``AnalysisError``, ``LesionError`` or other
+            ``ValueError`` raised in the block (window, grid, cap, seed, threads, session or
+            TN pair out of range), with its message.
+    """
     from engine.analysis import AnalysisError
     from engine.trial import LesionError
     try:
@@ -118,16 +136,16 @@ def _noise(args) -> dict:
 
 def _grid_cells(args) -> int:
     from engine.analysis import check_grid
-    with _engine_errors():
+    with engine_errors():
         return check_grid(args.grid) ** 2
 
 
 def run_tn_map(args) -> int:
     """Print (or write as JSON) the TN initial-state map; the exit status."""
     from engine.analysis import DEFAULT_WINDOW, tn_map
-    g = _load(args.genome)
+    g = load_genome_arg(args.genome)
     cells = _grid_cells(args)
-    with _engine_errors(), _progress(cells, args.quiet, "TN map") as cb:
+    with engine_errors(), _progress(cells, args.quiet, "TN map") as cb:
         m = tn_map(g.params, args.grid, args.window or DEFAULT_WINDOW, g.conditions,
                    threads=args.threads, progress=cb, **_noise(args))
     if args.json:
@@ -151,9 +169,9 @@ def run_tn_map(args) -> int:
 def run_bn_map(args) -> int:
     """Print (or write as JSON) the BN clamp map; the exit status."""
     from engine.analysis import BN_DEFAULT_WINDOW, bn_clamp_map
-    g = _load(args.genome)
+    g = load_genome_arg(args.genome)
     cells = _grid_cells(args)
-    with _engine_errors(), _progress(cells, args.quiet, "BN map") as cb:
+    with engine_errors(), _progress(cells, args.quiet, "BN map") as cb:
         m = bn_clamp_map(g.params, args.grid, args.window or BN_DEFAULT_WINDOW, g.conditions,
                          threads=args.threads, progress=cb)
     if args.json:
@@ -176,11 +194,11 @@ def run_trace(args) -> int:
     """Print (or write as JSON) one trial's trace; the exit status."""
     from engine.analysis import cut_lower_comparison, trace_trial
     from engine.trial import Lesion
-    g = _load(args.genome)
+    g = load_genome_arg(args.genome)
     p = g.params
     top = p.topology
     where = {"tn0": tuple(args.tn)} if args.tn else {"session": args.session or 1}
-    with _engine_errors():
+    with engine_errors():
         lesion = Lesion(cut_upper=args.cut_upper, cut_lower=args.cut_lower,
                         neurons=tuple(args.zero_neuron),
                         connections=tuple(tuple(c) for c in args.zero_weight))
@@ -235,11 +253,11 @@ def run_report(args) -> int:
     from app.report import _jsonable, build_report, claims_json
     from engine.analysis import check_grid
     from engine.genome_file import atomic_write_text
-    genomes = [_load(path) for path in args.genomes]
+    genomes = [load_genome_arg(path) for path in args.genomes]
     out = Path(args.out)
     if not out.parent.exists():
         raise CommandError(f"folder {out.parent} does not exist")
-    with _engine_errors():
+    with engine_errors():
         cells = check_grid(args.grid) ** 2
         check_grid(args.bn_grid)
         with _progress(cells * len(genomes), False, "report") as cb:

@@ -14,6 +14,7 @@ import sys
 from contextlib import contextmanager
 
 from app.commands import CommandError
+from app.commands.analysis import engine_errors, load_genome_arg
 
 MIN_LEVELS = 6  # MODEL.md section 11: at least 6 values of eps
 
@@ -42,14 +43,6 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
-
-
-def _load(path: str):
-    from engine.genome_file import GenomeFileError, load_genome
-    try:
-        return load_genome(path)
-    except GenomeFileError as e:
-        raise CommandError(str(e)) from None
 
 
 @contextmanager
@@ -84,7 +77,7 @@ def _progress(quiet: bool):
 
 def run(args) -> int:
     """Estimate, then print the text report or the JSON object."""
-    from engine.analysis import DEFAULT_WINDOW, AnalysisError
+    from engine.analysis import DEFAULT_WINDOW
     from engine.tn_dimension import tn_dimension
 
     if args.levels < MIN_LEVELS:
@@ -93,15 +86,12 @@ def run(args) -> int:
         raise CommandError(f"--max-points must be at least 1, got {args.max_points}")
     if args.seed < 0:
         raise CommandError(f"--seed must be 0 or more, got {args.seed}")
-    g = _load(args.genome)
+    g = load_genome_arg(args.genome)
     window = args.window or DEFAULT_WINDOW
-    with _progress(args.quiet) as (level, trials):
-        try:
-            d = tn_dimension(g.params, g.conditions, window, max_points=args.max_points,
-                             seed=args.seed, n_levels=args.levels, threads=args.threads,
-                             progress=level, trial_progress=trials)
-        except (AnalysisError, ValueError) as e:  # window, cap, seed, threads out of range
-            raise CommandError(str(e)) from None
+    with _progress(args.quiet) as (level, trials), engine_errors():
+        d = tn_dimension(g.params, g.conditions, window, max_points=args.max_points,
+                         seed=args.seed, n_levels=args.levels, threads=args.threads,
+                         progress=level, trial_progress=trials)
     if args.json:
         print(json.dumps({"genome": args.genome, "network": g.network, **d.to_dict()}))
         return 0
