@@ -1,9 +1,10 @@
 """The running trial: a trial's setup, its schedule of cuts and clamps, and a view of it.
 
 A ``TrialSetup`` is everything a trial starts from: the TN initial states (a session's evolved
-pair or any pair), a BN clamp, the two level cuts, noise, seed, whether it ends at P1 / P2, and
-a *schedule*: typed events (``LevelCut``, ``BnClamp``) that change the cuts or the clamp at given
-steps. It is checked once, on construction, against the engine's ranges (``TN0_RANGE`` of the
+pair or any pair), a BN clamp (of BN1, BN2, or of another bottleneck's pair), the level cuts
+(upper, lower, and any other cut of a bottleneck: a three-level network's middle level), noise,
+seed, whether it ends at P1 / P2, and a *schedule*: typed events (``LevelCut``, ``BnClamp``)
+that change the cuts or the clamp at given steps. It is checked once, on construction, against the engine's ranges (``TN0_RANGE`` of the
 genome table, ``BN_CLAMP_RANGE``, seeds in [0, 2^63), steps in [0, MAX_STEPS)).
 
 ``ScheduledTrial`` runs one setup a step at a time (``engine.trial.LiveTrial``): before each
@@ -31,7 +32,7 @@ from . import kernels as K
 from .conditions import Conditions
 from .constants import BN_CLAMP_RANGE, MAX_STEPS
 from .genome import genome_table
-from .network import NetworkParams, Topology
+from .network import BOTTLENECK_SIDES, MAX_BOTTLENECKS, NetworkParams, Topology
 from .trial import (
     SENSORS,
     Lesion,
@@ -39,6 +40,7 @@ from .trial import (
     LiveTrial,
     Trace,
     TrialResult,
+    clamp_arrays,
     kernel_maze,
     lesion_masks,
     outcome_name,
@@ -112,6 +114,37 @@ def check_step(step, where: str | None = None) -> int:
     return step
 
 
+def check_bottleneck(b, where: str = "bottleneck") -> int:
+    """A bottleneck index (lowest first): an integer (not a bool) 0..MAX_BOTTLENECKS - 1.
+    Whether the loaded network has that bottleneck is the network's question
+    (``lesion_masks`` / ``clamp_arrays``: a ``LesionError``)."""
+    if isinstance(b, bool) or not isinstance(b, int) or not 0 <= b < MAX_BOTTLENECKS:
+        raise TrialSetupError(f"{where} must be an integer 0-{MAX_BOTTLENECKS - 1} (0: BN1-BN2, "
+                              f"the pair next to the motors), got {b!r}")
+    return b
+
+
+def check_bottleneck_cuts(value) -> tuple[tuple[int, str], ...]:
+    """Cuts of bottlenecks, ``[[bottleneck, "below" | "above"], ...]``, as a sorted tuple of
+    (index, side) pairs, each once (None: none)."""
+    if value is None:
+        return ()
+    if not isinstance(value, (list, tuple)):
+        raise TrialSetupError("cut_bottlenecks must be a list of [bottleneck, side] pairs, "
+                              f"got {value!r}"[:200])
+    cuts = set()
+    for k, c in enumerate(value):
+        if not isinstance(c, (list, tuple)) or len(c) != 2:
+            raise TrialSetupError(f"cut_bottlenecks[{k}] must be a pair [bottleneck, side], "
+                                  f"got {c!r}"[:200])
+        b = check_bottleneck(c[0], f"cut_bottlenecks[{k}]: the bottleneck")
+        if c[1] not in BOTTLENECK_SIDES:
+            raise TrialSetupError(f"cut_bottlenecks[{k}]: the side must be 'below' or 'above', "
+                                  f"got {c[1]!r}"[:200])
+        cuts.add((b, c[1]))
+    return tuple(sorted(cuts, key=lambda c: (c[0], BOTTLENECK_SIDES.index(c[1]))))
+
+
 def levels_unavailable(top: Topology) -> str | None:
     """Why level cuts and BN clamps do not apply to this topology (None: they do)."""
     try:
@@ -125,46 +158,63 @@ def levels_unavailable(top: Topology) -> str | None:
 
 @dataclass(frozen=True)
 class LevelCut:
-    """From ``step`` on, the upper and the lower level are cut as given (the whole cut state)."""
+    """From ``step`` on, the levels are cut as given (the whole cut state): the upper and the
+    lower level, and ``cut_bottlenecks``, any other cut of a bottleneck as (index, ``"below"``
+    or ``"above"``) (``engine.trial.Lesion``; a three-level network's middle level)."""
 
     step: int
     cut_upper: bool = False
     cut_lower: bool = False
+    cut_bottlenecks: tuple[tuple[int, str], ...] = ()
     kind: ClassVar[str] = "lesion"
 
     def __post_init__(self):
         check_step(self.step)
         if not isinstance(self.cut_upper, bool) or not isinstance(self.cut_lower, bool):
             raise TrialSetupError("cut_upper and cut_lower must be true or false")
+        object.__setattr__(self, "cut_bottlenecks", check_bottleneck_cuts(self.cut_bottlenecks))
 
     @property
     def lesion(self) -> Lesion:
         """The ``Lesion`` this event puts in place."""
-        return Lesion(cut_upper=self.cut_upper, cut_lower=self.cut_lower)
+        return Lesion(cut_upper=self.cut_upper, cut_lower=self.cut_lower,
+                      cut_bottlenecks=self.cut_bottlenecks)
 
     @property
     def needs_levels(self) -> bool:
         """Whether the event cuts anything (only a network with levels can be cut)."""
-        return self.cut_upper or self.cut_lower
+        return self.cut_upper or self.cut_lower or bool(self.cut_bottlenecks)
 
     def to_dict(self) -> dict:
-        """The event as JSON: ``{"step", "kind": "lesion", "cut_upper", "cut_lower"}``."""
-        return {"step": self.step, "kind": self.kind, "cut_upper": self.cut_upper,
-                "cut_lower": self.cut_lower}
+        """The event as JSON: ``{"step", "kind": "lesion", "cut_upper", "cut_lower"}``, with
+        ``"cut_bottlenecks": [[index, side], ...]`` where it has any."""
+        d = {"step": self.step, "kind": self.kind, "cut_upper": self.cut_upper,
+             "cut_lower": self.cut_lower}
+        if self.cut_bottlenecks:
+            d["cut_bottlenecks"] = [list(c) for c in self.cut_bottlenecks]
+        return d
 
 
 @dataclass(frozen=True)
 class BnClamp:
-    """From ``step`` on, the BNs are held at ``bn`` (gamma of BN1, BN2); None releases them."""
+    """From ``step`` on, the BNs are held at ``bn`` (gamma of BN1, BN2); None releases them.
+
+    ``bottleneck`` names the pair held (0, the default: BN1, BN2; 1: a three-level network's
+    BN3, BN4); a release has bottleneck 0.
+    """
 
     step: int
     bn: tuple[float, float] | None = None
+    bottleneck: int = 0
     kind: ClassVar[str] = "clamp"
 
     def __post_init__(self):
         check_step(self.step)
+        check_bottleneck(self.bottleneck)
         if self.bn is not None:
             object.__setattr__(self, "bn", check_bn_clamp(self.bn))
+        else:
+            object.__setattr__(self, "bottleneck", 0)
 
     @property
     def needs_levels(self) -> bool:
@@ -172,14 +222,19 @@ class BnClamp:
         return self.bn is not None
 
     def to_dict(self) -> dict:
-        """The event as JSON: ``{"step", "kind": "clamp", "bn": [BN1, BN2] or null}``."""
-        return {"step": self.step, "kind": self.kind,
-                "bn": None if self.bn is None else list(self.bn)}
+        """The event as JSON: ``{"step", "kind": "clamp", "bn": [BN1, BN2] or null}``, with
+        ``"bottleneck"`` where it holds another pair than BN1, BN2."""
+        d = {"step": self.step, "kind": self.kind,
+             "bn": None if self.bn is None else list(self.bn)}
+        if self.bottleneck:
+            d["bottleneck"] = self.bottleneck
+        return d
 
 
 ScheduleEvent = Union[LevelCut, BnClamp]
 EVENT_KINDS: dict[str, type] = {LevelCut.kind: LevelCut, BnClamp.kind: BnClamp}
-_EVENT_FIELDS = {LevelCut.kind: {"cut_upper", "cut_lower"}, BnClamp.kind: {"bn"}}
+_EVENT_FIELDS = {LevelCut.kind: {"cut_upper", "cut_lower", "cut_bottlenecks"},
+                 BnClamp.kind: {"bn", "bottleneck"}}
 
 
 def event_from_dict(d, where: str = "event") -> ScheduleEvent:
@@ -195,8 +250,9 @@ def event_from_dict(d, where: str = "event") -> ScheduleEvent:
         raise TrialSetupError(f"{where}: unknown field(s) {', '.join(sorted(extra))}")
     try:
         if kind == LevelCut.kind:
-            return LevelCut(step, d.get("cut_upper", False), d.get("cut_lower", False))
-        return BnClamp(step, d.get("bn"))
+            return LevelCut(step, d.get("cut_upper", False), d.get("cut_lower", False),
+                            d.get("cut_bottlenecks", ()))
+        return BnClamp(step, d.get("bn"), d.get("bottleneck", 0))
     except TrialSetupError as e:
         raise TrialSetupError(f"{where}: {e}") from None
 
@@ -216,7 +272,11 @@ def schedule_from_dicts(events) -> tuple[ScheduleEvent, ...]:
 
 @dataclass(frozen=True)
 class TrialSetup:
-    """Everything a trial starts from, checked on construction; ``reset`` replays it exactly."""
+    """Everything a trial starts from, checked on construction; ``reset`` replays it exactly.
+
+    ``cut_bottlenecks`` are the cuts other than the upper and the lower level (``LevelCut``);
+    ``clamp_bottleneck`` is the pair ``bn_clamp`` holds (0: BN1, BN2; 1: BN3, BN4).
+    """
 
     tn0: tuple[float, float]
     session: int | None = None  # the session whose evolved pair ``tn0`` is (None: any pair)
@@ -228,6 +288,8 @@ class TrialSetup:
     seed: int = 0
     stop_at_checkpoint: bool = False
     schedule: tuple[ScheduleEvent, ...] = field(default=())
+    cut_bottlenecks: tuple[tuple[int, str], ...] = ()
+    clamp_bottleneck: int = 0
 
     def __post_init__(self):
         object.__setattr__(self, "tn0", check_tn0(self.tn0))
@@ -240,11 +302,16 @@ class TrialSetup:
             object.__setattr__(self, name, bool(getattr(self, name)))
         check_seed(self.seed)
         object.__setattr__(self, "schedule", schedule_from_dicts(self.schedule))
+        object.__setattr__(self, "cut_bottlenecks", check_bottleneck_cuts(self.cut_bottlenecks))
+        check_bottleneck(self.clamp_bottleneck, "clamp_bottleneck")
+        if self.bn_clamp is None:
+            object.__setattr__(self, "clamp_bottleneck", 0)
 
     @property
     def lesion(self) -> Lesion:
         """The cuts the trial starts with."""
-        return Lesion(cut_upper=self.cut_upper, cut_lower=self.cut_lower)
+        return Lesion(cut_upper=self.cut_upper, cut_lower=self.cut_lower,
+                      cut_bottlenecks=self.cut_bottlenecks)
 
     def level_uses(self) -> list[str]:
         """What of this setup needs a network with levels: "clamping the BNs" and / or
@@ -253,7 +320,7 @@ class TrialSetup:
         if self.bn_clamp is not None or any(
                 isinstance(e, BnClamp) and e.needs_levels for e in self.schedule):
             uses.append("clamping the BNs")
-        if self.cut_upper or self.cut_lower or any(
+        if self.cut_upper or self.cut_lower or self.cut_bottlenecks or any(
                 isinstance(e, LevelCut) and e.needs_levels for e in self.schedule):
             uses.append("cutting a level")
         return uses
@@ -269,16 +336,28 @@ class TrialSetup:
                 "cut_upper": self.cut_upper, "cut_lower": self.cut_lower,
                 "sensor_noise": self.sensor_noise, "motor_noise": self.motor_noise,
                 "seed": self.seed, "stop_at_checkpoint": self.stop_at_checkpoint,
-                "schedule": [e.to_dict() for e in self.schedule]}
+                "schedule": [e.to_dict() for e in self.schedule],
+                "cut_bottlenecks": [list(c) for c in self.cut_bottlenecks],
+                "clamp_bottleneck": self.clamp_bottleneck}
 
 
 # --- the record of changes --------------------------------------------------------------------
 
-def _level_action(before: Lesion, after: Lesion) -> str:
+def _level_action(before: Lesion, after: Lesion, top: Topology) -> str:
     parts = [("cut " if now else "uncut ") + level
              for level, was, now in (("upper", before.cut_upper, after.cut_upper),
                                      ("lower", before.cut_lower, after.cut_lower)) if was != now]
+    was, now = set(before.cut_bottlenecks), set(after.cut_bottlenecks)
+    for b, side in sorted(was ^ now, key=lambda c: (c[0], BOTTLENECK_SIDES.index(c[1]))):
+        parts.append(f"{'cut' if (b, side) in now else 'uncut'} {top.bottleneck_label(b)} "
+                     f"from {side}")
     return ", ".join(parts)
+
+
+def _clamp_action(bn, bottleneck: int, top: Topology) -> str:
+    if bn is None:
+        return "unclamp"
+    return "clamp" if bottleneck == 0 else f"clamp {top.bottleneck_label(bottleneck)}"
 
 
 @dataclass(frozen=True)
@@ -317,6 +396,7 @@ class TrialView:
     exits: tuple[tuple[int, str, int], ...]
     p_first: str
     changes: tuple[AppliedChange, ...]
+    clamp_bottleneck: int = 0  # the pair ``bn_clamp`` holds (0: BN1, BN2)
 
 
 # --- the running trial ------------------------------------------------------------------------
@@ -324,18 +404,28 @@ class TrialView:
 class ScheduledTrial:
     """One trial of a ``TrialSetup``, advanced a step at a time with its schedule applied.
 
-    ``LesionError`` if the setup cuts or clamps a network without levels.
+    ``LesionError`` if the setup, or any event of its schedule, cuts or clamps what the
+    network does not have (a network without levels, a bottleneck it lacks): checked here,
+    before the first step, so that no scheduled event fails later. Cuts are kept in the
+    network's one form (``Lesion.canonical``): a cut of BN1-BN2 from below *is* "cut lower".
     """
 
     def __init__(self, params: NetworkParams, conditions: Conditions, setup: TrialSetup, *,
                  max_steps: int = MAX_STEPS):
         self.setup = setup
         self.conditions = conditions
+        self.topology = top = params.topology
+        for e in setup.schedule:
+            if isinstance(e, LevelCut):
+                lesion_masks(top, e.lesion)
+            else:
+                clamp_arrays(top, e.bn, e.bottleneck)
         self._trial = LiveTrial(params, conditions, tn0=setup.tn0,
                                 sensor_noise=setup.sensor_noise, motor_noise=setup.motor_noise,
-                                seed=setup.seed, bn_clamp=setup.bn_clamp, lesion=setup.lesion,
+                                seed=setup.seed, bn_clamp=setup.bn_clamp,
+                                clamp_bottleneck=setup.clamp_bottleneck,
+                                lesion=setup.lesion.canonical(len(top.bottlenecks)),
                                 stop_at_checkpoint=setup.stop_at_checkpoint, max_steps=max_steps)
-        self.topology = params.topology
         self._due = 0  # events of setup.schedule applied (or passed) so far
         self._changes: list[AppliedChange] = []
         self._apply_due()  # events at step 0
@@ -361,13 +451,19 @@ class ScheduledTrial:
         """The BN clamp in place now (for the next step)."""
         return self._trial.bn_clamp
 
+    @property
+    def clamp_bottleneck(self) -> int:
+        """The pair the BN clamp holds now (0: BN1, BN2; 0 also when nothing is held)."""
+        return self._trial.clamp_bottleneck
+
     def view(self) -> TrialView:
         """Step, pose, outcome, levels and changes, as one frozen value."""
         t = self._trial
         res = t.outcome if t.done else None
         name = "running" if res is None else outcome_name(res)
         return TrialView(t.steps, t.pose, t.done, res, name, t.lesion, t.bn_clamp,
-                         tuple(t.exit_list()), t.p_first, tuple(self._changes))
+                         tuple(t.exit_list()), t.p_first, tuple(self._changes),
+                         t.clamp_bottleneck)
 
     def record(self, lo: int = 0, hi: int | None = None) -> Trace:
         """Steps ``lo``..``hi`` (default: all so far) of the per-step record, copied."""
@@ -416,36 +512,42 @@ class ScheduledTrial:
     def _apply(self, event: ScheduleEvent, scheduled: bool) -> bool:
         t = self._trial
         if isinstance(event, LevelCut):
-            lesion = event.lesion
+            lesion = event.lesion.canonical(len(self.topology.bottlenecks))
             if lesion == t.lesion:
                 return False
-            action = _level_action(t.lesion, lesion)
-            t.set_lesion(lesion)
+            action = _level_action(t.lesion, lesion, self.topology)
+            t.set_lesion(lesion)  # LesionError (nothing changed) for a cut it does not have
+            event = replace(event, cut_upper=lesion.cut_upper, cut_lower=lesion.cut_lower,
+                            cut_bottlenecks=lesion.cut_bottlenecks)
         else:
-            if event.bn == t.bn_clamp:
+            if (event.bn, event.bottleneck) == (t.bn_clamp, t.clamp_bottleneck):
                 return False
-            action = "unclamp" if event.bn is None else "clamp"
-            t.set_clamp(event.bn)
+            action = _clamp_action(event.bn, event.bottleneck, self.topology)
+            t.set_clamp(event.bn, event.bottleneck)
         self._changes.append(AppliedChange(event, scheduled, action))
         return True
 
     # --- changes made now ------------------------------------------------------------------
-    def change_levels(self, cut_upper: bool | None = None, cut_lower: bool | None = None) -> bool:
-        """Cut or restore a level from the next step on (None: as it is); whether the trial
-        changed (False once it is done, or if it already had these cuts)."""
+    def change_levels(self, cut_upper: bool | None = None, cut_lower: bool | None = None,
+                      cut_bottlenecks=None) -> bool:
+        """Cut or restore a level from the next step on (None: as it is); ``cut_bottlenecks``
+        (None: as they are) replaces the other bottleneck cuts (``LevelCut``). Whether the
+        trial changed (False once it is done, or if it already had these cuts);
+        ``LesionError`` (and no change) for a cut the network does not have."""
         if self.done:
             return False
         now = self._trial.lesion
         event = LevelCut(self.steps, now.cut_upper if cut_upper is None else bool(cut_upper),
-                         now.cut_lower if cut_lower is None else bool(cut_lower))
+                         now.cut_lower if cut_lower is None else bool(cut_lower),
+                         now.cut_bottlenecks if cut_bottlenecks is None else cut_bottlenecks)
         return self._apply(event, scheduled=False)
 
-    def change_clamp(self, bn) -> bool:
-        """Hold the BNs at ``bn`` (None releases them) from the next step on; whether the
-        trial changed."""
+    def change_clamp(self, bn, bottleneck: int = 0) -> bool:
+        """Hold the BNs of bottleneck ``bottleneck`` (default 0: BN1, BN2) at ``bn`` (None
+        releases them) from the next step on; whether the trial changed."""
         if self.done:
             return False
-        return self._apply(BnClamp(self.steps, bn), scheduled=False)
+        return self._apply(BnClamp(self.steps, bn, bottleneck), scheduled=False)
 
 
 # --- sensing at any pose --------------------------------------------------------------------

@@ -119,6 +119,11 @@ class Topology:
         """Upper-level neurons other than the BNs (upper hidden and task)."""
         return self.neurons("upper") + self.neurons("task")
 
+    def bottleneck_label(self, b: int) -> str:
+        """A readable name of bottleneck ``b`` (lowest first): its pair, ``BN1-BN2``."""
+        i, j = self.bottlenecks[b].neurons
+        return f"{self.neuron_label(i)}-{self.neuron_label(j)}"
+
     def neuron_label(self, i: int) -> str:
         """A readable name of neuron ``i``: ``motor L``, ``BN1``, ``TN2``, ``lower 3``, ..."""
         role = self.roles[i]
@@ -182,6 +187,9 @@ TOPOLOGIES = {"bottleneck": _bottleneck(), "full": _full(), "full11": _full("ful
               "masked": _masked(), "three-level": _three_level(),
               "bottleneck15": _bottleneck15()}
 NETWORK_KINDS = tuple(TOPOLOGIES)
+#: The most bottlenecks a network of any kind has (a masked genome's levels emerge as one at
+#: most): the bound of a bottleneck index (``Lesion.cut_bottlenecks``, a BN clamp's pair).
+MAX_BOTTLENECKS = max(len(t.bottlenecks) for t in TOPOLOGIES.values())
 
 
 class NetworkKindError(ValueError):

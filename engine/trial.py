@@ -107,6 +107,23 @@ class Lesion:
             cuts.append((n_bottlenecks - 1, "above"))
         return cuts + [(int(b), side) for b, side in self.cut_bottlenecks]
 
+    def canonical(self, n_bottlenecks: int) -> "Lesion":
+        """The same cuts in one form for a network with ``n_bottlenecks``: a cut of the
+        lowest bottleneck from below is ``cut_lower``, of the highest from above
+        ``cut_upper``, and ``cut_bottlenecks`` holds the others once each, sorted (bottleneck,
+        then ``below`` before ``above``). Two lesions that cut the same weights of such a
+        network are then equal. Cuts are not checked here (``lesion_masks`` does); without
+        bottlenecks the lesion is returned as it is."""
+        if n_bottlenecks < 1:
+            return self
+        cuts = set(self.level_cuts(n_bottlenecks))
+        lower, upper = (0, "below"), (n_bottlenecks - 1, "above")
+        rest = sorted((c for c in cuts if c not in (lower, upper)),
+                      key=lambda c: (c[0], BOTTLENECK_SIDES.index(c[1])
+                                     if c[1] in BOTTLENECK_SIDES else len(BOTTLENECK_SIDES)))
+        return Lesion(cut_upper=upper in cuts, cut_lower=lower in cuts, neurons=self.neurons,
+                      connections=self.connections, cut_bottlenecks=tuple(rest))
+
 
 def lesion_masks(top: Topology, lesion: Lesion) -> tuple[np.ndarray, np.ndarray]:
     """(N, N) weight and (5, 8) sensor-weight multipliers (1 kept, 0 cut) for ``lesion``."""
@@ -117,8 +134,7 @@ def lesion_masks(top: Topology, lesion: Lesion) -> tuple[np.ndarray, np.ndarray]
         raise LesionError(no_levels_reason(top))
     for b, side in lesion.level_cuts(len(top.bottlenecks)):
         if not 0 <= b < len(top.bottlenecks) or side not in BOTTLENECK_SIDES:
-            raise LesionError(f"the {top.kind} network has bottlenecks 0-"
-                              f"{len(top.bottlenecks) - 1}, each cut 'below' or 'above'; "
+            raise LesionError(f"{_bottleneck_range(top)}, each cut 'below' or 'above'; "
                               f"got ({b}, {side!r})")
         level = top.bottlenecks[b]
         bn = list(level.neurons)
@@ -139,6 +155,15 @@ def lesion_masks(top: Topology, lesion: Lesion) -> tuple[np.ndarray, np.ndarray]
     return wm, sm
 
 
+def _bottleneck_range(top: Topology) -> str:
+    n = len(top.bottlenecks)
+    if n == 1:
+        return (f"the {top.kind} network has one bottleneck, 0 "
+                f"({top.bottleneck_label(0)})")
+    names = ", ".join(f"{b} ({top.bottleneck_label(b)})" for b in range(n))
+    return f"the {top.kind} network has bottlenecks 0-{n - 1}: {names}"
+
+
 def no_levels_reason(top: Topology) -> str:
     """Why ``top`` has no levels to cut (a masked genome: no two-neuron separator)."""
     if top.masked:
@@ -149,19 +174,24 @@ def no_levels_reason(top: Topology) -> str:
             "only for a network with bottleneck neurons")
 
 
-def clamp_arrays(top: Topology, bn_clamp) -> tuple[np.ndarray, np.ndarray]:
-    """(N,) clamp mask and values that hold the two BNs at ``bn_clamp`` (None: none held):
-    the lowest bottleneck's pair (BN1, BN2)."""
+def clamp_arrays(top: Topology, bn_clamp,
+                 bottleneck: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) clamp mask and values that hold two BNs at ``bn_clamp`` (None: none held): the
+    pair of bottleneck ``bottleneck`` (default 0, the lowest: BN1, BN2; 1 is a three-level
+    network's BN3, BN4)."""
     n = top.n_neurons
     mask = np.zeros(n, dtype=np.bool_)
     val = np.zeros(n)
     if bn_clamp is not None:
         if not top.has_levels:
             raise LesionError(f"the {top.kind} network has no bottleneck neurons to clamp")
+        if (isinstance(bottleneck, bool) or not isinstance(bottleneck, (int, np.integer))
+                or not 0 <= bottleneck < len(top.bottlenecks)):
+            raise LesionError(f"{_bottleneck_range(top)} to clamp; got {bottleneck!r}")
         b = np.asarray(bn_clamp, dtype=np.float64)
         if b.shape != (2,) or not np.all(np.isfinite(b)):
             raise LesionError("a BN clamp is two finite numbers (gamma of BN1, BN2)")
-        for i, v in zip(top.bottlenecks[0].neurons, b):
+        for i, v in zip(top.bottlenecks[int(bottleneck)].neurons, b):
             mask[i] = True
             val[i] = v
     return mask, val
@@ -275,7 +305,7 @@ class LiveTrial:
                  session: int | None = None, tn0=None, sensor_noise: bool = False,
                  motor_noise: bool = False, seed: int = 0, bn_clamp=None,
                  lesion: Lesion = Lesion(), stop_at_checkpoint: bool = False,
-                 max_steps: int = MAX_STEPS, record: bool = True):
+                 max_steps: int = MAX_STEPS, record: bool = True, clamp_bottleneck: int = 0):
         self.params = params
         self.cond = conditions or Conditions()
         self.top = params.topology
@@ -285,7 +315,7 @@ class LiveTrial:
         self._maze = kernel_maze(self.cond)
         self._tau_inv = 1.0 / params.tau
         self.set_lesion(lesion)
-        self.set_clamp(bn_clamp)
+        self.set_clamp(bn_clamp, clamp_bottleneck)
         n = self.top.n_neurons
         self.gamma0 = initial_gamma(params, session, tn0)
         self.gamma = np.empty(n)
@@ -318,10 +348,12 @@ class LiveTrial:
         self.flags[K.F_SENSOR_NOISE] = bool(sensor_noise)
         self.flags[K.F_MOTOR_NOISE] = bool(motor_noise)
 
-    def set_clamp(self, bn_clamp) -> None:
-        """Hold the BNs at ``bn_clamp`` from the next step on (None frees them)."""
-        self.clamp_mask, self.clamp_val = clamp_arrays(self.top, bn_clamp)
+    def set_clamp(self, bn_clamp, bottleneck: int = 0) -> None:
+        """Hold the BNs of bottleneck ``bottleneck`` (default 0: BN1, BN2) at ``bn_clamp``
+        from the next step on (None frees them); it replaces the previous clamp."""
+        self.clamp_mask, self.clamp_val = clamp_arrays(self.top, bn_clamp, bottleneck)
         self.bn_clamp = None if bn_clamp is None else tuple(float(v) for v in bn_clamp)
+        self.clamp_bottleneck = 0 if bn_clamp is None else int(bottleneck)
 
     @property
     def done(self) -> bool:

@@ -141,3 +141,87 @@ def test_sense_at_a_pose_is_what_the_robot_read_there(genome):
     home = maze_arrays(c).home
     for k in range(60):
         np.testing.assert_array_equal(sense_at(c, rec.pose[k - 1] if k else home), rec.inputs[k])
+
+
+# --- three-level: cuts of either bottleneck, clamps of either pair -----------------------------
+
+@pytest.fixture(scope="module")
+def three():
+    from engine.conditions import Conditions
+
+    bits = random_population("three-level", 1, np.random.default_rng(2))[0]
+    return Genome("three-level", bits, Conditions(depth=4))
+
+
+def test_a_scheduled_cut_of_the_second_bottleneck_equals_the_same_cut_made_live(three):
+    p, c = three.params, three.conditions
+    base = dict(tn0=tuple(p.tn0[0]), session=1, sensor_noise=True, motor_noise=True, seed=5)
+    live = ScheduledTrial(p, c, TrialSetup(**base))
+    live.advance_to(30)
+    assert live.change_levels(cut_bottlenecks=[[1, "below"]])
+    assert not live.change_levels(cut_bottlenecks=((1, "below"),))  # the same cut: no change
+    live.advance_to(45)
+    assert live.change_clamp((2.0, -3.0), 1)
+    live.advance_to(10_000)
+    sched = [e.to_dict() for e in live.replay_schedule()]
+    assert sched == [{"step": 30, "kind": "lesion", "cut_upper": False, "cut_lower": False,
+                      "cut_bottlenecks": [[1, "below"]]},
+                     {"step": 45, "kind": "clamp", "bn": [2.0, -3.0], "bottleneck": 1}]
+    marks = [m for m in live.marks() if m["kind"] in ("lesion", "clamp")]
+    assert [m["action"] for m in marks] == ["cut BN3-BN4 from below", "clamp BN3-BN4"]
+    again = ScheduledTrial(p, c, TrialSetup(**base, schedule=schedule_from_dicts(sched)))
+    again.advance_to(10_000)
+    a, b = live.result(), again.result()
+    np.testing.assert_array_equal(a.trace.gamma, b.trace.gamma)
+    np.testing.assert_array_equal(a.trace.pose, b.trace.pose)
+    intact = ScheduledTrial(p, c, TrialSetup(**base))
+    intact.advance_to(10_000)
+    g0 = intact.result().trace.gamma
+    k = min(len(g0), len(a.trace.gamma))
+    assert k > 30 and np.array_equal(g0[:30], a.trace.gamma[:30])  # the same until the cut
+    assert not np.array_equal(g0[:k], a.trace.gamma[:k])
+    v = live.view()
+    assert v.lesion.cut_bottlenecks == ((1, "below"),) and v.clamp_bottleneck == 1
+
+
+def test_cuts_are_kept_in_the_networks_one_form(three):
+    p, c = three.params, three.conditions
+    t = ScheduledTrial(p, c, TrialSetup((0.0, 0.0), cut_bottlenecks=[[0, "below"]]))
+    assert t.lesion == Lesion(cut_lower=True)
+    t.advance_to(3)
+    assert not t.change_levels(cut_lower=True)  # the same cut said the other way
+    assert t.change_levels(cut_bottlenecks=[[1, "above"], [0, "above"]])
+    ch = t.view().changes[-1]
+    assert ch.event.to_dict() == {"step": 3, "kind": "lesion", "cut_upper": True,
+                                  "cut_lower": True, "cut_bottlenecks": [[0, "above"]]}
+    assert ch.action == "cut upper, cut BN1-BN2 from above"
+
+
+def test_bottleneck_cuts_and_clamps_refuse_what_is_out_of_range(genome, three):
+    for value, words in (([[2, "below"]], "bottleneck must be an integer 0-1"),
+                         ([[0, "sideways"]], "side must be 'below' or 'above'"),
+                         ([[True, "below"]], "integer 0-1"),
+                         ([0, "below"], "must be a pair"),
+                         ("below", "must be a list")):
+        with pytest.raises(TrialSetupError, match=words):
+            TrialSetup((0.0, 0.0), cut_bottlenecks=value)
+        with pytest.raises(TrialSetupError, match=words):
+            event_from_dict({"step": 1, "kind": "lesion", "cut_bottlenecks": value})
+    with pytest.raises(TrialSetupError, match="clamp_bottleneck must be"):
+        TrialSetup((0.0, 0.0), bn_clamp=(1.0, 1.0), clamp_bottleneck=3)
+    with pytest.raises(TrialSetupError, match="bottleneck must be"):
+        event_from_dict({"step": 1, "kind": "clamp", "bn": [1, 1], "bottleneck": "1"})
+    assert TrialSetup((0.0, 0.0), clamp_bottleneck=1).clamp_bottleneck == 0  # nothing held
+    # the bottleneck network has one bottleneck: refused before the first step, whenever due
+    p, c = genome.params, genome.conditions
+    for setup in (TrialSetup((0.0, 0.0), cut_bottlenecks=[[1, "below"]]),
+                  TrialSetup((0.0, 0.0),
+                             schedule=(LevelCut(50, cut_bottlenecks=((1, "above"),)),)),
+                  TrialSetup((0.0, 0.0), schedule=(BnClamp(50, (1.0, 1.0), 1),))):
+        with pytest.raises(ValueError, match="one bottleneck"):
+            ScheduledTrial(p, c, setup)
+    # the JSON of a setup builds it again (a repeat in the worker)
+    s = TrialSetup((1.0, 2.0), bn_clamp=(0.5, 0.5), clamp_bottleneck=1,
+                   cut_bottlenecks=[[1, "below"], [0, "above"]])
+    assert TrialSetup(**s.to_dict()) == s
+    assert s.to_dict()["cut_bottlenecks"] == [[0, "above"], [1, "below"]]

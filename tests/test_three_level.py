@@ -183,3 +183,38 @@ def test_three_level_evaluation_is_the_same_on_one_and_two_threads():
     b = evaluate_population("three-level", bits, DEPTH4, run_seed=4, generation=2, threads=2)
     for name in ("fitness", "f_oa", "f_goal", "trial_goals", "trial_steps"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_the_bn_clamp_holds_either_pair_and_defaults_to_bn1_bn2():
+    top = topology("three-level")
+    default = clamp_arrays(top, (1.0, 2.0))
+    for a, b in zip(default, clamp_arrays(top, (1.0, 2.0), 0)):
+        assert np.array_equal(a, b)
+    mask, val = clamp_arrays(top, (1.0, 2.0), 1)
+    assert np.nonzero(mask)[0].tolist() == [9, 10] and val[9] == 1.0 and val[10] == 2.0
+    assert not clamp_arrays(top, None, 1)[0].any()
+    for bad in (2, -1, True):
+        with pytest.raises(LesionError, match="bottlenecks 0-1"):
+            clamp_arrays(top, (1.0, 2.0), bad)
+    with pytest.raises(LesionError, match="one bottleneck"):
+        clamp_arrays(topology("bottleneck"), (1.0, 2.0), 1)
+    p = decode("three-level", random_population("three-level", 1, np.random.default_rng(2))[0])
+    r = run_trial(p, DEPTH4, session=1, bn_clamp=(3.0, -4.0), clamp_bottleneck=1, trace=True,
+                  max_steps=40)
+    np.testing.assert_array_equal(r.trace.gamma[:, [9, 10]], np.tile([3.0, -4.0], (40, 1)))
+    assert not np.allclose(r.trace.gamma[:, [5, 6]], [3.0, -4.0])
+
+
+def test_a_lesion_has_one_form_per_network():
+    two = Lesion(cut_bottlenecks=((0, "below"), (1, "above"), (1, "below"), (1, "below")))
+    assert two.canonical(2) == Lesion(cut_lower=True, cut_upper=True,
+                                      cut_bottlenecks=((1, "below"),))
+    assert Lesion(cut_bottlenecks=((0, "above"),)).canonical(1) == Lesion(cut_upper=True)
+    assert Lesion(cut_bottlenecks=((1, "above"), (0, "above"))).canonical(2) == Lesion(
+        cut_upper=True, cut_bottlenecks=((0, "above"),))
+    assert Lesion(cut_lower=True).canonical(0) == Lesion(cut_lower=True)  # no levels: as is
+    top = topology("three-level")
+    for lesion in (two, Lesion(cut_bottlenecks=((0, "above"),))):
+        for a, b in zip(lesion_masks(top, lesion), lesion_masks(top, lesion.canonical(2))):
+            assert np.array_equal(a, b)
+    assert top.bottleneck_label(0) == "BN1-BN2" and top.bottleneck_label(1) == "BN3-BN4"
