@@ -21,6 +21,7 @@ from engine.evaluate import evaluate_population
 from engine.genome_file import load_genome
 from engine.seeds import TAG_REEVALUATION
 from engine.trial import Lesion, LiveTrial
+from lab_client import lab_client
 from lab_server import make_genomes
 from lab_wait import wait_until
 
@@ -32,10 +33,7 @@ def genome_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def client(genome_dir, tmp_path_factory):
-    app = create_app(LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0,
-                               worker_threads=1, data_dir=tmp_path_factory.mktemp("data")))
-    with TestClient(app, base_url="http://127.0.0.1") as c:
-        assert c.app.state.worker.ready.wait(60), "the worker process did not start"
+    with lab_client(genome_dir, "rand-b", tmp_path_factory.mktemp("data")) as c:
         yield c
 
 

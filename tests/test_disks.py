@@ -15,19 +15,18 @@ import threading
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 
 import app.evolution_job as evolution_job
 import engine.evolution as evolution
 import engine.genome_file as genome_file
 from app.errors import LabError
 from app.library import GenomeLibrary
-from app.server import LabConfig, create_app
 from app.worker.child import WorkerLoop
 from app.worker.kinds import EvolveJob
 from app.worker.protocol import Failed, Ready, Stop, Submit
 from engine.evolution import EvolutionRun, RunConfig, read_history
 from engine.genome_file import load_genome
+from lab_client import lab_client
 from lab_server import make_genomes
 from lab_wait import wait_until
 
@@ -44,10 +43,7 @@ def raising(error):
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     genome_dir = make_genomes(tmp_path_factory.mktemp("shipped"))
-    app = create_app(LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0,
-                               worker_threads=1, data_dir=tmp_path_factory.mktemp("data")))
-    with TestClient(app, base_url="http://127.0.0.1") as c:
-        assert c.app.state.worker.ready.wait(60), "the worker process did not start"
+    with lab_client(genome_dir, "rand-b", tmp_path_factory.mktemp("data")) as c:
         yield c
 
 

@@ -11,13 +11,12 @@ import shutil
 from dataclasses import replace
 
 import pytest
-from fastapi.testclient import TestClient
 
 from app.lab.lab import FRESH_SEED_RANGE
-from app.server import LabConfig, create_app
 from engine.constants import MAX_STEPS
 from engine.genome_file import load_genome
 from engine.live import ScheduledTrial, TrialSetup
+from lab_client import lab_client
 from lab_server import ROOT, make_genomes
 from lab_wait import wait_until
 
@@ -33,10 +32,7 @@ def genome_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def client(genome_dir, tmp_path_factory):
-    app = create_app(LabConfig(genome_dir=genome_dir, genome="bottleneck-best", viser_port=0,
-                               worker_threads=1, data_dir=tmp_path_factory.mktemp("data")))
-    with TestClient(app, base_url="http://127.0.0.1") as c:
-        assert c.app.state.worker.ready.wait(60), "the worker process did not start"
+    with lab_client(genome_dir, "bottleneck-best", tmp_path_factory.mktemp("data")) as c:
         yield c
 
 

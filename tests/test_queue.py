@@ -11,13 +11,12 @@ import queue
 from types import SimpleNamespace
 
 import pytest
-from fastapi.testclient import TestClient
 
 from app.errors import QueueFull
 from app.limits import MAX_QUEUED_JOBS
-from app.server import LabConfig, create_app
 from app.worker import BatchJob, TnMapJob, Worker
 from app.worker.protocol import Cancelled, Result, Started, Submit
+from lab_client import lab_client
 from lab_server import make_genomes
 from lab_wait import wait_until
 
@@ -98,10 +97,7 @@ def test_recent_lists_every_waiting_job_and_the_last_finished_ones():
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     genome_dir = make_genomes(tmp_path_factory.mktemp("shipped"))
-    app = create_app(LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0,
-                               worker_threads=1, data_dir=tmp_path_factory.mktemp("data")))
-    with TestClient(app, base_url="http://127.0.0.1") as c:
-        assert c.app.state.worker.ready.wait(60), "the worker process did not start"
+    with lab_client(genome_dir, "rand-b", tmp_path_factory.mktemp("data")) as c:
         yield c
 
 
