@@ -234,12 +234,12 @@ def measure_pymunk(w: Workload, ev, budget_s: float, order: np.ndarray,
             "pymunk_reference_rounds_s": out["rounds_s"]}
 
 
-def _python_worker(spec_path: str) -> None:
+def _python_worker(job_path: str) -> None:
     """Run in a NUMBA_DISABLE_JIT=1 process: best of rounds over the same trials."""
     from engine.trial import run_trials
 
     np.seterr(over="ignore")  # splitmix64 wraps around in uint64 on purpose
-    spec, w = _read_spec(spec_path)
+    job, w = _read_job(job_path)
     bits = w.bits
     params = {}
 
@@ -255,29 +255,29 @@ def _python_worker(spec_path: str) -> None:
                          sensor_noise=w.sensor_noise, motor_noise=w.motor_noise, threads=1)
         return int(res.outcome[0]), int(res.steps[0])
 
-    r = best_of_rounds(spec["order"], spec["budget_s"], spec["rounds"], run)
+    r = best_of_rounds(job["order"], job["budget_s"], job["rounds"], run)
     print(json.dumps({"jit_disabled": bool(numba.config.DISABLE_JIT), "trials": r["trials"],
                       "outcome": [o for o, _ in r["results"]],
                       "steps": [st for _, st in r["results"]], "seconds": r["seconds"],
                       "rounds_s": r["rounds_s"]}))
 
 
-def _write_spec(w: Workload, tmp: str, **extra) -> str:
+def _write_job(w: Workload, tmp: str, **extra) -> str:
     np.save(Path(tmp) / "bits.npy", w.bits)
-    spec = {"kind": w.kind, "bits": str(Path(tmp) / "bits.npy"),
-            "conditions": w.conditions.to_dict(), "run_seed": w.run_seed,
-            "generation": w.generation, "motor_noise": w.motor_noise,
-            "sensor_noise": w.sensor_noise, **extra}
-    path = Path(tmp) / "spec.json"
-    path.write_text(json.dumps(spec))
+    job = {"kind": w.kind, "bits": str(Path(tmp) / "bits.npy"),
+           "conditions": w.conditions.to_dict(), "run_seed": w.run_seed,
+           "generation": w.generation, "motor_noise": w.motor_noise,
+           "sensor_noise": w.sensor_noise, **extra}
+    path = Path(tmp) / "job.json"
+    path.write_text(json.dumps(job))
     return str(path)
 
 
-def _read_spec(spec_path: str) -> tuple[dict, Workload]:
-    spec = json.loads(Path(spec_path).read_text())
-    w = Workload("", spec["kind"], np.load(spec["bits"]), Conditions.from_dict(spec["conditions"]),
-                 spec["run_seed"], spec["generation"], spec["motor_noise"], spec["sensor_noise"])
-    return spec, w
+def _read_job(job_path: str) -> tuple[dict, Workload]:
+    job = json.loads(Path(job_path).read_text())
+    w = Workload("", job["kind"], np.load(job["bits"]), Conditions.from_dict(job["conditions"]),
+                 job["run_seed"], job["generation"], job["motor_noise"], job["sensor_noise"])
+    return job, w
 
 
 def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray,
@@ -287,10 +287,10 @@ def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray,
     import subprocess
 
     with tempfile.TemporaryDirectory(prefix="ctrnn-bench-") as tmp:
-        spec = _write_spec(w, tmp, order=[int(k) for k in order[:5000]], budget_s=budget_s,
-                           rounds=rounds)
+        job = _write_job(w, tmp, order=[int(k) for k in order[:5000]], budget_s=budget_s,
+                         rounds=rounds)
         env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-        res = subprocess.run([sys.executable, "-m", "app.bench.bench", "--python-worker", spec],
+        res = subprocess.run([sys.executable, "-m", "app.bench.bench", "--python-worker", job],
                              env=env, capture_output=True, text=True, cwd=_repo_root(),
                              timeout=budget_s * 20 + 120)
     if res.returncode != 0:
@@ -305,15 +305,15 @@ def measure_python(w: Workload, ev, budget_s: float, order: np.ndarray,
             "python_reference_rounds_s": out["rounds_s"]}
 
 
-def _process_worker(spec_path: str) -> None:
+def _process_worker(job_path: str) -> None:
     """One of several processes started together: 1-thread evaluations for a fixed time."""
-    spec, w = _read_spec(spec_path)
+    job, w = _read_job(job_path)
     w.evaluate(1)  # load the kernels before the common start
-    while time.time() < spec["start_at"]:
+    while time.time() < job["start_at"]:
         time.sleep(0.001)
     t0 = time.perf_counter()
     steps = 0
-    while time.perf_counter() - t0 < spec["duration_s"]:
+    while time.perf_counter() - t0 < job["duration_s"]:
         steps += w.evaluate(1).total_steps
     print(json.dumps({"steps": steps, "seconds": time.perf_counter() - t0}))
 
@@ -328,12 +328,12 @@ def measure_processes(w: Workload, n_procs: int, duration_s: float) -> dict:
     import subprocess
 
     with tempfile.TemporaryDirectory(prefix="ctrnn-bench-") as tmp:
-        spec = _write_spec(w, tmp, start_at=time.time() + 3.0 + 0.5 * n_procs,
-                           duration_s=duration_s)
+        job = _write_job(w, tmp, start_at=time.time() + 3.0 + 0.5 * n_procs,
+                         duration_s=duration_s)
         env = dict(os.environ, CTRNN_LAB_THREADS="1")
         env.pop("NUMBA_DISABLE_JIT", None)
         procs = [subprocess.Popen([sys.executable, "-m", "app.bench.bench", "--process-worker",
-                                   spec], env=env, cwd=_repo_root(), stdout=subprocess.PIPE,
+                                   job], env=env, cwd=_repo_root(), stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True) for _ in range(n_procs)]
         outs = [p.communicate(timeout=duration_s * 10 + 300) for p in procs]
     rates = []
@@ -518,16 +518,6 @@ def format_table(report: dict) -> str:
     return "\n".join(lines)
 
 
-if __name__ == "__main__":
-    workers = {"--python-worker": _python_worker, "--process-worker": _process_worker}
-    if len(sys.argv) == 3 and sys.argv[1] in workers:
-        workers[sys.argv[1]](sys.argv[2])
-    else:
-        print("usage: python -m app.bench.bench --python-worker|--process-worker SPEC.json "
-              "(this is ctrnn-lab bench's helper)", file=sys.stderr)
-        sys.exit(2)
-
-
 def bench_tn_map(params, grid: int = 21, conditions=None, *, threads: int | None = None) -> float:
     """Seconds for one ``tn_map`` of an N x N grid over [-10, 10]^2, noise off, after a
     one-cell warm-up that loads the compiled kernels (numba's cache)."""
@@ -537,3 +527,13 @@ def bench_tn_map(params, grid: int = 21, conditions=None, *, threads: int | None
     t0 = time.perf_counter()
     tn_map(params, grid, conditions=conditions, threads=threads)
     return time.perf_counter() - t0
+
+
+if __name__ == "__main__":
+    workers = {"--python-worker": _python_worker, "--process-worker": _process_worker}
+    if len(sys.argv) == 3 and sys.argv[1] in workers:
+        workers[sys.argv[1]](sys.argv[2])
+    else:
+        print("usage: python -m app.bench.bench --python-worker|--process-worker JOB.json "
+              "(this is ctrnn-lab bench's helper)", file=sys.stderr)
+        sys.exit(2)
