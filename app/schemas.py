@@ -53,6 +53,7 @@ from engine.evolution import RunConfig
 from engine.live import (
     SEED_RANGE,
     check_bn_clamp,
+    check_bottleneck,
     check_seed,
     check_session,
     check_step,
@@ -61,7 +62,7 @@ from engine.live import (
     schedule_from_dicts,
     tn0_range,
 )
-from engine.network import NETWORK_KINDS
+from engine.network import BOTTLENECK_SIDES, MAX_BOTTLENECKS, NETWORK_KINDS
 
 
 class _Body(BaseModel):
@@ -142,6 +143,18 @@ RunSeed = Annotated[int, AfterValidator(_check_run_seed),
                                     "exclusiveMaximum": SEED_RANGE[1]})]
 Step = Annotated[int, AfterValidator(check_step),
                  WithJsonSchema({"type": "integer", "minimum": 0, "maximum": MAX_STEPS - 1})]
+# a bottleneck (lowest first: 0 is BN1-BN2, next to the motors; 1 a three-level network's
+# BN3-BN4); whether the loaded genome has it is the lab's question (409 with the reason)
+BottleneckIndex = Annotated[int, AfterValidator(check_bottleneck),
+                            WithJsonSchema({"type": "integer", "minimum": 0,
+                                            "maximum": MAX_BOTTLENECKS - 1})]
+# one cut of a bottleneck: [index, "below" | "above"] (a JSON array)
+BottleneckCut = Annotated[tuple[BottleneckIndex, Literal[BOTTLENECK_SIDES]], Strict(False)]
+# at most every cut once, twice over (a list may repeat a cut; the engine keeps it once)
+BottleneckCuts = Annotated[list[BottleneckCut], Field(max_length=4 * MAX_BOTTLENECKS)]
+_CUTS_HELP = ("other cuts of a bottleneck, [[index, 'below' | 'above'], ...] (0: BN1-BN2, 1: "
+              "BN3-BN4 of a three-level genome; [0, 'below'] is cut_lower, the highest from "
+              "'above' cut_upper)")
 
 
 def _check_steps(n: int) -> int:
@@ -189,6 +202,7 @@ class LesionEvent(_Body):
     kind: Literal["lesion"]
     cut_upper: bool = False
     cut_lower: bool = False
+    cut_bottlenecks: BottleneckCuts = Field([], description=_CUTS_HELP)
 
 
 class ClampEvent(_Body):
@@ -197,6 +211,7 @@ class ClampEvent(_Body):
     step: Step
     kind: Literal["clamp"]
     bn: Optional[BnPair] = None
+    bottleneck: BottleneckIndex = Field(0, description="the pair held: 0 BN1, BN2; 1 BN3, BN4")
 
 
 def _event_kind(v):
@@ -225,6 +240,12 @@ class TrialStart(_Body):
                                        "null: none; absent: the lab's clamp control")
     cut_upper: Optional[bool] = None
     cut_lower: Optional[bool] = None
+    cut_bottlenecks: Optional[BottleneckCuts] = Field(
+        None, description=_CUTS_HELP + "; absent: the lab's, or none where cut_upper or "
+                                       "cut_lower is given")
+    clamp_bottleneck: Optional[BottleneckIndex] = Field(
+        None, description="the pair bn_clamp holds (0: BN1, BN2; 1: BN3, BN4); absent: the "
+                          "lab's, or 0 where bn_clamp is given")
     stop_at_checkpoint: bool = Field(False, description="end the trial at P1 / P2 (BN map)")
     play: bool = True
     origin: Literal["controls", "session", "tn-map", "bn-map", "url", "script"] = "script"
@@ -238,8 +259,9 @@ class TrialStart(_Body):
                         Field(max_length=MAX_SCHEDULE_EVENTS),
                         AfterValidator(_check_schedule)] = Field(
         None, description="cuts and clamps at given steps: {step, kind: 'lesion', cut_upper, "
-                          "cut_lower} (the cut state from that step on) or {step, kind: "
-                          f"'clamp', bn: [BN1, BN2] or null}}; at most {MAX_SCHEDULE_EVENTS}")
+                          "cut_lower, cut_bottlenecks} (the cut state from that step on) or "
+                          "{step, kind: 'clamp', bn: [BN1, BN2] or null, bottleneck}; at most "
+                          f"{MAX_SCHEDULE_EVENTS}")
 
     @model_validator(mode="after")
     def _one_start(self):
@@ -252,7 +274,8 @@ class TrialStart(_Body):
         absent: the lab's levels)."""
         kw = {k: getattr(self, k) for k in (
             "session", "tn0", "cut_upper", "cut_lower", "stop_at_checkpoint", "play", "origin",
-            "genome", "sensor_noise", "motor_noise", "seed", "schedule")}
+            "genome", "sensor_noise", "motor_noise", "seed", "schedule", "cut_bottlenecks",
+            "clamp_bottleneck")}
         if "bn_clamp" in self.model_fields_set:
             kw["bn_clamp"] = self.bn_clamp
         return kw
@@ -270,6 +293,8 @@ class LesionPatch(_Body):
 
     cut_upper: Optional[bool] = None
     cut_lower: Optional[bool] = None
+    cut_bottlenecks: Optional[BottleneckCuts] = Field(
+        None, description=_CUTS_HELP + "; given: all of them from now on; absent: as they are")
 
 
 class ClampRequest(_Body):
@@ -278,6 +303,8 @@ class ClampRequest(_Body):
     bn: Optional[BnPair] = Field(..., description="BN1, BN2 gamma in "
                                  f"[{BN_CLAMP_RANGE[0]:g}, {BN_CLAMP_RANGE[1]:g}]; "
                                  "null releases")
+    bottleneck: BottleneckIndex = Field(0, description="the pair held: 0 BN1, BN2 (the "
+                                        "default); 1 a three-level genome's BN3, BN4")
 
 
 class MapRequest(_Body):

@@ -29,6 +29,46 @@ def make_genomes(folder: Path) -> Path:
     return folder
 
 
+#: The enabled connections of the masked genome with an emerged bottleneck that
+#: ``make_level_genomes`` writes: motors <-> 2, 4 <-> 3, 8 <-> TNs (the separator 2, 4; also
+#: 3, 8), 5 <-> 6 -> 2 (joined to the pair only: hidden), every self-connection (7 has no
+#: other: hidden) (MODEL.md section 10).
+LADDER = ([(i, j) for a, b in [(m, x) for m in (0, 1) for x in (2, 4)]
+           + [(x, y) for x in (2, 4) for y in (3, 8)] + [(y, t) for y in (3, 8) for t in (9, 10)]
+           + [(5, 6), (6, 2)] for i, j in ((a, b), (b, a))] + [(i, i) for i in range(11)])
+
+
+def masked_bits(enabled, seed: int = 0):
+    """A random masked genome's bits with exactly the connections ``enabled`` ((i, j): w_ij)
+    switched on."""
+    from engine.genome import genome_table, random_population
+    from engine.network import topology
+
+    bits = random_population("masked", 1, np.random.default_rng(seed))[0].copy()
+    on = set(enabled)
+    e = genome_table("masked").field("enable")
+    bits[e.bit_offset:e.bit_offset + e.count] = [(i, j) in on
+                                                 for i, j in topology("masked").allowed]
+    return bits
+
+
+def make_level_genomes(folder: Path) -> Path:
+    """A genome folder of the new kinds (MODEL.md section 10), random genomes: ``three-a``
+    (three-level, 16-goal maze), ``masked-bn`` (masked, an emerged bottleneck: ``LADDER``)
+    and ``masked-all`` (masked, every connection on: no separator, no levels)."""
+    from engine.conditions import Conditions
+    from engine.genome import random_population
+    from engine.genome_file import Genome, save_genome
+
+    save_genome(Genome("three-level", random_population("three-level", 1,
+                                                        np.random.default_rng(0))[0],
+                       Conditions(depth=4)), folder / "three-a.json")
+    save_genome(Genome("masked", masked_bits(LADDER)), folder / "masked-bn.json")
+    every = [(i, j) for i in range(11) for j in range(11)]
+    save_genome(Genome("masked", masked_bits(every)), folder / "masked-all.json")
+    return folder
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

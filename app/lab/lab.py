@@ -45,14 +45,16 @@ from engine.live import (
     ScheduledTrial,
     TrialSetup,
     check_bn_clamp,
+    check_bottleneck,
+    check_bottleneck_cuts,
     check_seed,
     check_session,
     check_tn0,
     levels_unavailable,
     schedule_from_dicts,
 )
-from engine.network import NetworkParams
-from engine.trial import kernels_cached
+from engine.network import NetworkParams, Topology
+from engine.trial import Lesion, clamp_arrays, kernels_cached, lesion_masks
 
 FAST_BUDGET_S = 0.004  # compute time per frame at "as fast as possible"
 HISTORY = 50  # finished trials kept
@@ -91,11 +93,28 @@ class Controls:
 
 @dataclass(frozen=True)
 class Levels:
-    """Level cuts and BN clamp (of a trial now, or for the next trial)."""
+    """Level cuts and BN clamp (of a trial now, or for the next trial): the upper and lower
+    level, the other bottleneck cuts (``engine.live.LevelCut``), the clamp and its pair."""
 
     cut_upper: bool = False
     cut_lower: bool = False
     bn_clamp: tuple[float, float] | None = None
+    cut_bottlenecks: tuple[tuple[int, str], ...] = ()
+    clamp_bottleneck: int = 0  # the pair bn_clamp holds (0: BN1, BN2)
+
+    def fitted(self, top: Topology) -> "Levels":
+        """These levels as far as ``top`` has them: no cut or clamp without levels; a cut or
+        clamp of a bottleneck it lacks dropped; the cuts in its one form."""
+        if not top.has_levels:
+            return Levels()
+        n = len(top.bottlenecks)
+        lesion = Lesion(cut_upper=self.cut_upper, cut_lower=self.cut_lower,
+                        cut_bottlenecks=tuple(c for c in self.cut_bottlenecks if c[0] < n))
+        lesion = lesion.canonical(n)
+        clamp, pair = self.bn_clamp, self.clamp_bottleneck
+        if pair >= n:
+            clamp, pair = None, 0
+        return Levels(lesion.cut_upper, lesion.cut_lower, clamp, lesion.cut_bottlenecks, pair)
 
 
 @dataclass
@@ -127,6 +146,8 @@ class Lab:
         self.genome: Genome | None = None
         self.params: NetworkParams | None = None  # the genome's, decoded once
         self.genome_name = ""
+        self.genome_load = 0  # counts loads: a genome loaded again under its name is another
+        self._graph: tuple | None = None  # (genome, its graph view), built once per load
         self.run: Run | None = None
         self._next_id = 1
         self.standing = Levels()  # the level controls: what a trial not given levels starts with
@@ -173,6 +194,16 @@ class Lab:
         if reason is not None:
             raise Conflict(f"{what} is not available for genome {self.genome_name!r}: {reason}")
 
+    def graph(self) -> dict:
+        """The loaded genome's graph (``views.graph_view``: neurons by role, enabled
+        connections, graph measures, bottlenecks), built once per load."""
+        with self.lock:
+            genome = self._need_genome()
+            if self._graph is None or self._graph[0] is not genome:
+                self._graph = (genome, views.graph_view(self.genome_name, genome, self.params,
+                                                        self.genome_load))
+            return self._graph[1]
+
     def levels(self) -> Levels:
         """The levels a trial not given its own starts with: the standing ones (what the level
         controls were last set to), never those a BN-map cell gave its trial."""
@@ -217,15 +248,16 @@ class Lab:
         with self.lock:
             self.genome, self.params = genome, params
             self.genome_name = name
+            self.genome_load += 1
             self.maps.select(name, genome)  # maps of it computed before are shown again
-            if not params.topology.has_levels:
-                self.standing = Levels()
+            self.standing = self.standing.fitted(params.topology)
             c = self.controls
             c.session = 1
             c.tn0 = tuple(float(v) for v in params.tn0[0])
             self._frames = FrameBuilder(genome.conditions)
             plain = {} if params.topology.has_levels else {
-                "bn_clamp": None, "cut_upper": False, "cut_lower": False}
+                "bn_clamp": None, "cut_upper": False, "cut_lower": False,
+                "cut_bottlenecks": ()}
             self._new_run(self._setup_from_controls(session=1, **plain), "session", play=False)
 
     # --- controls --------------------------------------------------------------------------
@@ -252,40 +284,57 @@ class Lab:
         run = self.run
         return run.trial if run is not None and not run.trial.done else None
 
-    def set_lesion(self, *, cut_upper: bool | None = None, cut_lower: bool | None = None) -> None:
-        """Cut or restore a level; a running trial changes from its next step on."""
+    def set_lesion(self, *, cut_upper: bool | None = None, cut_lower: bool | None = None,
+                   cut_bottlenecks=None) -> None:
+        """Cut or restore a level; a running trial changes from its next step on.
+
+        ``cut_bottlenecks`` (None: as they are) replaces the other cuts of a bottleneck,
+        ``[[index, "below" | "above"], ...]`` (a three-level network's middle level: 0 from
+        above, 1 from below). A cut the genome does not have (no levels: 409; a bottleneck it
+        lacks: the engine's ``LesionError``, 409) changes nothing.
+        """
         with self.lock:
             self._need_genome()
-            if cut_upper or cut_lower:
+            cuts = None if cut_bottlenecks is None else check_bottleneck_cuts(cut_bottlenecks)
+            if cut_upper or cut_lower or cuts:
                 self._check_levels("cutting a level")
+            top = self.params.topology
+            lv = self.standing
+            lesion = Lesion(cut_upper=lv.cut_upper if cut_upper is None else bool(cut_upper),
+                            cut_lower=lv.cut_lower if cut_lower is None else bool(cut_lower),
+                            cut_bottlenecks=lv.cut_bottlenecks if cuts is None else cuts)
+            lesion = lesion.canonical(len(top.bottlenecks))
+            lesion_masks(top, lesion)  # a bottleneck it lacks: refused before any change
             trial = self._running_trial()
             if trial is not None:
-                trial.change_levels(cut_upper, cut_lower)
-            lv = self.standing
-            self.standing = replace(
-                lv, cut_upper=lv.cut_upper if cut_upper is None else bool(cut_upper),
-                cut_lower=lv.cut_lower if cut_lower is None else bool(cut_lower))
+                trial.change_levels(cut_upper, cut_lower, cuts)
+            self.standing = replace(lv, cut_upper=lesion.cut_upper, cut_lower=lesion.cut_lower,
+                                    cut_bottlenecks=lesion.cut_bottlenecks)
             self._touch()
 
-    def set_clamp(self, bn) -> None:
-        """Hold the BNs at ``bn`` (None releases them); a running trial changes from its next
-        step on."""
+    def set_clamp(self, bn, bottleneck: int = 0) -> None:
+        """Hold the BNs of bottleneck ``bottleneck`` (default 0: BN1, BN2; 1: a three-level
+        genome's BN3, BN4) at ``bn`` (None releases them); a running trial changes from its
+        next step on."""
         with self.lock:
             self._need_genome()
-            value = None
+            value, pair = None, 0
             if bn is not None:
                 self._check_levels("clamping the BNs")
                 value = check_bn_clamp(bn)
+                pair = check_bottleneck(bottleneck)
+                clamp_arrays(self.params.topology, value, pair)  # a pair it lacks: refused
             trial = self._running_trial()
             if trial is not None:
-                trial.change_clamp(value)
-            self.standing = replace(self.standing, bn_clamp=value)
+                trial.change_clamp(value, pair)
+            self.standing = replace(self.standing, bn_clamp=value, clamp_bottleneck=pair)
             self._touch()
 
     # --- trials ----------------------------------------------------------------------------
     def _setup_from_controls(self, *, session=None, tn0=None, bn_clamp=..., cut_upper=None,
                              cut_lower=None, stop_at_checkpoint=False, sensor_noise=None,
-                             motor_noise=None, seed=None, schedule=None) -> TrialSetup:
+                             motor_noise=None, seed=None, schedule=None, cut_bottlenecks=None,
+                             clamp_bottleneck=None) -> TrialSetup:
         self._need_genome()
         c = self.controls
         levels = self.levels()
@@ -300,6 +349,13 @@ class Lab:
         if seed is None:  # a seed set for this trial, else a fresh one
             seed, c.next_seed = (c.next_seed, None) if c.next_seed is not None else (
                 fresh_seed(), None)
+        # levels given are the trial's whole levels: cuts given (upper or lower) without the
+        # other bottleneck cuts mean none of those; a clamp given without its pair, BN1, BN2
+        if cut_bottlenecks is None:
+            given = cut_upper is not None or cut_lower is not None
+            cut_bottlenecks = () if given else levels.cut_bottlenecks
+        if clamp_bottleneck is None:
+            clamp_bottleneck = levels.clamp_bottleneck if bn_clamp is ... else 0
         setup = TrialSetup(
             pair, session, levels.bn_clamp if bn_clamp is ... else bn_clamp,
             levels.cut_upper if cut_upper is None else bool(cut_upper),
@@ -307,7 +363,7 @@ class Lab:
             c.sensor_noise if sensor_noise is None else bool(sensor_noise),
             c.motor_noise if motor_noise is None else bool(motor_noise),
             seed, bool(stop_at_checkpoint),
-            schedule_from_dicts(schedule))
+            schedule_from_dicts(schedule), cut_bottlenecks, clamp_bottleneck)
         for use in setup.level_uses():
             self._check_levels(use)
         return setup
@@ -325,11 +381,13 @@ class Lab:
     def start_trial(self, *, session=None, tn0=None, bn_clamp=..., cut_upper=None,
                     cut_lower=None, stop_at_checkpoint=False, play=True, origin="controls",
                     genome=None, sensor_noise=None, motor_noise=None, seed=None,
-                    schedule=None) -> int:
+                    schedule=None, cut_bottlenecks=None, clamp_bottleneck=None) -> int:
         """A new trial from home (it replaces the current one); returns its id.
 
         Absent arguments come from the controls (levels: ``levels()``, the standing ones; no
-        seed: a fresh one). Given levels are this trial's only. Given noise settings become
+        seed: a fresh one). Given levels are this trial's only, and whole: ``cut_upper`` or
+        ``cut_lower`` given without ``cut_bottlenecks`` cuts no other bottleneck, and
+        ``bn_clamp`` given without ``clamp_bottleneck`` holds BN1, BN2. Given noise settings become
         the controls (a shared URL starts its trial in one step), except for a trial from a
         map cell (``ONE_OFF_ORIGINS``), which is the cell's trial and changes no control.
         ``genome`` loads that genome first; a refusal anywhere changes nothing. ``schedule``
@@ -345,7 +403,8 @@ class Lab:
                     session=session, tn0=tn0, bn_clamp=bn_clamp, cut_upper=cut_upper,
                     cut_lower=cut_lower, stop_at_checkpoint=stop_at_checkpoint,
                     sensor_noise=sensor_noise, motor_noise=motor_noise, seed=seed,
-                    schedule=schedule)
+                    schedule=schedule, cut_bottlenecks=cut_bottlenecks,
+                    clamp_bottleneck=clamp_bottleneck)
                 run = self._new_run(setup, origin, play)
                 c = self.controls  # given noise settings are the lab's from now on
                 if origin not in ONE_OFF_ORIGINS:

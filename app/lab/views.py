@@ -10,6 +10,9 @@ import math
 from typing import TYPE_CHECKING
 
 from app.limits import page_limits
+from engine.constants import N_MOTOR_INPUT_NEURONS
+from engine.graph import graph_measures
+from engine.live import levels_unavailable
 from engine.trial import TrialResult
 
 if TYPE_CHECKING:  # import cycle otherwise (the lab uses these views)
@@ -25,14 +28,24 @@ def setup_view(run: "Run") -> dict:
     return {**run.setup.to_dict(), "origin": run.origin}
 
 
+def lesion_view(lesion) -> dict:
+    """A trial's cuts: ``cut_upper``, ``cut_lower`` and, where it has any, the other cuts of
+    a bottleneck (``cut_bottlenecks``: ``[[index, "below" | "above"], ...]``)."""
+    d = {"cut_upper": lesion.cut_upper, "cut_lower": lesion.cut_lower}
+    if lesion.cut_bottlenecks:
+        d["cut_bottlenecks"] = [list(c) for c in lesion.cut_bottlenecks]
+    return d
+
+
 def trial_status(run: "Run", shown_pose) -> dict:
     """The current trial: step, pose (computed and shown), setup, levels, changes, result."""
     v = run.trial.view()
     status = "done" if run.result else ("playing" if run.pacer.playing else "paused")
     return {"id": run.id, "status": status, "step": v.step, "position": run.pacer.position,
             "pose": _pose(v.pose), "shown_pose": _pose(shown_pose), "setup": setup_view(run),
-            "lesion": {"cut_upper": v.lesion.cut_upper, "cut_lower": v.lesion.cut_lower},
+            "lesion": lesion_view(v.lesion),
             "bn_clamp": None if v.bn_clamp is None else list(v.bn_clamp),
+            "clamp_bottleneck": v.clamp_bottleneck,
             "exits": [list(e) for e in v.exits], "p_first": v.p_first,
             "live_events": [c.to_dict() for c in v.changes],
             "replay_schedule": [e.to_dict() for e in run.trial.replay_schedule()],
@@ -68,16 +81,45 @@ def trace(run: "Run", since: int) -> dict:
             "events": t.marks(upto)}
 
 
+def bottlenecks(top) -> list[dict]:
+    """The bottlenecks of a topology, lowest first: index, label (``BN1-BN2``), the pair, the
+    other neurons of the level below it and of the level above it."""
+    return [{"index": b, "label": top.bottleneck_label(b), "neurons": list(x.neurons),
+             "below": list(x.below), "above": list(x.above)}
+            for b, x in enumerate(top.bottlenecks)]
+
+
 def genome_view(name: str, g, p) -> dict:
-    """A loaded genome (``g``, its decoded parameters ``p``): network, conditions, sessions
-    and neurons."""
+    """A loaded genome (``g``, its decoded parameters ``p``): network, conditions, sessions,
+    neurons and bottlenecks (what the level controls offer)."""
     top = p.topology
     return {"name": name, "network": g.network, "has_levels": top.has_levels,
+            "masked": top.masked, "bottlenecks": bottlenecks(top),
             "conditions": g.conditions.to_dict(), "dt_ms": g.conditions.dt_ms,
             "origin": g.origin, "result": g.result,
             "sessions": [{"session": i + 1, "tn0": [float(v) for v in p.tn0[i]]}
                          for i in range(p.tn0.shape[0])],
             "neurons": [{**n, "tau": float(p.tau[n["index"]])} for n in neurons(top)]}
+
+
+def graph_view(name: str, g, p, load: int = 0) -> dict:
+    """A loaded genome's graph (MODEL.md section 10): every neuron with its role (a masked
+    genome's from the levels that emerged in its connections), the enabled connections as
+    ``[i, j, w_ij]`` (from j into i; a masked genome's enable bits, another kind's topology),
+    ``engine.graph.graph_measures`` (connections, modularity Q, separators, emerged
+    bottleneck), the bottlenecks and why the level controls are off (None: they work).
+    ``load`` tells one load of a name from the next."""
+    top = p.topology
+    conn = p.connections
+    edges = [[int(i), int(j), float(p.w[i, j])] for i, j in zip(*conn.nonzero())]
+    return {"name": name, "network": g.network, "load": load, "masked": top.masked,
+            "neurons": [{**n, "tau": float(p.tau[n["index"]]),
+                         "theta": float(p.theta[n["index"]]),
+                         "sensors": n["index"] < N_MOTOR_INPUT_NEURONS}
+                        for n in neurons(top)],
+            "connections": edges, "measures": graph_measures(p),
+            "bottlenecks": bottlenecks(top), "has_levels": top.has_levels,
+            "levels_unavailable": levels_unavailable(top)}
 
 
 def snapshot(lab: "Lab") -> dict:
@@ -86,8 +128,8 @@ def snapshot(lab: "Lab") -> dict:
     seed = lab.run.setup.seed if lab.run is not None else c.next_seed
     return {
         "version": lab.version,
-        "genome": None if lab.genome is None else genome_view(lab.genome_name, lab.genome,
-                                                              lab.params),
+        "genome": None if lab.genome is None else {
+            **genome_view(lab.genome_name, lab.genome, lab.params), "load": lab.genome_load},
         "genome_dir": str(lab.library.folder), "note": lab.note,
         "default_genome": lab.default_genome,
         "lesion_unavailable": lab.lesion_unavailable(),
@@ -97,7 +139,9 @@ def snapshot(lab: "Lab") -> dict:
                      "seed": seed, "next_seed": c.next_seed,
                      "session": c.session, "tn0": list(c.tn0),
                      "bn_clamp": None if lv.bn_clamp is None else list(lv.bn_clamp),
-                     "cut_upper": lv.cut_upper, "cut_lower": lv.cut_lower},
+                     "clamp_bottleneck": lv.clamp_bottleneck,
+                     "cut_upper": lv.cut_upper, "cut_lower": lv.cut_lower,
+                     "cut_bottlenecks": [list(c) for c in lv.cut_bottlenecks]},
         "kernels": dict(lab.kernels),
         "limits": page_limits(),
         "trial": lab.trial_status() if lab.run is not None else None,

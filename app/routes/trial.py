@@ -1,5 +1,6 @@
-"""Routes of the trial and its controls: the lab's state, genome, controls, the current trial
-(start, play, pause, step, reset, cut, clamp), its trace and the finished trials."""
+"""Routes of the trial and its controls: the lab's state, genome (and its graph), controls, the
+current trial (start, play, pause, step, reset, cut, clamp), its trace and the finished
+trials."""
 
 from __future__ import annotations
 
@@ -45,6 +46,16 @@ def select_genome(body: GenomeChoice, lab: LabDep):
     """The lab state after loading the genome."""
     lab.select_genome(body.name)
     return lab.snapshot()
+
+
+@router.get("/genome/graph", summary="The loaded genome's graph: neurons by role, enabled "
+                                   "connections, graph measures (MODEL.md section 10)")
+def genome_graph(lab: LabDep):
+    """Every neuron with its role (a masked genome's from the levels that emerged), the
+    enabled connections as [i, j, w_ij] (from j into i), engine.graph.graph_measures
+    (connections, modularity Q, the separator between TNs and motors, emerged bottleneck),
+    the bottlenecks the level controls cut, and why they are off (null: they work)."""
+    return lab.graph()
 
 
 @router.post("/controls", summary="Speed (now), noise, seed and TN sliders (next trial)")
@@ -100,14 +111,15 @@ def reset(lab: LabDep):
 @router.post("/lesion", summary="Cut or restore a level (from the running trial's next step)")
 def lesion(body: LesionPatch, lab: LabDep):
     """The trial with its levels now."""
-    lab.set_lesion(cut_upper=body.cut_upper, cut_lower=body.cut_lower)
+    lab.set_lesion(cut_upper=body.cut_upper, cut_lower=body.cut_lower,
+                   cut_bottlenecks=body.cut_bottlenecks)
     return lab.trial_status()
 
 
 @router.post("/clamp", summary="Clamp the BNs (from the running trial's next step)")
 def clamp(body: ClampRequest, lab: LabDep):
     """The trial with its clamp now."""
-    lab.set_clamp(body.bn)
+    lab.set_clamp(body.bn, body.bottleneck)
     return lab.trial_status()
 
 
