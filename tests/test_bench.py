@@ -67,3 +67,32 @@ def test_bench_without_pymunk_says_how_to_install_it(monkeypatch, capsys):
     assert main(["bench", "--quick"]) == 2
     err = capsys.readouterr().err
     assert "pymunk" in err and "pip install 'ctrnn-lab[bench]'" in err
+
+
+def test_tn_questions_are_timed_and_printed_beside_their_targets(root):
+    from app.bench.bench import format_tn_questions
+    from app.bench.bench_tn import bench_tn_dimension
+
+    shipped = root / "genomes" / "bottleneck-best.json"
+    report = bench_tn_dimension(shipped, max_points=1500, map_grid=21, threads=1)
+    d, m = report["tn_dimension"], report["tn_map"]
+    assert d["trials"] > 0 and d["steps"] >= d["trials"] and d["levels"] == 6
+    assert d["met"] is None  # the 5-minute target is for the default cap only
+    assert m["trials"] == 21 * 21 and m["met"] is None and m["steps_per_s_needed"] is None
+    lines = format_tn_questions(report)
+    assert lines[0].startswith("uncertainty exponent of bottleneck-best (s)")
+    assert "no target at this cap" in lines[0] and "1,500 points a level" in lines[0]
+    assert lines[1].startswith("TN map 21 x 21 (s)") and "no target at this grid" in lines[1]
+    # the 1001 x 1001 map is judged against its 60 s target and says the rate it needs
+    big = dict(m, grid=1001, target_s=60.0, steps_per_s_needed=m["steps"] / 60.0,
+               met=False)
+    line = format_tn_questions(dict(report, tn_map=big))[1]
+    assert "target <= 60: NOT met" in line and "M needed" in line
+
+
+def test_bench_tn_needs_a_champion(monkeypatch, capsys, tmp_path):
+    from app.cli import main
+
+    monkeypatch.setattr("app.commands.bench._champion_path", lambda arg: None)
+    assert main(["bench", "--quick", "--tn"]) == 2
+    assert "--tn times the champion's TN map" in capsys.readouterr().err

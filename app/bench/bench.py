@@ -395,8 +395,12 @@ def _repo_root() -> str:
 def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int | None = None,
                   seed: int = 0, threads: int | None = None, champion: str | None = None,
                   python_budget_s: float | None = None, pymunk_budget_s: float | None = None,
-                  startup: bool = True, progress=None) -> dict:
-    """All figures of the module docstring, as one JSON-ready dict."""
+                  startup: bool = True, tn: bool = False, progress=None) -> dict:
+    """All figures of the module docstring, as one JSON-ready dict.
+
+    ``tn``: also the TN-map questions of ``app.bench.bench_tn`` on the champion (the 6-level
+    uncertainty exponent and a 1001 x 1001 map, several minutes), as ``report["tn_questions"]``.
+    """
     say = progress or (lambda msg: None)
     size = size or (8 if quick else 80)
     repeats = repeats or (1 if quick else 7)
@@ -436,6 +440,12 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
             "name": w.name, **fig}
     if champion and Path(champion).exists():
         report["tn_map"] = measure_tn_maps(champion, quick, threads, say)
+        if tn:
+            from app.bench.bench_tn import bench_tn_dimension
+
+            report["tn_questions"] = bench_tn_dimension(
+                champion, map_grid=201 if quick else 1001, threads=threads, say=say,
+                **({"max_points": 20_000} if quick else {}))
     if startup:
         say("compile and cache load in fresh processes")
         report.update(measure_startup())
@@ -508,6 +518,8 @@ def format_table(report: dict) -> str:
                 n = key.split("_")[2]
                 lines.append(f"TN map {n} x {n} of {report['tn_map']['genome']} (s)".ljust(width)
                              + f"{value:.2f}")
+    if "tn_questions" in report:
+        lines.extend(["", *format_tn_questions(report["tn_questions"], width)])
     m = report["machine"]
     lines.append("")
     lines.extend(f"{n}: {report['workloads'][n]['name']}" for n in names if n != "random")
@@ -516,6 +528,30 @@ def format_table(report: dict) -> str:
                  f"{m['load_avg_start'][0]:.2f} at start, {m['load_avg_end'][0]:.2f} at end")
     lines.append("targets: " + "; ".join(f"{k} {v}" for k, v in TARGETS.items()))
     return "\n".join(lines)
+
+
+def format_tn_questions(tq: dict, width: int = 44) -> list[str]:
+    """The lines of ``bench_tn_dimension``'s report: seconds beside their targets, the rates."""
+    lines = []
+    def verdict(met, target_s, otherwise):
+        return otherwise if met is None else (f"target <= {target_s:.0f}: "
+                                              + ("met" if met else "NOT met"))
+
+    d = tq["tn_dimension"]
+    said = verdict(d["met"], d["target_s"], "no target at this cap")
+    lines.append(f"uncertainty exponent of {tq['genome']} (s)".ljust(width)
+                 + f"{d['seconds']:.1f}  ({said}; {d['trials']:,} trials, "
+                 f"{d['mean_steps']:.0f} steps each, at most {d['max_points']:,} points a level)")
+    if "tn_map" in tq:
+        m = tq["tn_map"]
+        said = verdict(m["met"], m["target_s"] or 0, "no target at this grid")
+        lines.append(f"TN map {m['grid']} x {m['grid']} (s)".ljust(width)
+                     + f"{m['seconds']:.1f}  ({said}; {m['steps_per_s'] / 1e6:.2f} M steps/s"
+                     + (f", {m['steps_per_s_needed'] / 1e6:.2f} M needed"
+                        if m["steps_per_s_needed"] else "") + ")")
+        lines.append("  batch kernel alone, steps/s".ljust(width)
+                     + f"{m['kernel_steps_per_s'] / 1e6:.2f} M")
+    return lines
 
 
 def bench_tn_map(params, grid: int = 21, conditions=None, *, threads: int | None = None) -> float:

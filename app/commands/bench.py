@@ -47,6 +47,11 @@ def register(sub) -> None:
                    help="time budget of the pymunk reference (default 8 s)")
     p.add_argument("--no-startup", action="store_true",
                    help="skip the compile / cache-load measurement in fresh processes")
+    p.add_argument("--tn", action="store_true",
+                   help="also time the TN-map questions on the champion: the 6-level "
+                        "uncertainty exponent (target <= 5 min on 2 cores) and a 1001 x 1001 "
+                        "TN map (target <= 60 s); several minutes (--quick: a 201 x 201 map "
+                        "and 20 000 points a level)")
     p.set_defaults(func=run)
 
 
@@ -79,12 +84,15 @@ def run(args) -> int:
     out = Path(args.json_file) if args.json_file else None
     if out is not None and not out.parent.exists():
         raise CommandError(f"folder {out.parent} does not exist")
+    champion = _champion_path(args.champion)
+    if args.tn and champion is None:
+        raise CommandError("--tn times the champion's TN map: give --champion GENOME.json")
     try:
         report = run_benchmark(
             quick=args.quick, size=args.genomes, repeats=args.repeats, seed=args.seed,
-            threads=args.threads, champion=_champion_path(args.champion),
+            threads=args.threads, champion=champion,
             python_budget_s=args.python_seconds, pymunk_budget_s=args.pymunk_seconds,
-            startup=not args.no_startup, progress=lambda m: print(m, file=sys.stderr))
+            startup=not args.no_startup, tn=args.tn, progress=lambda m: print(m, file=sys.stderr))
     except GenomeFileError as e:
         raise CommandError(str(e)) from None
     print(format_table(report))
