@@ -25,13 +25,18 @@ from engine.analysis import (
 )
 from engine.maze import MazeSpec
 from engine.network import Topology
+from engine.tn_dimension import UncertaintyExponent
 from engine.trial import TrialResult
 
 # one colour per neuron label, the same in every figure
 NEURON_COLOURS = {"TN1": "#d62728", "TN2": "#ff7f0e", "BN1": "#1f77b4", "BN2": "#17becf",
                   "motor L": "#2ca02c", "motor R": "#9467bd"}
 SENSOR_COLOURS = qualitative.Dark2
-GOAL_COLOURS = qualitative.Set3 + qualitative.Pastel1  # goal g gets GOAL_COLOURS[g - 1]
+# goal g gets GOAL_COLOURS[g - 1]: Set3's 12 for goals 1-12 (all of the 8-goal maze's), then
+# four more for the 16-goal maze (depth=4), each at least as far from every other colour, and
+# from the collision, timeout and background greys, as Set3's closest pair (CIELAB distance
+# >= 18): 16 distinct colours, one per goal of the largest maze (depth <= 4)
+GOAL_COLOURS = list(qualitative.Set3) + ["#FE88B1", "#A0A05E", "#4FB3BF", "#C8A27A"]
 COLLISION_COLOUR = "#222222"
 TIMEOUT_COLOUR = "#ffffff"
 BN_MAP_COLOURS = {BN_COLLISION: ("collision", "#000000"), BN_LEFT: ("left turn (P1)", "#9a9a9a"),
@@ -236,9 +241,11 @@ def _sequence_boundaries(tm: TnMap) -> list[go.Scatter]:
                     ym = tm.y[r] + hy
                     segs[d][0].extend([tm.x[c] - hx, tm.x[c] + hx, None])
                     segs[d][1].extend([ym, ym, None])
+    later = "third turn differs" if max((len(q) for q in seqs[goal]), default=0) <= 3 \
+        else "third or fourth turn differs"  # the 16-goal maze's fourth turn: dashed too
     style = {1: ("first turn differs", dict(width=3.5)),
              2: ("second turn differs", dict(width=1.8)),
-             3: ("third turn differs", dict(width=1, dash="dash"))}
+             3: (later, dict(width=1, dash="dash"))}
     return [go.Scatter(x=segs[d][0], y=segs[d][1], mode="lines", name=style[d][0],
                        line=dict(color="#000", **style[d][1]), hoverinfo="skip")
             for d in (1, 2, 3) if segs[d][0]]
@@ -275,13 +282,18 @@ def bn_map_figure(bn: BnMap, paths: dict[str, tuple[np.ndarray, np.ndarray]] | N
 
 
 def tn_map_figure(tm: TnMap, points: np.ndarray | None = None, title: str = "",
-                  boundaries: bool = True) -> go.Figure:
+                  boundaries: bool = True, n_goals: int | None = None) -> go.Figure:
     """Paper Fig. 6: the goal reached from each (TN1, TN2) initial state, cells labelled with
     the goal number, the legend naming each goal's turn sequence; ``points`` (the evolved TN
-    pairs) marked with crosses; lines part the sequences by the turn where they first differ."""
+    pairs) marked with crosses; lines part the sequences by the turn where they first differ.
+    The colour scale holds one colour per goal of the maze, ``n_goals`` (the maze's
+    ``n_goals``; without it: 8, or 16 where the goals' sequences have four turns, depth=4),
+    at least 8."""
     seqs = tm.goal_sequences()
     goals = sorted(seqs)
-    n_goal_colours = max([8] + goals)
+    if n_goals is None:
+        n_goals = 2 ** max((len(v) for v in seqs.values()), default=3)
+    n_goal_colours = max([8, n_goals] + goals)
     colours = [COLLISION_COLOUR, TIMEOUT_COLOUR] + [
         GOAL_COLOURS[(g - 1) % len(GOAL_COLOURS)] for g in range(1, n_goal_colours + 1)]
     z = tm.outcome + 1  # collision -1 -> 0, timeout 0 -> 1, goal g -> g + 1
@@ -320,6 +332,48 @@ def tn_map_figure(tm: TnMap, points: np.ndarray | None = None, title: str = "",
     fig.update_layout(**_LAYOUT, height=600, plot_bgcolor="#cccccc",
                       title=title or (f"TN initial-state map ({tm.grid}x{tm.grid}): "
                                       f"{plural(len(tm.goals_found), 'goal')}"))
+    return fig
+
+
+def tn_dimension_figure(ex: UncertaintyExponent, title: str = "") -> go.Figure:
+    """The TN map's uncertainty exponent (MODEL.md section 11): log10 of the uncertain
+    fraction f against log10 eps per level, with the levels' error bars (the binomial error of
+    f on the log scale), the fitted levels filled and the others hollow, and the least-squares
+    line over the fitted levels (its slope is alpha). A level with no uncertain point has no
+    logarithm and is left out (the caption counts it)."""
+    eps = np.asarray(ex.eps, dtype=float)
+    f = np.asarray(ex.fraction_uncertain, dtype=float)
+    se = np.asarray(ex.log10_fraction_se, dtype=float)
+    fitted = np.asarray(ex.fitted, dtype=bool)
+    drawn = f > 0
+    x, y = np.log10(eps[drawn]), np.log10(f[drawn])
+    hover = [f"eps {e:.2g}: f {v:.3g} ({u} of {n} points uncertain)"
+             for e, v, u, n in zip(eps[drawn], f[drawn], np.asarray(ex.n_uncertain)[drawn],
+                                   np.asarray(ex.n_points)[drawn])]
+    fig = go.Figure()
+    for which, name, marker in (
+            (fitted[drawn], "fitted level", dict(color="#1f77b4", size=8)),
+            (~fitted[drawn], f"level under {ex.min_fit_uncertain} uncertain points",
+             dict(color="#fff", size=8, line=dict(color="#1f77b4", width=1.5)))):
+        if not which.any():
+            continue
+        fig.add_trace(go.Scatter(
+            x=x[which], y=y[which], mode="markers", name=name, marker=marker,
+            error_y=dict(type="data", array=se[drawn][which], color="#1f77b4", thickness=1),
+            text=[h for h, w in zip(hover, which) if w], hoverinfo="text"))
+    if ex.has_fit:
+        xs = np.log10(eps[fitted])
+        xl = np.array([xs.min(), xs.max()])
+        fig.add_trace(go.Scatter(x=xl, y=ex.intercept + ex.alpha * xl, mode="lines",
+                                 name=f"slope alpha = {ex.alpha:.3f}", hoverinfo="skip",
+                                 line=dict(color="#d62728", width=2)))
+    missing = int((~drawn).sum())
+    fig.update_xaxes(title_text="log10 eps")
+    fig.update_yaxes(title_text="log10 f (uncertain)")
+    fig.update_layout(**_LAYOUT, height=260, showlegend=True,
+                      title=title or ("uncertain fraction f against eps"
+                                      + (f" ({plural(missing, 'level')} with f = 0 not drawn)"
+                                         if missing else "")))
     return fig
 
 

@@ -28,6 +28,14 @@ MAX_SCHEDULE_EVENTS = 1000  # cuts and clamps of one trial's schedule
 MAX_SETTINGS = 64  # NAME=VALUE conditions of one evolution start
 MAX_CONDITION_TEXT = 200  # characters of one NAME=VALUE
 MAX_QUEUED_JOBS = 16  # jobs waiting in the worker's queue (then 429)
+# the TN map's boundary dimension in the lab (engine.tn_dimension, MODEL.md section 11): points
+# per level far below the CLI's 200,000, so that an estimate takes tens of seconds on one core
+# (about 20,000 trials), not many minutes; levels as the CLI takes them (at least 6)
+DIMENSION_POINTS = 2_000  # the lab's default cap on points per level
+DIMENSION_POINTS_RANGE = (100, 20_000)  # ... and what a request may ask for
+DIMENSION_LEVELS_RANGE = (6, 12)  # values of eps, from 1e-1 to 1e-6 of the window's width
+MIN_DIMENSION_WIDTH = 1e-4  # a window side at least this wide: eps down to 1e-10, far above
+#                             the float resolution of a TN value (2e-15 at 10)
 
 
 def page_limits() -> dict:
@@ -38,4 +46,7 @@ def page_limits() -> dict:
             "max_step_request": MAX_STEP_REQUEST, "grid": list(GRID_RANGE),
             "page_grid": list(PAGE_GRID_RANGE), "seed": [SEED_RANGE[0], SEED_RANGE[1] - 1],
             "generations": [1, MAX_GENERATIONS], "repeats": [1, MAX_REPEATS],
+            "dimension_points": list(DIMENSION_POINTS_RANGE),
+            "dimension_points_default": DIMENSION_POINTS,
+            "dimension_levels": list(DIMENSION_LEVELS_RANGE),
             "conditions": api_limits()}

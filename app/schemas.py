@@ -35,6 +35,9 @@ from pydantic import (
 from app.lab.pacing import check_speed
 from app.library import check_name
 from app.limits import (
+    DIMENSION_LEVELS_RANGE,
+    DIMENSION_POINTS,
+    DIMENSION_POINTS_RANGE,
     GRID_RANGE,
     MAX_CONDITION_TEXT,
     MAX_GENERATIONS,
@@ -44,6 +47,7 @@ from app.limits import (
     MAX_SCHEDULE_EVENTS,
     MAX_SETTINGS,
     MAX_STEP_REQUEST,
+    MIN_DIMENSION_WIDTH,
     SPEED_RANGE,
 )
 from engine.analysis import DEFAULT_WINDOW, check_grid, check_window
@@ -401,3 +405,63 @@ class RepeatRequest(_Body):
     sensor_noise: Optional[bool] = Field(None, description="absent: the trial's own; both off "
                                          "in the trial: both on (else every repeat is equal)")
     motor_noise: Optional[bool] = None
+
+
+# --- the TN map's boundary dimension (app.routes.maps) ---------------------------------------
+
+def _check_dimension_points(n: int) -> int:
+    lo, hi = DIMENSION_POINTS_RANGE
+    if not lo <= n <= hi:
+        raise ValueError(f"max_points must be {lo}-{hi} points per level, got {n}")
+    return n
+
+
+def _check_dimension_levels(n: int) -> int:
+    lo, hi = DIMENSION_LEVELS_RANGE
+    if not lo <= n <= hi:
+        raise ValueError(f"levels must be {lo}-{hi} values of eps, got {n}")
+    return n
+
+
+def _check_dimension_window(window):
+    x0, x1, y0, y1 = window
+    lo, hi = tn0_range()
+    if min(x0, y0) < lo or max(x1, y1) > hi:
+        raise ValueError(f"window must lie within the TN range [{lo:g}, {hi:g}] on both axes, "
+                         f"got TN1 {x0:g}..{x1:g}, TN2 {y0:g}..{y1:g}")
+    if min(x1 - x0, y1 - y0) < MIN_DIMENSION_WIDTH:
+        raise ValueError(f"window must be at least {MIN_DIMENSION_WIDTH:g} wide on both axes "
+                         f"(the smallest eps is 1e-6 of its width), got {x1 - x0:g} x "
+                         f"{y1 - y0:g}")
+    return window
+
+
+class TnDimensionRequest(_Body):
+    """The boundary dimension of the current genome's TN map over a window, in the worker
+    (``engine.tn_dimension.tn_dimension``, MODEL.md section 11), with the lab's small settings
+    (the CLI's cap is 200,000 points per level)."""
+
+    window: Optional[Annotated[Window, AfterValidator(_check_dimension_window)]] = Field(
+        None, description="x0, x1, y0, y1 within the TN range, each side at least "
+                          f"{MIN_DIMENSION_WIDTH:g} wide (default: the whole range, "
+                          "[-10, 10]^2)")
+    max_points: Annotated[int, AfterValidator(_check_dimension_points),
+                          WithJsonSchema({"type": "integer",
+                                          "minimum": DIMENSION_POINTS_RANGE[0],
+                                          "maximum": DIMENSION_POINTS_RANGE[1]})] = Field(
+        DIMENSION_POINTS, description="the cap on points per level (a level stops earlier at "
+                                      f"100 uncertain points), {DIMENSION_POINTS_RANGE[0]}-"
+                                      f"{DIMENSION_POINTS_RANGE[1]}")
+    levels: Annotated[int, AfterValidator(_check_dimension_levels),
+                      WithJsonSchema({"type": "integer", "minimum": DIMENSION_LEVELS_RANGE[0],
+                                      "maximum": DIMENSION_LEVELS_RANGE[1]})] = Field(
+        DIMENSION_LEVELS_RANGE[0], description="values of eps, geometric from 1e-1 to 1e-6 of "
+                                               "the window's width, "
+                                               f"{DIMENSION_LEVELS_RANGE[0]}-"
+                                               f"{DIMENSION_LEVELS_RANGE[1]}")
+    seed: Seed = Field(0, description="seed of the points and their directions")
+
+    @property
+    def window_or_default(self) -> tuple[float, float, float, float]:
+        """The window asked for, or the whole TN range."""
+        return tuple(self.window) if self.window is not None else DEFAULT_WINDOW

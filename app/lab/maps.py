@@ -4,6 +4,9 @@ Per genome and kind ("tn", "bn") the cache keeps every map computed (each with t
 it was computed with: grid, window, noise, seed, session) and which of them the lab shows.
 Loading another genome and coming back shows its maps again; a genome replaced under the same
 name (deleted and uploaded again) is recognised by its fingerprint and its old maps dropped.
+
+Results that are not maps (the TN map's boundary dimension) are kept the same way, per genome,
+kind and settings, but never shown: the page asks for them (``keep_result``, ``find_result``).
 """
 
 from __future__ import annotations
@@ -77,6 +80,38 @@ class MapCache:
         for m in self._maps.get((genome, kind), []):
             if _settings(m) == want:
                 return m
+        return None
+
+    def keep_result(self, genome: str, kind: str, settings: tuple, entry: dict,
+                    g=None) -> bool:
+        """Keep ``entry``, a finished result of ``kind`` (not a map) computed for ``genome``
+        with ``settings``, in place of one of the same settings.
+
+        Args:
+            genome: the genome's name.
+            kind: what the result is (e.g. "tn_dimension"; never "tn" or "bn").
+            settings: everything the result depends on besides the genome (hashable).
+            entry: the result with its job id.
+            g: the ``Genome`` it was computed for.
+
+        Returns:
+            False (dropped) when ``g`` is not the genome now known by that name, else True.
+        """
+        if g is not None:
+            fp = fingerprint(g)
+            if self._prints.setdefault(genome, fp) != fp:
+                return False
+        kept = self._maps.setdefault((genome, kind), [])
+        kept[:] = [e for e in kept if e["settings"] != settings]
+        kept.append({**entry, "settings": settings})
+        del kept[:-MAPS_PER_GENOME]
+        return True
+
+    def find_result(self, genome: str, kind: str, settings: tuple) -> dict | None:
+        """The ``kind`` result of ``genome`` kept for ``settings`` (``keep_result``), if any."""
+        for e in self._maps.get((genome, kind), []):
+            if e["settings"] == settings:
+                return e
         return None
 
     def show(self, genome: str, kind: str, entry: dict) -> None:

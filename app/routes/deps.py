@@ -43,13 +43,24 @@ def get_worker_or_none(request: Request) -> Worker | None:
     return request.app.state.worker
 
 
-def get_worker(request: Request) -> Worker:
-    """The worker, ready for jobs (422 where it is not running)."""
-    w = request.app.state.worker
+def need_worker(w: Worker | None) -> Worker:
+    """``w``, the lab's worker, ready for jobs.
+
+    Args:
+        w: the worker, or None where the lab runs without one.
+
+    Raises:
+        LabError: 422, the worker is not running.
+    """
     if w is None or not w.available:
         raise LabError("the background worker is not running (maps, batches and "
                        "evolution need it)")
     return w
+
+
+def get_worker(request: Request) -> Worker:
+    """The worker, ready for jobs (422 where it is not running)."""
+    return need_worker(request.app.state.worker)
 
 
 def get_job_table(request: Request) -> Worker:

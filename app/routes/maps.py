@@ -1,6 +1,7 @@
-"""Routes of maps and jobs: TN and BN maps and batches computed in the worker, the job table
-and its queue (bounded: ``app.limits.MAX_QUEUED_JOBS``, then 429; an identical map request
-already queued or running is answered with that job)."""
+"""Routes of maps and jobs: TN and BN maps, the TN map's boundary dimension and batches
+computed in the worker, the job table and its queue (bounded: ``app.limits.MAX_QUEUED_JOBS``,
+then 429; an identical map or dimension request already queued or running is answered with
+that job)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,9 @@ from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 
 from app.lab import Lab
-from app.routes.deps import JobsDep, LabDep, MaybeWorkerDep, WorkerDep
-from app.schemas import BatchRequest, MapRequest
-from app.worker import BatchJob, BnMapJob, TnMapJob, Worker
+from app.routes.deps import JobsDep, LabDep, MaybeWorkerDep, WorkerDep, need_worker
+from app.schemas import BatchRequest, MapRequest, TnDimensionRequest
+from app.worker import BatchJob, BnMapJob, TnDimensionJob, TnMapJob, Worker
 
 router = APIRouter(prefix="/api", tags=["maps and jobs"])
 
@@ -35,8 +36,7 @@ def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Wo
                   sensor_noise=body.sensor_noise, motor_noise=body.motor_noise, seed=body.seed)
     job = TnMapJob(**common) if kind == "tn" else BnMapJob(**common, session=body.session)
     # the same map of the same genome (by content: a name may be re-used) is the same job
-    digest = hashlib.sha256(json.dumps(genome_dict, sort_keys=True).encode()).hexdigest()
-    key = (f"{kind}_map", digest, body.grid, tuple(window), body.sensor_noise,
+    key = (f"{kind}_map", _digest(genome_dict), body.grid, tuple(window), body.sensor_noise,
            body.motor_noise, body.seed, body.session if kind == "bn" else None)
 
     def done(entry):
@@ -46,6 +46,11 @@ def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Wo
 
     return worker.submit(job, {"genome": name, "grid": body.grid, "window": list(window)},
                          on_result=done, key=key)
+
+
+def _digest(genome_dict: dict) -> str:
+    """A genome by its content (a name may be re-used for another genome)."""
+    return hashlib.sha256(json.dumps(genome_dict, sort_keys=True).encode()).hexdigest()
 
 
 def _submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker):
@@ -65,6 +70,40 @@ def tn_map(body: MapRequest, lab: LabDep, worker: WorkerDep):
 def bn_map(body: MapRequest, lab: LabDep, worker: WorkerDep):
     """The job (202); its result is stored as the genome's latest BN map."""
     return _submit_map("bn", body, lab, worker)
+
+
+@router.post("/maps/tn/dimension", status_code=202,
+             summary="The boundary dimension of the current genome's TN map over a window "
+                     "(MODEL.md section 11), in the worker")
+def tn_dimension(body: TnDimensionRequest, lab: LabDep, worker: MaybeWorkerDep):
+    """The job (202; its result: ``engine.tn_dimension``'s alpha, alpha_se,
+    boundary_dimension and per level eps, n_points, n_uncertain, fraction_uncertain, with a
+    figure), or, where the same genome, window and settings were computed before, that
+    result at once (200, ``"cached": true``). The same request queued or running is answered
+    with that job. Without a genome: 409; without a worker: 422."""
+    name, genome = lab.current_genome()
+    window = tuple(body.window_or_default)
+    settings = (window, body.max_points, body.levels, body.seed)
+    describe = {"genome": name, "window": list(window), "max_points": body.max_points,
+                "levels": body.levels, "seed": body.seed}
+    with lab.lock:
+        kept = lab.maps.find_result(name, "tn_dimension", settings)
+    if kept is not None:
+        return JSONResponse(status_code=200, content={
+            "id": kept["job"], "kind": "tn_dimension", "status": "done", "cached": True,
+            **describe, "result": kept["result"]})
+    worker = need_worker(worker)
+    genome_dict = genome.to_dict()
+    job = TnDimensionJob(genome_dict, name, window, body.max_points, body.levels, body.seed)
+
+    def done(entry):
+        with lab.lock:
+            lab.maps.keep_result(name, "tn_dimension", settings,
+                                 {"job": entry["id"], "result": entry["result"]}, genome)
+
+    entry = worker.submit(job, describe, on_result=done,
+                          key=("tn_dimension", _digest(genome_dict), *settings))
+    return JSONResponse(status_code=202, content=entry)
 
 
 @router.get("/maps/{kind}", summary="The latest finished map of the current genome")

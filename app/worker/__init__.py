@@ -8,8 +8,17 @@ evolution), so the server stays responsive while a 101 x 101 TN map computes.
 - ``app.worker.parent``: ``Worker``, the server's side (start, supervise, submit, job table).
 """
 
-from app.worker.kinds import JOB_KINDS, BatchJob, BnMapJob, EvolveJob, JobKind, TnMapJob, kind_of
+from app.worker.kinds import (
+    JOB_KINDS,
+    BatchJob,
+    BnMapJob,
+    EvolveJob,
+    JobKind,
+    TnDimensionJob,
+    TnMapJob,
+    kind_of,
+)
 from app.worker.parent import UnknownJob, Worker, default_threads, describe_exit
 
-__all__ = ["JOB_KINDS", "BatchJob", "BnMapJob", "EvolveJob", "JobKind", "TnMapJob", "UnknownJob",
-           "Worker", "default_threads", "describe_exit", "kind_of"]
+__all__ = ["JOB_KINDS", "BatchJob", "BnMapJob", "EvolveJob", "JobKind", "TnDimensionJob",
+           "TnMapJob", "UnknownJob", "Worker", "default_threads", "describe_exit", "kind_of"]

@@ -4,6 +4,9 @@ what becomes of it when the worker dies.
 - ``tn_map`` (``TnMapJob``): ``engine.analysis.tn_map`` (paper Fig. 6) of the genome sent with
   the job, and its figure (``app.figures.tn_map_figure``, the evolved TN pairs marked);
 - ``bn_map`` (``BnMapJob``): ``engine.analysis.bn_clamp_map`` (Fig. 4) and its figure;
+- ``tn_dimension`` (``TnDimensionJob``): ``engine.tn_dimension.tn_dimension`` of the genome's
+  TN map over a window (MODEL.md section 11), with its figure
+  (``app.figures.tn_dimension_figure``); its progress counts points, ``max_points`` per level;
 - ``batch`` (``BatchJob``): the genome re-evaluated ``repeats`` times with fresh noise, 12
   sessions x 2 trials each (``engine.evaluate.evaluate_population`` with the re-evaluation seed
   stream), the model's measure of a genome's goals (MODEL.md section 5);
@@ -50,6 +53,19 @@ class BnMapJob(TnMapJob):
     """A BN clamp map; ``session``'s TN pair starts the (cut) upper level."""
 
     session: int = 1
+
+
+@dataclass(frozen=True)
+class TnDimensionJob:
+    """The uncertainty exponent of ``genome``'s TN map over ``window``: at most
+    ``max_points`` points per level, ``levels`` values of eps, points drawn with ``seed``."""
+
+    genome: dict
+    genome_name: str
+    window: tuple
+    max_points: int
+    levels: int
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -100,11 +116,13 @@ def run_tn_map(job: TnMapJob, threads: int, progress) -> dict:
     """The map and its figure."""
     from app.figures import tn_map_figure
     from engine.analysis import tn_map
+    from engine.maze import build_maze
 
     g = _genome(job)
     m = tn_map(g.params, job.grid, job.window, g.conditions, sensor_noise=job.sensor_noise,
                motor_noise=job.motor_noise, seed=job.seed, threads=threads, progress=progress)
-    return {"map": m.to_dict(), "figure": _figure(tn_map_figure(m, points=g.params.tn0))}
+    fig = tn_map_figure(m, points=g.params.tn0, n_goals=build_maze(g.conditions).n_goals)
+    return {"map": m.to_dict(), "figure": _figure(fig)}
 
 
 def run_bn_map(job: BnMapJob, threads: int, progress) -> dict:
@@ -118,6 +136,35 @@ def run_bn_map(job: BnMapJob, threads: int, progress) -> dict:
                      threads=threads, progress=progress)
     paths = session_bn_paths(g.params, g.conditions)
     return {"map": m.to_dict(), "figure": _figure(bn_map_figure(m, paths))}
+
+
+def run_tn_dimension(job: TnDimensionJob, threads: int, progress) -> dict:
+    """``engine.tn_dimension.tn_dimension``'s result (``TnDimension.to_dict``: alpha, its
+    error, the boundary dimension, and per level eps, points, uncertain points, f and its
+    error) with ``n_levels``, the CLI's default cap (``cli_max_points``) and the figure.
+
+    Progress counts points: a level adds up to ``max_points`` (all of them once it is done,
+    whether it stopped at the cap or at its target of uncertain points), ``levels`` x
+    ``max_points`` in all; a cancel is heard after every growth step and every chunk of trials.
+    """
+    from app.figures import tn_dimension_figure
+    from engine.tn_dimension import DEFAULT_MAX_POINTS, TARGET_UNCERTAIN, tn_dimension
+
+    g = _genome(job)
+    cap, total = job.max_points, job.levels * job.max_points
+    done = [0]
+
+    def level(k: int, n_levels: int, n_points: int, n_uncertain: int) -> None:
+        finished = n_uncertain >= TARGET_UNCERTAIN or n_points >= cap
+        done[0] = (k + 1) * cap if finished else k * cap + n_points
+        progress(done[0], total)
+
+    progress(0, total)
+    d = tn_dimension(g.params, g.conditions, job.window, max_points=cap, seed=job.seed,
+                     n_levels=job.levels, threads=threads, progress=level,
+                     trial_progress=lambda _done, _total: progress(done[0], total))
+    return {**d.to_dict(), "n_levels": job.levels, "cli_max_points": DEFAULT_MAX_POINTS,
+            "figure": _figure(tn_dimension_figure(d.exponent))}
 
 
 def run_batch(job: BatchJob, threads: int, progress) -> dict:
@@ -279,6 +326,7 @@ class JobKind:
 JOB_KINDS: dict[str, JobKind] = {k.name: k for k in (
     JobKind("tn_map", TnMapJob, "TN map", run=run_tn_map),
     JobKind("bn_map", BnMapJob, "BN map", run=run_bn_map),
+    JobKind("tn_dimension", TnDimensionJob, "TN-map dimension", run=run_tn_dimension),
     JobKind("batch", BatchJob, "batch", run=run_batch),
     JobKind("repeat", RepeatJob, "repeats", run=run_repeat),
     JobKind("evolve", EvolveJob, "evolution", begin=Evolving,
