@@ -27,7 +27,15 @@ def register(sub) -> None:
                    help="also judge every claim on every champion (noise off; cached in each "
                         "study's claims.json) and print, per study and network, how many "
                         "champions each claim holds for")
-    p.add_argument("--threads", type=int, default=None, help="numba threads for --claims")
+    p.add_argument("--tn-dimension", action="store_true",
+                   help="also estimate every champion's TN-map boundary dimension (the "
+                        "settings of ctrnn-lab tn-dimension; minutes per champion, cached "
+                        "after each in the study's tn_dimension.json, so it resumes) and print "
+                        "its distribution per study and network, with paired differences")
+    p.add_argument("--kinds", default=None, metavar="KIND,KIND",
+                   help="with --tn-dimension: only these network kinds")
+    p.add_argument("--threads", type=int, default=None,
+                   help="numba threads for --claims and --tn-dimension")
     p.set_defaults(func=run)
 
 
@@ -38,10 +46,24 @@ def _read_json(f: Path):
         raise CommandError(f"cannot read {f}: {e}") from None
 
 
+def _kinds(text: str | None) -> list[str] | None:
+    from engine.network import NETWORK_KINDS
+
+    if not text:
+        return None
+    kinds = [k.strip() for k in text.split(",") if k.strip()]
+    bad = [k for k in kinds if k not in NETWORK_KINDS]
+    if bad or not kinds:
+        raise CommandError(f"unknown network kind {bad[0] if bad else text!r} (known: "
+                           f"{', '.join(NETWORK_KINDS)})")
+    return kinds
+
+
 def run(args) -> int:
     """Print the comparison table (and write the figures); the exit status."""
     from engine.experiment import comparison_markdown
 
+    kinds = _kinds(args.kinds)
     studies = []
     for path in map(Path, args.paths):
         f = path / "summary.json" if path.is_dir() else path
@@ -71,4 +93,15 @@ def run(args) -> int:
                 progress=lambda name: print(f"claims: {name}", file=sys.stderr, flush=True))
         print()
         print(fractions_markdown(claims), end="")
+    if args.tn_dimension:
+        from engine.study_dimension import dimension_markdown, study_tn_dimension
+
+        dims = {}
+        for folder, summary in studies:
+            dims[summary["condition_label"]] = study_tn_dimension(
+                folder, kinds=kinds, threads=args.threads,
+                progress=lambda name: print(f"tn-dimension: {name}", file=sys.stderr,
+                                            flush=True))
+        print()
+        print(dimension_markdown(dims), end="")
     return 0

@@ -1,0 +1,183 @@
+"""The TN-map boundary dimension across a study's champions (MODEL.md section 11).
+
+``study_tn_dimension(folder)`` estimates the uncertainty exponent alpha of every champion's
+TN map (noise off, the default window, 6 levels, the default cap on points: the settings of
+``ctrnn-lab tn-dimension``) and gives, per network kind, the distribution of alpha and of the
+boundary dimension 2 - alpha, and, where two kinds share run seeds, the paired difference of
+their dimensions (the same statistics as the goals: mean, 95 % CI, t-test and Wilcoxon p).
+
+One estimate takes minutes, so the cache (``tn_dimension.json`` beside the study's summary) is
+written after every champion, keyed by the champion's bits, its conditions, the model version
+and the settings: an interrupted run resumes where it stopped, and a study that gains runs
+estimates only the new champions.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .constants import MODEL_VERSION
+from .experiment import paired_difference
+from .genome import bits_to_string
+from .genome_file import atomic_write_text, load_genome
+from .network import NETWORK_KINDS
+from .tn_dimension import DEFAULT_LEVELS, DEFAULT_MAX_POINTS, DEFAULT_SEED, tn_dimension
+
+DIMENSION_FILE = "tn_dimension.json"
+DIMENSION_VERSION = 1
+
+#: What is kept of one estimate (the fitted line's points stay with it, for the figure).
+KEPT = ("alpha", "alpha_se", "boundary_dimension", "n_fitted", "eps_relative", "n_points",
+        "n_uncertain", "fraction_uncertain", "log10_fraction_se", "fitted", "trials", "steps",
+        "seconds")
+
+
+def _champions(folder: Path, kinds=None) -> dict[str, list]:
+    out: dict[str, list] = {}
+    for kind in kinds or NETWORK_KINDS:
+        runs = sorted(folder.glob(f"{kind}-[0-9]*/champion.json"))
+        if runs:
+            out[kind] = [(f.parent.name, load_genome(f, kind)) for f in runs]
+    return out
+
+
+def _genome_key(kind: str, g, settings: dict) -> str:
+    text = (f"{MODEL_VERSION}/{DIMENSION_VERSION}/{kind}/{bits_to_string(g.bits)}/"
+            f"{g.conditions.label()}/{json.dumps(settings, sort_keys=True)}")
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _read_cache(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}  # a torn or hand-broken cache is recomputed, never trusted
+    return saved if isinstance(saved, dict) else {}
+
+
+def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFAULT_MAX_POINTS,
+                       seed: int = DEFAULT_SEED, threads: int | None = None,
+                       progress: Callable[[str], None] | None = None) -> dict:
+    """Per kind: every champion's alpha and dimension, their distribution, the paired difference.
+
+    ``kinds`` limits the kinds estimated (default: every kind with champions). ``progress`` is
+    told the champion about to be estimated.
+    """
+    folder = Path(folder)
+    champions = _champions(folder, kinds)
+    settings = {"max_points": int(max_points), "seed": int(seed), "levels": DEFAULT_LEVELS,
+                "window": "default"}
+    cache = folder / DIMENSION_FILE
+    saved = _read_cache(cache)
+    rows: dict[str, dict] = {k: dict(v) for k, v in saved.get("per_genome", {}).items()
+                             if isinstance(v, dict)}
+    keys: dict[str, dict] = {k: dict(v) for k, v in saved.get("genome_keys", {}).items()
+                             if isinstance(v, dict)}
+
+    wanted = {kind: {name: _genome_key(kind, g, settings) for name, g in items}
+              for kind, items in champions.items()}
+
+    def write() -> dict:
+        cur = {kind: {n: rows[kind][n] for n, gk in want.items()
+                      if n in rows.get(kind, {}) and keys.get(kind, {}).get(n) == gk}
+               for kind, want in wanted.items()}
+        out = {"model_version": MODEL_VERSION, "version": DIMENSION_VERSION,
+               "study": folder.name, "settings": settings, "per_genome": rows,
+               "genome_keys": keys, "kinds": _distributions(cur, wanted),
+               "pairs": _pairs(cur)}
+        atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
+        return out
+
+    for kind, items in champions.items():
+        rows.setdefault(kind, {})
+        keys.setdefault(kind, {})
+        for name, g in items:
+            gk = wanted[kind][name]
+            if keys[kind].get(name) == gk and name in rows[kind]:
+                continue
+            if progress:
+                progress(f"{folder.name}/{name}")
+            d = tn_dimension(g.params, g.conditions, max_points=max_points, seed=seed,
+                             threads=threads).to_dict()
+            rows[kind][name] = {k: d[k] for k in KEPT}
+            keys[kind][name] = gk
+            write()  # after every champion: an interrupted study resumes here
+    return write()
+
+
+def _summary(values: list[float]) -> dict:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return {"n": 0}
+    q1, med, q3 = np.percentile(v, [25, 50, 75])
+    return {"n": int(v.size), "mean": float(v.mean()),
+            "sd": float(v.std(ddof=1)) if v.size > 1 else None, "median": float(med),
+            "iqr": [float(q1), float(q3)], "min": float(v.min()), "max": float(v.max())}
+
+
+def _distributions(current: dict, wanted: dict) -> dict:
+    """Per kind, over the champions estimated under the current key (``current``)."""
+    out = {}
+    for kind, cur in current.items():
+        if not cur:
+            continue
+        alpha = [r["alpha"] for r in cur.values()]
+        dim = [r["boundary_dimension"] for r in cur.values()]
+        out[kind] = {"champions": len(wanted[kind]), "estimated": len(cur),
+                     "no_fit": sum(1 for a in alpha if a is None),
+                     "alpha": _summary(alpha), "boundary_dimension": _summary(dim)}
+    return out
+
+
+def _pairs(current: dict) -> dict:
+    """Paired by run seed: dimension of the first kind minus the second's."""
+    by_seed = {}
+    for kind, cur in current.items():
+        by_seed[kind] = {int(n.rsplit("-", 1)[1]): r["boundary_dimension"]
+                         for n, r in cur.items() if r["boundary_dimension"] is not None}
+    out = {}
+    kinds = [k for k in NETWORK_KINDS if k in by_seed]
+    for i, a in enumerate(kinds):
+        for b in kinds[i + 1:]:
+            seeds = sorted(set(by_seed[a]) & set(by_seed[b]))
+            if len(seeds) >= 2:
+                d = paired_difference([by_seed[a][s] for s in seeds],
+                                      [by_seed[b][s] for s in seeds])
+                out[f"{a}-{b}"] = {**d, "seeds": seeds}
+    return out
+
+
+def dimension_markdown(by_study: dict[str, dict]) -> str:
+    """One table: per study and kind, the boundary dimension's distribution; then the pairs."""
+    lines = ["| study | network | champions estimated | boundary dimension median [IQR] | "
+             "mean +- sd | alpha median |", "|---|---|---|---|---|---|"]
+    for study, r in by_study.items():
+        for kind, k in r["kinds"].items():
+            d, a = k["boundary_dimension"], k["alpha"]
+            if not d.get("n"):
+                cells = ["-", "-", "-"]
+            else:
+                sd = "n/a" if d["sd"] is None else f"{d['sd']:.3f}"
+                cells = [f"{d['median']:.3f} [{d['iqr'][0]:.3f}, {d['iqr'][1]:.3f}]",
+                         f"{d['mean']:.3f} +- {sd}", f"{a['median']:.3f}"]
+            lines.append(f"| {study} | {kind} | {k['estimated']}/{k['champions']}"
+                         + (f" ({k['no_fit']} without a fit)" if k["no_fit"] else "")
+                         + " | " + " | ".join(cells) + " |")
+    pair_lines = []
+    for study, r in by_study.items():
+        for name, p in r["pairs"].items():
+            pv = "n/a" if p["p"] is None else f"{p['p']:.3g}"
+            pair_lines.append(f"| {study} | {name} | {p['n']} | {p['mean']:+.3f} "
+                              f"[{p['ci95'][0]:+.3f}, {p['ci95'][1]:+.3f}] | {pv} |")
+    if pair_lines:
+        lines += ["", "| study | pair (dimension A - B) | seeds | mean [95 % CI] | paired p |",
+                  "|---|---|---|---|---|", *pair_lines]
+    return "\n".join(lines) + "\n"

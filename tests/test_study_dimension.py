@@ -1,0 +1,109 @@
+"""The TN-map boundary dimension across a study's champions: per champion, cached, resumable."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import engine.study_dimension as sd
+from engine.conditions import Conditions
+from engine.genome import random_population
+from engine.genome_file import Genome, save_genome
+from engine.tn_dimension import tn_dimension
+
+POINTS = 400  # a small cap keeps each estimate to a second or two
+
+
+def _study(folder, seeds=(1, 2, 3)):
+    """A folder laid out like a study: <kind>-<seed>/champion.json for two kinds."""
+    for k, kind in enumerate(("bottleneck", "full")):
+        bits = random_population(kind, len(seeds), np.random.default_rng(10 + k))
+        for s, b in zip(seeds, bits):
+            (folder / f"{kind}-{s:02d}").mkdir(parents=True)
+            save_genome(Genome(kind, b, Conditions()), folder / f"{kind}-{s:02d}" / "champion.json")
+    return folder
+
+
+@pytest.mark.slow
+def test_every_champion_is_estimated_as_the_command_would(tmp_path):
+    folder = _study(tmp_path / "s")
+    r = sd.study_tn_dimension(folder, max_points=POINTS, threads=1)
+    from engine.genome_file import load_genome
+
+    g = load_genome(folder / "full-02" / "champion.json")
+    direct = tn_dimension(g.params, g.conditions, max_points=POINTS, threads=1).to_dict()
+    row = r["per_genome"]["full"]["full-02"]
+    for key in ("alpha", "boundary_dimension", "n_points", "fraction_uncertain"):
+        assert row[key] == direct[key], key
+    for kind in ("bottleneck", "full"):
+        k = r["kinds"][kind]
+        assert k["champions"] == k["estimated"] == 3
+        dims = [x["boundary_dimension"] for x in r["per_genome"][kind].values()
+                if x["boundary_dimension"] is not None]
+        assert k["boundary_dimension"]["n"] == len(dims)
+        if dims:
+            assert k["boundary_dimension"]["median"] == pytest.approx(float(np.median(dims)))
+    pair = r["pairs"].get("bottleneck-full")
+    if pair is not None:  # paired by seed, bottleneck minus full
+        both = [s for s in (1, 2, 3)
+                if r["per_genome"]["bottleneck"][f"bottleneck-{s:02d}"]["boundary_dimension"]
+                is not None and r["per_genome"]["full"][f"full-{s:02d}"]["boundary_dimension"]
+                is not None]
+        assert pair["seeds"] == both
+    table = sd.dimension_markdown({"default": r})
+    assert "| default | bottleneck | 3/3" in table and "| default | full | 3/3" in table
+
+
+@pytest.mark.slow
+def test_cache_resumes_and_recomputes_only_what_changed(tmp_path, monkeypatch):
+    folder = _study(tmp_path / "s", seeds=(1, 2))
+    calls = []
+    real = sd.tn_dimension
+
+    def counting(params, conditions, **kw):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # stopped during the third champion
+        return real(params, conditions, **kw)
+
+    monkeypatch.setattr(sd, "tn_dimension", counting)
+    with pytest.raises(KeyboardInterrupt):
+        sd.study_tn_dimension(folder, max_points=POINTS, threads=1)
+    saved = json.loads((folder / sd.DIMENSION_FILE).read_text())
+    assert sum(len(v) for v in saved["per_genome"].values()) == 2  # both kept before the stop
+    calls.clear()
+
+    def counted(params, conditions, **kw):
+        calls.append(1)
+        return real(params, conditions, **kw)
+
+    monkeypatch.setattr(sd, "tn_dimension", counted)
+    r = sd.study_tn_dimension(folder, max_points=POINTS, threads=1)
+    assert len(calls) == 2  # the two not estimated yet, and no others
+    # a changed champion is estimated again, alone
+    g = random_population("full", 1, np.random.default_rng(99))[0]
+    save_genome(Genome("full", g, Conditions()), folder / "full-01" / "champion.json")
+    calls.clear()
+    r2 = sd.study_tn_dimension(folder, max_points=POINTS, threads=1)
+    assert len(calls) == 1
+    assert r2["per_genome"]["bottleneck"] == r["per_genome"]["bottleneck"]
+    # other settings are another estimate: every champion again
+    calls.clear()
+    sd.study_tn_dimension(folder, max_points=POINTS + 1, threads=1)
+    assert len(calls) == 4
+    # a torn cache is not trusted: everything is estimated again
+    (folder / sd.DIMENSION_FILE).write_text('{"per_genome": {"full": {"full-01"')
+    calls.clear()
+    sd.study_tn_dimension(folder, max_points=POINTS, threads=1)
+    assert len(calls) == 4
+
+
+def test_studies_command_refuses_an_unknown_kind(root, tmp_path):
+    folder = _study(tmp_path / "s", seeds=(1,))
+    (folder / "summary.json").write_text("{}")
+    res = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(folder),
+                          "--tn-dimension", "--kinds", "bottleneck,recurrent"], cwd=root,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "unknown network kind 'recurrent'" in res.stderr
