@@ -1,13 +1,14 @@
-// The job queue: the worker's latest jobs (maps, repeats, batches, an evolution) from the
-// server's job table (/api/state's worker.jobs), each with its progress and, while it is queued
-// or running, a cancel button. The worker runs one job at a time, in order.
+// The job queue: the worker's latest jobs (maps, a TN map's dimension, repeats, batches, an
+// evolution) from the server's job table (/api/state's worker.jobs), each with its progress
+// and, while it is queued or running, a cancel button. The worker runs one job at a time, in
+// order.
 
 import {$, api} from "./api.js";
 import {refresh} from "./store.js";
 
 const ACTIVE = ["queued", "running", "cancelling"];
-const TITLES = {tn_map: "TN map", bn_map: "BN map", repeat: "repeat", batch: "batch",
-                evolve: "evolution"};
+const TITLES = {tn_map: "TN map", bn_map: "BN map", tn_dimension: "TN-map dimension",
+                repeat: "repeat", batch: "batch", evolve: "evolution"};
 
 export function isActive(j) { return ACTIVE.includes(j.status); }
 
@@ -34,6 +35,10 @@ function jobTitle(j) {
   if (j.kind === "tn_map" || j.kind === "bn_map") {
     const whole = j.window && j.window.join(",") === "-10,10,-10,10";
     return `${kind} ${j.grid}\u00D7${j.grid}${whole ? "" : windowText(j.window)}, ${j.genome}`;
+  }
+  if (j.kind === "tn_dimension") {
+    const whole = j.window && j.window.join(",") === "-10,10,-10,10";
+    return `${kind}${whole ? "" : windowText(j.window)}, ${j.max_points} points per level, ${j.genome}`;
   }
   if (j.kind === "repeat" || j.kind === "batch") return `${kind} \u00D7${j.repeats}, ${j.genome}`;
   return kind;

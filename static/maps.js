@@ -1,11 +1,13 @@
 // The TN and BN map panels. The map figures are built on the server (app/figures.py, the
 // paper's look) and kept there per genome; the page fits them to its panels, turns a click on
 // a cell into that cell's trial (and marks the cell), and a rectangle dragged on the TN map
-// into that window recomputed at the map's grid (zoom out: the whole TN range again).
+// into that window recomputed at the map's grid (zoom out: the whole TN range again); the
+// boundary dimension of the window shown is dimension.js's.
 // A genome whose maps were never computed gets its 21 x 21 maps when it is shown.
 
 import {$, api} from "./api.js";
 import {readField} from "./controls.js";
+import {renderDimension, wireDimension} from "./dimension.js";
 import {isActive, jobStatusText} from "./jobs.js";
 import {MAP_CONFIG, Plotly} from "./plot.js";
 import {act, current, refresh} from "./store.js";
@@ -180,10 +182,12 @@ export function renderMaps(s) {
   const why = reason ? `No BN map for this genome: ${reason}.` : "";
   if ($("bn-reason").textContent !== why) $("bn-reason").textContent = why;
   renderJobStatus(s);
+  renderDimension(s);
   askDefaults(s);
 }
 
 export function wireMaps() {
   for (const kind of KINDS) $(`${kind}-compute`).onclick = () => computeMap(kind);
   $("tn-zoom-out").onclick = () => computeMap("tn", wholeWindow());
+  wireDimension();
 }
