@@ -39,8 +39,10 @@ def _summary(folder: Path) -> dict | None:
         return None
 
 
-def run(args) -> int:
-    """Run (or resume) each reading's study in turn, then write screen.json / screen.md."""
+def run_screen(out: Path, runs: int, generations: int, workers: int | None,
+               summarise_only: bool = False) -> dict:
+    """Run (or resume) each reading's study in turn, then write screen.json / screen.md;
+    the screen's table (``engine.screen.screen_table``)."""
     from app.executors import ProcessPoolRunExecutor
     from engine.evolution import RunError
     from engine.experiment import run_experiment
@@ -53,20 +55,19 @@ def run(args) -> int:
         screen_table,
     )
 
-    out = Path(args.out)
     summaries = {}
     for reading in READINGS:
         label = reading_label(reading)
         folder = out / label
-        if args.summarise_only:
+        if summarise_only:
             summaries[label] = _summary(folder)
             continue
-        print(f"screen: {label} ({args.runs} pairs x {args.generations} generations)",
+        print(f"screen: {label} ({runs} pairs x {generations} generations)",
               file=sys.stderr, flush=True)
         try:
             summaries[label] = run_experiment(
-                folder, args.runs, args.generations, reading_conditions(reading),
-                executor=ProcessPoolRunExecutor(args.workers or os.cpu_count() or 1),
+                folder, runs, generations, reading_conditions(reading),
+                executor=ProcessPoolRunExecutor(workers or os.cpu_count() or 1),
                 progress=lambda r: print(f"  {r['kind']} seed {r['seed']}: "
                                          f"{r['result']['goals_reevaluated_mean']:.1f} goals",
                                          file=sys.stderr, flush=True))
@@ -79,5 +80,14 @@ def run(args) -> int:
         atomic_write_text(out / "screen.md", screen_markdown(table))
     except OSError as e:
         raise CommandError(f"cannot write the screen table into {out}: {e}") from None
+    return table
+
+
+def run(args) -> int:
+    """Run (or resume) the screen and print its table; the exit status."""
+    from engine.screen import screen_markdown
+
+    table = run_screen(Path(args.out), args.runs, args.generations, args.workers,
+                       args.summarise_only)
     print(screen_markdown(table), end="")
     return 0

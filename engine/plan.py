@@ -1,0 +1,176 @@
+"""The pre-registered studies, in the order they run: one list, fixed before any result.
+
+Every study the project has committed to (MODEL.md sections 9-11) is a ``PlannedStudy``: its
+folder under the studies root, its network kinds, its conditions, runs and generations, and the
+question it answers. The list does not change with outcomes: the screen's two confirmatory
+studies are named by the screen's own rule (``engine.screen``) once the screen is complete,
+and until then they wait. ``plan_status`` says how far each study is (finished runs per kind,
+checkpointed runs); ``ctrnn-lab plan --run`` resumes them in order, bit-identically, so a
+session that stops mid-run loses at most the generations since the last checkpoint.
+
+A study that gains a kind (``full11`` and ``masked`` on the default study, the three-level
+networks on the 16-goal maze) lists only the kinds it adds and shares its folder and seeds with
+the study it extends, so every comparison is paired by seed.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from .conditions import Conditions
+from .screen import (
+    ALWAYS_CONFIRMED,
+    N_CONFIRM_BY_DIFFERENCE,
+    READINGS,
+    SCREEN_GENERATIONS,
+    SCREEN_RUNS,
+    reading_label,
+)
+
+STUDY_RUNS = 20
+STUDY_GENERATIONS = 200
+
+
+@dataclass(frozen=True)
+class PlannedStudy:
+    """One pre-registered study: where it lives, what it evolves and why.
+
+    ``folder`` is relative to the studies root (``genomes/replication`` in a checkout) or, for
+    the screen, to the screen root; ``overrides`` are ``--set`` assignments; ``screen_pick``
+    (1 or 2) marks a confirmatory study whose reading the screen's rule names.
+    """
+
+    key: str
+    issue: str
+    question: str
+    kinds: tuple[str, ...] = ("bottleneck", "full")
+    overrides: tuple[str, ...] = ()
+    runs: int = STUDY_RUNS
+    generations: int = STUDY_GENERATIONS
+    screen_pick: int = 0
+    is_screen: bool = False
+
+    def conditions(self, overrides: tuple[str, ...] | None = None) -> Conditions:
+        """The study's conditions (``overrides`` in place of its own, for a screen pick)."""
+        return Conditions().with_overrides(list(self.overrides if overrides is None
+                                                else overrides))
+
+
+PLAN: tuple[PlannedStudy, ...] = (
+    PlannedStudy("full11", "9.4", "the paper's third network, 11 neurons fully connected, "
+                 "under the defaults (paired with the default study's seeds)",
+                 kinds=("full11",)),
+    PlannedStudy("screen", "9.5", "every pre-registered reading, 8 pairs x 100 generations, "
+                 "Holm-corrected", runs=SCREEN_RUNS, generations=SCREEN_GENERATIONS,
+                 is_screen=True),
+    PlannedStudy("depth=4", "9.5", "the 16-goal maze, studied in full whatever the screen "
+                 "shows", overrides=("depth=4",)),
+    PlannedStudy("screen pick 1", "9.5", "the reading with the largest bottleneck-minus-full "
+                 "difference in the screen (defaults and depth=4 aside)", screen_pick=1),
+    PlannedStudy("screen pick 2", "9.5", "the reading with the second largest difference",
+                 screen_pick=2),
+    PlannedStudy("masked", "10.1", "does a bottleneck emerge without a cost for connections "
+                 "(paired with the default study's bottleneck and full)",
+                 kinds=("masked",)),
+    PlannedStudy("masked, cost 0.1", "10.1", "does it emerge with a cost of 0.1 per "
+                 "connection (the fixed kinds' cost is a constant: selection ranks, so their "
+                 "runs would equal the default study's and are not run again)",
+                 kinds=("masked",), overrides=("connection_cost=0.1",)),
+    PlannedStudy("modularly varying goals", "10.2", "goal_schedule=mvg:20: adaptation speed "
+                 "after each switch, and goals", kinds=("bottleneck", "full", "masked"),
+                 overrides=("goal_schedule=mvg:20",)),
+    PlannedStudy("three levels", "10.3", "three-level vs the two-level bottleneck15 and "
+                 "full11 on the 16-goal maze (with that study's bottleneck and full)",
+                 kinds=("three-level", "bottleneck15", "full11"),
+                 overrides=("depth=4",)),
+)
+
+
+def screen_choice(screen_root: Path) -> dict:
+    """The screen's table (``screen.json``) as the plan reads it: complete, and its picks."""
+    f = Path(screen_root) / "screen.json"
+    try:
+        table = json.loads(f.read_text())
+    except (OSError, json.JSONDecodeError):
+        return {"complete": False, "picks": []}
+    picks = [c for c in table.get("confirm", []) if c not in ALWAYS_CONFIRMED]
+    return {"complete": bool(table.get("complete")), "picks": picks[:N_CONFIRM_BY_DIFFERENCE]}
+
+
+def pick_overrides(label: str) -> tuple[str, ...]:
+    """The ``--set`` assignments of the screen reading labelled ``label``."""
+    for reading in READINGS:
+        if reading_label(reading) == label:
+            return tuple(reading)
+    raise ValueError(f"{label!r} is not a reading of the screen")
+
+
+def resolve(study: PlannedStudy, screen_root: Path) -> tuple[str | None, tuple[str, ...] | None]:
+    """(folder label, overrides) of a study; (None, None) while a screen pick waits."""
+    if study.screen_pick:
+        choice = screen_choice(screen_root)
+        if not choice["complete"] or len(choice["picks"]) < study.screen_pick:
+            return None, None
+        label = choice["picks"][study.screen_pick - 1]
+        return label, pick_overrides(label)
+    return study.conditions().label(), study.overrides
+
+
+def _runs_state(folder: Path, kinds, runs: int) -> dict:
+    out = {}
+    for kind in kinds:
+        done = sum((folder / f"{kind}-{s:02d}" / "champion.json").exists()
+                   for s in range(1, runs + 1))
+        started = sum((folder / f"{kind}-{s:02d}" / "checkpoint.json").exists()
+                      and not (folder / f"{kind}-{s:02d}" / "champion.json").exists()
+                      for s in range(1, runs + 1))
+        out[kind] = {"finished": done, "in_progress": started, "planned": runs}
+    return out
+
+
+def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]:
+    """Every planned study with its folder and how far it is, in the plan's order."""
+    studies_root, screen_root = Path(studies_root), Path(screen_root)
+    rows = []
+    for study in PLAN:
+        row = {"key": study.key, "issue": study.issue, "question": study.question,
+               "kinds": list(study.kinds), "runs": study.runs,
+               "generations": study.generations}
+        if study.is_screen:
+            per = {}
+            for reading in READINGS:
+                label = reading_label(reading)
+                per[label] = _runs_state(screen_root / label, study.kinds, study.runs)
+            row["folder"] = str(screen_root)
+            row["readings"] = per
+            finished = sum(k["finished"] for r in per.values() for k in r.values())
+            planned = sum(k["planned"] for r in per.values() for k in r.values())
+        else:
+            label, _ = resolve(study, screen_root)
+            if label is None:
+                row.update(folder=None, state="waits for the screen", finished=0,
+                           planned=len(study.kinds) * study.runs)
+                rows.append(row)
+                continue
+            row["folder"] = str(studies_root / label)
+            row["kinds_state"] = _runs_state(studies_root / label, study.kinds, study.runs)
+            finished = sum(k["finished"] for k in row["kinds_state"].values())
+            planned = sum(k["planned"] for k in row["kinds_state"].values())
+        row.update(finished=finished, planned=planned,
+                   state="done" if finished == planned else
+                   "not started" if finished == 0 else "in progress")
+        rows.append(row)
+    return rows
+
+
+def plan_markdown(rows: list[dict]) -> str:
+    """The plan as one markdown table: study, issue, kinds, runs finished, state."""
+    lines = ["| # | study | issue | kinds | runs x gens | finished | state | folder |",
+             "|---|---|---|---|---|---|---|---|"]
+    for i, r in enumerate(rows, 1):
+        lines.append(f"| {i} | {r['key']} | {r['issue']} | {', '.join(r['kinds'])} | "
+                     f"{r['runs']} x {r['generations']} | {r['finished']}/{r['planned']} | "
+                     f"{r['state']} | {r['folder'] or '(named by the screen)'} |")
+    return "\n".join(lines) + "\n"

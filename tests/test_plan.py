@@ -1,0 +1,90 @@
+"""The pre-registered plan of studies: fixed, resolved by the screen's rule, resumable."""
+
+import json
+
+import pytest
+
+import engine.plan as plan
+from engine.conditions import Conditions
+from engine.screen import READINGS, reading_label
+
+
+def test_the_plan_is_one_fixed_list_of_valid_studies():
+    keys = [s.key for s in plan.PLAN]
+    assert len(keys) == len(set(keys))
+    for s in plan.PLAN:
+        assert isinstance(s.conditions(), Conditions)  # every override is a real condition
+        assert s.kinds and s.runs >= 1 and s.generations >= 1
+    assert [s.screen_pick for s in plan.PLAN if s.screen_pick] == [1, 2]
+    assert sum(s.is_screen for s in plan.PLAN) == 1
+    # the 16-goal maze is confirmed whatever the screen shows, as the screen's rule says
+    assert any(s.overrides == ("depth=4",) and s.kinds == ("bottleneck", "full")
+               for s in plan.PLAN)
+
+
+def test_screen_picks_wait_for_a_complete_screen_then_follow_its_rule(tmp_path):
+    pick = next(s for s in plan.PLAN if s.screen_pick == 1)
+    assert plan.resolve(pick, tmp_path) == (None, None)  # no screen table yet
+    a, b = reading_label(READINGS[5]), reading_label(READINGS[2])
+    table = {"complete": False, "confirm": ["depth=4"]}
+    (tmp_path / "screen.json").write_text(json.dumps(table))
+    assert plan.resolve(pick, tmp_path) == (None, None)  # incomplete: still waits
+    table = {"complete": True, "confirm": [a, b, "depth=4"]}
+    (tmp_path / "screen.json").write_text(json.dumps(table))
+    assert plan.resolve(pick, tmp_path) == (a, tuple(READINGS[5]))
+    second = next(s for s in plan.PLAN if s.screen_pick == 2)
+    assert plan.resolve(second, tmp_path) == (b, tuple(READINGS[2]))
+    (tmp_path / "screen.json").write_text("{torn")
+    assert plan.resolve(pick, tmp_path) == (None, None)
+    with pytest.raises(ValueError, match="not a reading"):
+        plan.pick_overrides("gravity=2")
+
+
+def test_status_counts_finished_and_checkpointed_runs(tmp_path):
+    studies, screen = tmp_path / "studies", tmp_path / "screen"
+    for name, files in (("bottleneck-01", ("champion.json",)), ("bottleneck-02",
+                                                                 ("checkpoint.json",)),
+                        ("full-01", ("checkpoint.json", "champion.json"))):
+        d = studies / "depth=4" / name
+        d.mkdir(parents=True)
+        for f in files:
+            (d / f).write_text("{}")
+    rows = {r["key"]: r for r in plan.plan_status(studies, screen)}
+    k = rows["depth=4"]["kinds_state"]
+    assert k["bottleneck"] == {"finished": 1, "in_progress": 1, "planned": 20}
+    assert k["full"] == {"finished": 1, "in_progress": 0, "planned": 20}
+    assert rows["depth=4"]["state"] == "in progress" and rows["depth=4"]["finished"] == 2
+    assert rows["screen pick 1"]["state"] == "waits for the screen"
+    assert rows["screen"]["planned"] == len(READINGS) * 2 * 8
+    assert rows["three levels"]["folder"] == str(studies / "depth=4")  # paired by seed
+    table = plan.plan_markdown(list(rows.values()))
+    assert "| depth=4 | 9.5 | bottleneck, full | 20 x 200 | 2/40 | in progress |" in table
+
+
+@pytest.mark.slow
+def test_plan_run_runs_a_study_as_experiment_would_and_then_reports_it(tmp_path, monkeypatch,
+                                                                       capsys):
+    from app.cli import main
+
+    tiny = plan.PlannedStudy("tiny", "test", "one run of one generation", kinds=("full",),
+                             overrides=("slip=0.1",), runs=1, generations=1)
+    monkeypatch.setattr(plan, "PLAN", (tiny,))
+    studies, screen = tmp_path / "studies", tmp_path / "screen"
+    assert main(["plan", "--run", "--studies", str(studies), "--screen", str(screen),
+                 "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "| tiny | test | full | 1 x 1 | 1/1 | done |" in out
+    run = studies / "slip=0.1" / "full-01"
+    assert (run / "champion.json").exists()
+    config = json.loads((studies / "slip=0.1" / "experiment.json").read_text())
+    assert config["generations"] == 1 and config["conditions"]["slip"] == 0.1
+    stamp = (run / "champion.json").stat().st_mtime_ns
+    assert main(["plan", "--run", "--studies", str(studies), "--screen", str(screen)]) == 0
+    assert (run / "champion.json").stat().st_mtime_ns == stamp  # done: nothing runs again
+
+
+def test_study_without_run_is_refused(capsys):
+    from app.cli import main
+
+    assert main(["plan", "--study", "depth=4"]) == 2
+    assert "--study names the study that --run runs" in capsys.readouterr().err
