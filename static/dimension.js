@@ -26,13 +26,13 @@ function sameWindow(a, b) {
   return a && b && a.length === 4 && a.every((v, i) => Math.abs(v - b[i]) < 1e-9);
 }
 
-function context(genome, window) { return `${genome}|${window.map(Number).join(",")}`; }
+function context(genome, win) { return `${genome}|${win.map(Number).join(",")}`; }
 
 // The newest dimension job of the genome shown over the window shown.
-function latestJob(s, window) {
+function latestJob(s, win) {
   const name = s.genome ? s.genome.name : null;
   const mine = s.worker.jobs.filter((j) => j.kind === "tn_dimension" && j.genome === name &&
-                                         sameWindow(j.window, window));
+                                         sameWindow(j.window, win));
   return mine[mine.length - 1];
 }
 
@@ -42,8 +42,8 @@ async function compute() {
   const points = readField("tn-dim-points", s.limits.dimension_points, "points per level",
                            "tn-dim-error", true);
   if (points === null) return;
-  const window = tnWindow(s);
-  const body = {window, max_points: points, levels: s.limits.dimension_levels[0], seed: 0};
+  const win = tnWindow(s);
+  const body = {window: win, max_points: points, levels: s.limits.dimension_levels[0], seed: 0};
   let entry;
   try {
     entry = await api("POST", "/api/maps/tn/dimension", body, "tn-dim-error");
@@ -138,8 +138,8 @@ export function renderDimension(s) {
     draw(null);
     return;
   }
-  const window = tnWindow(s);
-  const j = latestJob(s, window);
+  const win = tnWindow(s);
+  const j = latestJob(s, win);
   let text = "";
   if (j && (isActive(j) || j.status === "failed")) text = jobStatusText(j, s.kernels);
   if (j && j.status === "cancelled") text = "cancelled";
@@ -147,7 +147,7 @@ export function renderDimension(s) {
   $("tn-dim-cancel").hidden = !(j && isActive(j) && j.status !== "cancelling");
   if (j) lastJob = j.id;
   if (j && j.status === "done" && !fetched.has(j.id)) fetchResult(j);
-  draw(shownFor.get(context(s.genome.name, window)) || null);
+  draw(shownFor.get(context(s.genome.name, win)) || null);
 }
 
 export function wireDimension() {
