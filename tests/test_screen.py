@@ -51,3 +51,22 @@ def test_an_incomplete_screen_chooses_nothing_but_depth4():
     table = screen_table({labels[0]: _summary(0.0, 0.5)})
     assert not table["complete"] and table["confirm"] == list(ALWAYS_CONFIRMED)
     assert "not run yet" in screen_markdown(table)
+
+
+@pytest.mark.slow
+def test_screen_command_runs_each_reading_and_writes_its_table(tmp_path, monkeypatch, capsys):
+    import json
+
+    import engine.screen as screen
+    from app.cli import main
+
+    monkeypatch.setattr(screen, "READINGS", ((), ("slip=0.1",)))
+    args = ["screen", "--out", str(tmp_path), "--runs", "1", "--generations", "1",
+            "--workers", "1"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "| default | 1 x 1 |" in out and "| slip=0.1 | 1 x 1 |" in out
+    table = json.loads((tmp_path / "screen.json").read_text())
+    assert table["complete"] and [r["label"] for r in table["rows"]] == ["default", "slip=0.1"]
+    assert (tmp_path / "slip=0.1" / "bottleneck-01" / "champion.json").exists()
+    assert (tmp_path / "screen.md").read_text() == out
