@@ -475,6 +475,12 @@ def with_pairs(summary: dict, runs: list[dict]) -> dict:
         for k, v in summary["kinds"].items()})
 
 
+def _pair_text(d: dict) -> str:
+    """A paired difference as ``+0.12 [-0.50, +0.74], p 0.61`` (its 95 % CI and t-test p)."""
+    p = "n/a" if d.get("p") is None else f"{d['p']:.2g}"
+    return f"{d['mean']:+.2f} [{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}], p {p}"
+
+
 def comparison_markdown(summaries: list[dict]) -> str:
     """Every condition side by side with the paper's figures (one row per condition): goals of
     each kind, the bottleneck-minus-full difference with its 95 % interval, its p, and any
@@ -494,8 +500,10 @@ def comparison_markdown(summaries: list[dict]) -> str:
                                     f"{pair['ci95'][1]:+.2f}]")
         others = "; ".join(
             f"{k}: {_ms(v['goals_reevaluated'])} ({len(v['seeds'])} runs"
-            + (f", B - {k} {s['pairs'][f'bottleneck-{k}']['goals_reevaluated']['mean']:+.2f}"
-               if f"bottleneck-{k}" in s.get("pairs", {}) else "") + ")"
+            + "".join(f", {label} {_pair_text(s['pairs'][name]['goals_reevaluated'])}"
+                      for name, label in ((f"bottleneck-{k}", f"B - {k}"),
+                                          (f"full-{k}", f"F - {k}"))
+                      if name in s.get("pairs", {})) + ")"
             for k, v in s["kinds"].items() if k not in KINDS and v["seeds"])
         rows.append(
             f"| {s['condition_label']} | {s['runs']} x {s['generations']}"

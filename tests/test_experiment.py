@@ -199,6 +199,13 @@ def test_a_study_gains_a_kind_and_keeps_its_numbers(tmp_path):
     assert json.loads((out / "experiment.json").read_text())["kinds"] == [
         "bottleneck", "full", "full11"]
     assert "| full11 | 1 |" in (out / "summary.md").read_text()
+    # the studies table gives the third kind's paired differences with both others
+    from engine.experiment import comparison_markdown
+
+    table = comparison_markdown([grown])
+    b, f = (grown["pairs"][k]["goals_reevaluated"]["mean"] for k in ("bottleneck-full11",
+                                                                     "full-full11"))
+    assert f"B - full11 {b:+.2f} [" in table and f"F - full11 {f:+.2f} [" in table
     with pytest.raises(RunError, match="unknown network kind"):
         run_experiment(out, runs=1, generations=1, kinds=["fully"])
 
