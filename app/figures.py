@@ -30,7 +30,10 @@ from engine.trial import TrialResult
 
 # one colour per neuron label, the same in every figure
 NEURON_COLOURS = {"TN1": "#d62728", "TN2": "#ff7f0e", "BN1": "#1f77b4", "BN2": "#17becf",
-                  "motor L": "#2ca02c", "motor R": "#9467bd"}
+                  "motor L": "#2ca02c", "motor R": "#9467bd",
+                  # three-level's second BN pair and middle level (MODEL.md section 10)
+                  "BN3": "#8c564b", "BN4": "#e377c2", "middle 1": "#7f7f7f",
+                  "middle 2": "#bcbd22"}
 SENSOR_COLOURS = qualitative.Dark2
 # goal g gets GOAL_COLOURS[g - 1]: Set3's 12 for goals 1-12 (all of the 8-goal maze's), then
 # four more for the 16-goal maze (depth=4), each at least as far from every other colour, and

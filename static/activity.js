@@ -1,6 +1,8 @@
 // The activity panel (paper Fig. 3): TN and BN activity, the motor neurons and the IR inputs
 // of the current trial, drawn as it runs, with its events marked (turns, P1 / P2, the end, and
-// the cuts and clamps with the level and what they did). Marks are the server's (engine.live
+// the cuts and clamps with the level and what they did). A three-level genome's top row also
+// holds its second BN pair (BN3, BN4, dashed) and its middle level (dotted), each in the
+// colour the server gives its label. Marks are the server's (engine.live
 // builds them); a second exit of one junction is labelled as the re-exit after a U-turn.
 // Pointing at the trace marks the robot's pose at that step in the 3-D scene (a ghost).
 
@@ -14,16 +16,21 @@ let traceBusy = false;
 let columns = null;      // the neurons of the top and middle rows
 let traceVersion = -1;   // the lab version last read
 
+// The top row's roles (drawn in the neurons' order) and how each is drawn.
+const TOP_ROLES = ["task", "bottleneck2", "middle", "bottleneck"];
+const ROLE_LINES = {bottleneck2: {dash: "dash"}, middle: {dash: "dot", width: 1.2}};
+
 function activityRows(neurons) {
   const pick = (roles) => neurons.filter((n) => roles.includes(n.role));
-  return [pick(["task", "bottleneck"]), pick(["motor"])];
+  return [pick(TOP_ROLES), pick(["motor"])];
 }
 
 function newActivityPlot(neurons, colours) {
   const [top, mid] = activityRows(neurons);
   const traces = [];
   top.forEach((n) => traces.push({x: [], y: [], name: n.label, mode: "lines",
-    line: {color: colours.neurons[n.label], width: 1.6}, xaxis: "x", yaxis: "y"}));
+    line: {color: colours.neurons[n.label], width: 1.6, ...(ROLE_LINES[n.role] || {})},
+    xaxis: "x", yaxis: "y"}));
   mid.forEach((n) => traces.push({x: [], y: [], name: n.label, mode: "lines",
     line: {color: colours.neurons[n.label], width: 1}, xaxis: "x", yaxis: "y2"}));
   for (let k = 0; k < 8; k++) {
@@ -37,7 +44,8 @@ function newActivityPlot(neurons, colours) {
     hovermode: "x unified",  // pointing anywhere at a step names it (and marks it in the scene)
     grid: {rows: 3, columns: 1, pattern: "coupled", roworder: "top to bottom"},
     xaxis: {title: {text: "time step"}, rangemode: "tozero"},
-    yaxis: {title: {text: "A (TN, BN)"}, range: [-0.02, 1.05]},
+    yaxis: {title: {text: top.some((n) => n.role === "middle") ? "A (TN, BN, middle)" :
+      "A (TN, BN)"}, range: [-0.02, 1.05]},
     yaxis2: {title: {text: "A (motor)"}, range: [-0.02, 1.05]},
     yaxis3: {title: {text: "I (IR)"}, range: [-0.02, 1.05]},
     shapes: [], annotations: [],
@@ -118,7 +126,9 @@ function markLabel(e, seen) {
     seen.add(e.junction);
     return again ? `${e.side} (re-exit after U-turn)` : e.side;
   }
-  if (e.kind === "clamp" && e.bn) return `clamp (${e.bn.map((v) => v.toFixed(1)).join(", ")})`;
+  if (e.kind === "clamp" && e.bn) {
+    return `${e.action} (${e.bn.map((v) => v.toFixed(1)).join(", ")})`;  // "clamp BN3-BN4 (..)"
+  }
   if (e.kind === "lesion" || e.kind === "clamp") return e.action;
   if (e.kind === "goal") return `goal ${e.goal}`;
   return e.kind in MARK_COLOURS ? e.kind : null;

@@ -3,11 +3,14 @@
 // each), and the levels (BN clamp, level cuts). Every range comes from the server (/api/state's
 // limits, the engine's tables) and is enforced here before a request is sent; an error is shown
 // next to the control that caused it. The levels shown are the running trial's own; once it has
-// ended, the standing ones (those the next trial starts with).
+// ended, the standing ones (those the next trial starts with). The level controls are built
+// from the bottlenecks the loaded genome has (/api/state's genome.bottlenecks): a two-level
+// genome has the upper and lower cut; a three-level genome also the cuts of BN1-BN2 from above
+// and BN3-BN4 from below (its middle level), and a choice of the pair the BN clamp holds.
 
 import {$, fieldError} from "./api.js";
 import {startRepeat} from "./repeat.js";
-import {act} from "./store.js";
+import {act, current} from "./store.js";
 
 let editing = null;      // the control the user is dragging (not overwritten by polling)
 let shownLimits = null;  // the limits the fields were built with
@@ -76,6 +79,78 @@ function renderSessions(g, c) {
 
 function pairText(p) { return `(${p.map((v) => v.toFixed(2)).join(", ")})`; }
 
+// The name of bottleneck b (lowest first): its pair, as the engine names it (BN1-BN2, BN3-BN4).
+export function bottleneckLabel(b) { return `BN${2 * b + 1}-BN${2 * b + 2}`; }
+
+// The cuts of a trial or of the standing levels other than upper and lower, as "b:side" keys.
+function extraCuts(lesion) {
+  return new Set((lesion.cut_bottlenecks || []).map(([b, side]) => `${b}:${side}`));
+}
+
+let levelsKey = null;  // the genome (name and load) the level controls were built for
+
+// The level controls for the loaded genome's bottlenecks: the upper and lower cut name what
+// they cut where the genome has more than one bottleneck; the other cuts of a bottleneck
+// (neither the lowest from below nor the highest from above) get a checkbox each; the clamp's
+// pair menu lists the pairs.
+function buildLevels(g) {
+  const key = g ? `${g.name}|${g.load}` : "";
+  if (key === levelsKey) return;
+  levelsKey = key;
+  const bns = g ? g.bottlenecks : [];
+  const n = bns.length;
+  $("cut-lower-name").textContent = n > 1 ? `cut lower level (${bns[0].label} from below)` :
+    "cut lower level";
+  $("cut-upper-name").textContent = n > 1 ? `cut upper level (${bns[n - 1].label} from above)` :
+    "cut upper level";
+  const extras = [];
+  bns.forEach((bn, b) => {
+    for (const side of ["below", "above"]) {
+      if ((b === 0 && side === "below") || (b === n - 1 && side === "above")) continue;
+      const box = document.createElement("input");
+      box.type = "checkbox";
+      box.id = `cut-b${b}-${side}`;
+      box.dataset.bottleneck = String(b);
+      box.dataset.side = side;
+      box.onchange = () => toggleCut(b, side, box.checked);
+      const label = document.createElement("label");
+      label.title = `every weight between ${bn.label} (neurons ${bn.neurons.join(", ")}) and ` +
+        `neurons ${bn[side].join(", ")}, both directions`;
+      label.append(box, ` cut ${bn.label} from ${side} (middle level)`);
+      extras.push(label);
+    }
+  });
+  $("bottleneck-cuts").replaceChildren(...extras);
+  const pair = $("clamp-pair");
+  pair.replaceChildren(...bns.map((bn) => new Option(bn.label, String(bn.index))));
+  $("clamp-pair-label").hidden = n < 2;
+}
+
+// The clamp's pair (the menu's, BN1-BN2 where there is one pair only).
+function clampPair() {
+  const v = Number($("clamp-pair").value);
+  return Number.isInteger(v) && v >= 0 ? v : 0;
+}
+
+function pairNames(b) { return [`BN${2 * b + 1}`, `BN${2 * b + 2}`]; }
+
+// What the level controls show now: the running trial's levels, else the standing ones.
+function shownLevels() {
+  const s = current();
+  if (!s) return null;
+  const t = s.trial, c = s.controls;
+  const running = t && t.status !== "done";
+  return running ? t.lesion : c;
+}
+
+function toggleCut(b, side, on) {
+  const now = shownLevels();
+  const cuts = extraCuts(now || {});
+  cuts[on ? "add" : "delete"](`${b}:${side}`);
+  const list = [...cuts].map((k) => { const [x, y] = k.split(":"); return [Number(x), y]; });
+  act("POST", "/api/lesion", {cut_bottlenecks: list}, "levels-error");
+}
+
 // What this trial does with its levels that the standing levels (the next trial's) do not: a
 // BN-map cell's trial is clamped and cut for itself only.
 function oneOffText(t, c) {
@@ -85,8 +160,17 @@ function oneOffText(t, c) {
   if (JSON.stringify(clamp) !== JSON.stringify(standing)) {
     parts.push(clamp ? `BNs clamped at ${pairText(clamp)}` : "BNs free");
   }
+  if (clamp && (t.clamp_bottleneck || 0) !== (c.clamp_bottleneck || 0)) {
+    parts.push(`the clamp holds ${bottleneckLabel(t.clamp_bottleneck || 0)}`);
+  }
   for (const [level, key] of [["upper", "cut_upper"], ["lower", "cut_lower"]]) {
     if (t.lesion[key] !== c[key]) parts.push(`${level} level ${t.lesion[key] ? "cut" : "intact"}`);
+  }
+  const mine = extraCuts(t.lesion), next = extraCuts(c);
+  for (const k of new Set([...mine, ...next])) {
+    if (mine.has(k) === next.has(k)) continue;
+    const [b, side] = k.split(":");
+    parts.push(`${bottleneckLabel(Number(b))} from ${side} ${mine.has(k) ? "cut" : "intact"}`);
   }
   if (!parts.length) return "";
   const from = t.setup.origin === "bn-map" ? "a BN-map cell" : "its setup";
@@ -127,6 +211,7 @@ export function renderControls(s) {
   $("play").disabled = done;
   renderHint(t, g);
   // levels: disabled (with the engine's reason) for a network without them
+  buildLevels(g);
   const reason = s.lesion_unavailable;
   $("levels").disabled = reason !== null;
   $("levels-reason").hidden = reason === null;
@@ -134,10 +219,22 @@ export function renderControls(s) {
   const running = t && t.status !== "done";
   const clampNow = running ? t.bn_clamp : c.bn_clamp;
   $("clamp").checked = clampNow !== null;
-  if (clampNow) { setIfIdle($("bn1"), clampNow[0]); setIfIdle($("bn2"), clampNow[1]); }
+  if (clampNow) {
+    setIfIdle($("bn1"), clampNow[0]);
+    setIfIdle($("bn2"), clampNow[1]);
+    setIfIdle($("clamp-pair"), String((running ? t.clamp_bottleneck : c.clamp_bottleneck) || 0));
+  }
+  const names = pairNames(clampPair());
+  $("bn1-name").textContent = names[0];
+  $("bn2-name").textContent = names[1];
   for (const k of ["bn1", "bn2"]) $(k + "-out").textContent = Number($(k).value).toFixed(2);
-  $("cut-upper").checked = running ? t.lesion.cut_upper : c.cut_upper;
-  $("cut-lower").checked = running ? t.lesion.cut_lower : c.cut_lower;
+  const lesion = running ? t.lesion : c;
+  $("cut-upper").checked = lesion.cut_upper;
+  $("cut-lower").checked = lesion.cut_lower;
+  const cuts = extraCuts(lesion);
+  for (const box of $("bottleneck-cuts").querySelectorAll("input")) {
+    box.checked = cuts.has(`${box.dataset.bottleneck}:${box.dataset.side}`);
+  }
   const oneOff = oneOffText(t, c);
   $("levels-oneoff").hidden = !oneOff;
   if ($("levels-oneoff").textContent !== oneOff) $("levels-oneoff").textContent = oneOff;
@@ -199,11 +296,19 @@ export function wireControls() {
     const pair = tnPair();
     if (pair) act("POST", "/api/trial", {tn0: pair, origin: "controls", play: true}, "tnpair-error");
   };
-  $("clamp").onchange = (e) => act("POST", "/api/clamp", {bn: e.target.checked ? bnValue() : null},
-                                   "levels-error");
+  $("clamp").onchange = (e) => act("POST", "/api/clamp", e.target.checked ?
+    {bn: bnValue(), bottleneck: clampPair()} : {bn: null}, "levels-error");
   for (const k of ["bn1", "bn2"]) {
-    slider(k, () => { if ($("clamp").checked) act("POST", "/api/clamp", {bn: bnValue()}, "levels-error"); });
+    slider(k, () => {
+      if ($("clamp").checked) act("POST", "/api/clamp", {bn: bnValue(), bottleneck: clampPair()}, "levels-error");
+    });
   }
+  $("clamp-pair").onchange = () => {
+    const names = pairNames(clampPair());
+    $("bn1-name").textContent = names[0];
+    $("bn2-name").textContent = names[1];
+    if ($("clamp").checked) act("POST", "/api/clamp", {bn: bnValue(), bottleneck: clampPair()}, "levels-error");
+  };
   $("cut-upper").onchange = (e) => act("POST", "/api/lesion", {cut_upper: e.target.checked}, "levels-error");
   $("cut-lower").onchange = (e) => act("POST", "/api/lesion", {cut_lower: e.target.checked}, "levels-error");
   $("genome").onchange = (e) => act("POST", "/api/genome", {name: e.target.value});

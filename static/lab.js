@@ -6,6 +6,7 @@
 import {pollTrace} from "./activity.js";
 import {renderControls, wireControls} from "./controls.js";
 import {initEvolution} from "./evolve.js";
+import {renderGraph} from "./graph.js";
 import {renderJobs} from "./jobs.js";
 import {initLibrary} from "./library.js";
 import {renderMaps, wireMaps} from "./maps.js";
@@ -21,6 +22,7 @@ const TRACE_POLL_MS = 120;
 function render(s) {
   renderGenomeInfo(s);
   renderControls(s);
+  renderGraph(s);
   renderOutcome(s.trial);
   renderSceneReadout(s.trial);
   renderLog(s.history);

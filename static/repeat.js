@@ -67,6 +67,7 @@ function replay(r, label) {
   if (!row) return;
   const su = r.setup;
   const body = {bn_clamp: su.bn_clamp, cut_upper: su.cut_upper, cut_lower: su.cut_lower,
+                cut_bottlenecks: su.cut_bottlenecks || [], clamp_bottleneck: su.clamp_bottleneck || 0,
                 sensor_noise: su.sensor_noise, motor_noise: su.motor_noise, seed: row.seed,
                 stop_at_checkpoint: su.stop_at_checkpoint, schedule: su.schedule,
                 origin: "script", play: true};

@@ -1,6 +1,9 @@
 // Shareable state: the page's URL holds the current trial (genome, session or TN pair, BN
 // clamp, level cuts, noise, seed, and the cuts and clamps made while it ran, with their steps)
 // and the TN map's window when it is zoomed (tnwin=x0,x1,y0,y1, with its grid tngrid=N).
+// Cuts are none, upper, lower, both, or a list of them with the other cuts of a bottleneck
+// named by its pair: cut=lower,bn34-below (BN3-BN4 from below, a three-level genome's middle
+// level); a clamp of another pair than BN1-BN2 names it: clamp=1.5,-2@bn34 (events alike).
 // Opening such a URL in a fresh browser starts that trial in the lab (one POST /api/trial), so
 // it shows the same trial step for step, and shows (or computes) that window of the TN map.
 
@@ -8,12 +11,47 @@ import {api, showMessage} from "./api.js";
 
 let shareReady = false;  // the URL is written only once the one we were opened with is applied
 
-function cutName(up, low) { return up && low ? "both" : up ? "upper" : low ? "lower" : "none"; }
+// A bottleneck's token (bn12, bn34: its pair) and back.
+function pairToken(b) { return `bn${2 * b + 1}${2 * b + 2}`; }
+function tokenPair(token) {
+  const m = /^bn([13579])([02468])$/.exec(token);
+  const b = m ? (Number(m[1]) - 1) / 2 : -1;
+  return m && Number(m[2]) === 2 * b + 2 ? b : null;
+}
 
+function cutName(up, low, extra = []) {
+  if (!extra.length) return up && low ? "both" : up ? "upper" : low ? "lower" : "none";
+  return [...(low ? ["lower"] : []), ...(up ? ["upper"] : []),
+          ...extra.map(([b, side]) => `${pairToken(b)}-${side}`)].join(",");
+}
+
+// [cut_upper, cut_lower, cut_bottlenecks] of a cut value.
 function cutFlags(name, where) {
   const flags = {both: [true, true], upper: [true, false], lower: [false, true], none: [false, false]}[name];
-  if (!flags) throw new Error(`${where}: cut must be upper, lower, both or none, not '${name}'`);
-  return flags;
+  if (flags) return [...flags, []];
+  let up = false, low = false;
+  const extra = [];
+  for (const token of String(name).split(",")) {
+    const m = /^(bn\d\d)-(below|above)$/.exec(token);
+    const b = m ? tokenPair(m[1]) : null;
+    if (token === "upper") up = true;
+    else if (token === "lower") low = true;
+    else if (b !== null) extra.push([b, m[2]]);
+    else {
+      throw new Error(`${where}: cut must be upper, lower, both, none or a list of upper, ` +
+                      `lower and bottleneck cuts (bn12-above, bn34-below), not '${name}'`);
+    }
+  }
+  return [up, low, extra];
+}
+
+// A clamp value: "a,b" (BN1, BN2) or "a,b@bn34" (another pair).
+function clampText(bn, b) { return pairText(bn) + (b ? `@${pairToken(b)}` : ""); }
+function parseClamp(text, what) {
+  const [pair, token] = String(text).split("@");
+  const b = token === undefined ? 0 : tokenPair(token);
+  if (b === null) throw new Error(`${what}: the pair after @ is bn12 or bn34, not '${token}'`);
+  return [parsePair(pair, what), b];
 }
 
 function pairText(p) { return `${p[0]},${p[1]}`; }  // shortest exact decimals (JS toString)
@@ -28,8 +66,10 @@ function parsePair(text, what) {
 }
 
 function encodeEvent(e) {
-  if (e.kind === "lesion") return `${e.step}:cut:${cutName(e.cut_upper, e.cut_lower)}`;
-  return `${e.step}:clamp:${e.bn ? pairText(e.bn) : "off"}`;
+  if (e.kind === "lesion") {
+    return `${e.step}:cut:${cutName(e.cut_upper, e.cut_lower, e.cut_bottlenecks || [])}`;
+  }
+  return `${e.step}:clamp:${e.bn ? clampText(e.bn, e.bottleneck || 0) : "off"}`;
 }
 
 function decodeEvent(text) {
@@ -37,11 +77,15 @@ function decodeEvent(text) {
   const k = Number(step);
   if (!Number.isInteger(k) || value === undefined) throw new Error(`bad event '${text}'`);
   if (kind === "cut") {
-    const [up, low] = cutFlags(value, `event '${text}'`);
-    return {step: k, kind: "lesion", cut_upper: up, cut_lower: low};
+    const [up, low, extra] = cutFlags(value, `event '${text}'`);
+    const e = {step: k, kind: "lesion", cut_upper: up, cut_lower: low};
+    if (extra.length) e.cut_bottlenecks = extra;
+    return e;
   }
   if (kind === "clamp") {
-    return {step: k, kind: "clamp", bn: value === "off" ? null : parsePair(value, `event '${text}'`)};
+    if (value === "off") return {step: k, kind: "clamp", bn: null};
+    const [bn, b] = parseClamp(value, `event '${text}'`);
+    return b ? {step: k, kind: "clamp", bn, bottleneck: b} : {step: k, kind: "clamp", bn};
   }
   throw new Error(`event '${text}': the kind is cut or clamp`);
 }
@@ -54,8 +98,8 @@ export function shareQuery(s) {
   const parts = [["genome", encodeURIComponent(g.name).replace(/%3A/gi, ":")]];
   if (su.session !== null) parts.push(["session", su.session]);
   else parts.push(["tn", pairText(su.tn0)]);
-  if (su.bn_clamp) parts.push(["clamp", pairText(su.bn_clamp)]);
-  const cut = cutName(su.cut_upper, su.cut_lower);
+  if (su.bn_clamp) parts.push(["clamp", clampText(su.bn_clamp, su.clamp_bottleneck || 0)]);
+  const cut = cutName(su.cut_upper, su.cut_lower, su.cut_bottlenecks || []);
   if (cut !== "none") parts.push(["cut", cut]);
   const noise = [su.sensor_noise ? "sensor" : "", su.motor_noise ? "motor" : ""].filter(Boolean);
   parts.push(["noise", noise.length ? noise.join(",") : "off"]);
@@ -75,15 +119,18 @@ export function shareQuery(s) {
 // The POST /api/trial body a shared query asks for; throws with what is wrong.
 export function trialFromQuery(q) {
   const body = {genome: q.get("genome"), origin: "url", play: true, bn_clamp: null,
-                cut_upper: false, cut_lower: false, sensor_noise: false, motor_noise: false};
+                cut_upper: false, cut_lower: false, cut_bottlenecks: [], sensor_noise: false,
+                motor_noise: false};
   if (q.has("session")) {
     body.session = Number(q.get("session"));
     if (!Number.isInteger(body.session)) throw new Error(`session must be a whole number, not '${q.get("session")}'`);
   } else if (q.has("tn")) {
     body.tn0 = parsePair(q.get("tn"), "tn");
   }
-  if (q.has("clamp")) body.bn_clamp = parsePair(q.get("clamp"), "clamp");
-  if (q.has("cut")) [body.cut_upper, body.cut_lower] = cutFlags(q.get("cut"), "cut");
+  if (q.has("clamp")) [body.bn_clamp, body.clamp_bottleneck] = parseClamp(q.get("clamp"), "clamp");
+  if (q.has("cut")) {
+    [body.cut_upper, body.cut_lower, body.cut_bottlenecks] = cutFlags(q.get("cut"), "cut");
+  }
   const noise = (q.get("noise") || "off").split(",");
   for (const n of noise) {
     if (!["sensor", "motor", "off"].includes(n)) throw new Error(`noise is sensor, motor, both (sensor,motor) or off, not '${n}'`);

@@ -3,6 +3,7 @@
 // process died.
 
 import {$} from "./api.js";
+import {bottleneckLabel} from "./controls.js";
 
 export function outcomeText(r) {
   if (!r) return "";
@@ -46,16 +47,20 @@ export function renderOutcome(t) {
 // A cut or clamp made while a trial ran, with what it did ("@144: cut lower").
 function liveEventText(e) {
   if (e.kind === "clamp") {
-    return `@${e.step}: ${e.bn ? `clamp BNs at (${e.bn.map((v) => v.toFixed(1)).join(", ")})` : "unclamp"}`;
+    const which = e.bottleneck ? bottleneckLabel(e.bottleneck) : "BNs";
+    return `@${e.step}: ${e.bn ? `clamp ${which} at (${e.bn.map((v) => v.toFixed(1)).join(", ")})` : "unclamp"}`;
   }
   return `@${e.step}: ${e.action}`;
 }
 
 function logItem(r) {
   const s = r.setup;
-  const from = s.bn_clamp ? `BN clamp (${s.bn_clamp.map((v) => v.toFixed(2))})` :
+  const pair = s.clamp_bottleneck ? ` of ${bottleneckLabel(s.clamp_bottleneck)}` : "";
+  const from = s.bn_clamp ? `BN clamp${pair} (${s.bn_clamp.map((v) => v.toFixed(2))})` :
     (s.session ? `session ${s.session}` : `TN (${s.tn0.map((v) => v.toFixed(2))})`);
-  const cuts = [s.cut_upper ? "upper cut" : "", s.cut_lower ? "lower cut" : ""].filter(Boolean);
+  const cuts = [s.cut_upper ? "upper cut" : "", s.cut_lower ? "lower cut" : "",
+                ...(s.cut_bottlenecks || []).map(([b, side]) =>
+                  `${bottleneckLabel(b)} cut from ${side}`)].filter(Boolean);
   const live = (r.live_marks || []).map(liveEventText);
   const li = document.createElement("li");
   const outcome = document.createElement("b");
