@@ -4,8 +4,9 @@ A ``TrialSetup`` is everything a trial starts from: the TN initial states (a ses
 pair or any pair), a BN clamp (of BN1, BN2, or of another bottleneck's pair), the level cuts
 (upper, lower, and any other cut of a bottleneck: a three-level network's middle level), noise,
 seed, whether it ends at P1 / P2, and a *schedule*: typed events (``LevelCut``, ``BnClamp``)
-that change the cuts or the clamp at given steps. It is checked once, on construction, against the engine's ranges (``TN0_RANGE`` of the
-genome table, ``BN_CLAMP_RANGE``, seeds in [0, 2^63), steps in [0, MAX_STEPS)).
+that change the cuts or the clamp at given steps. It is checked once, on construction, against
+the engine's ranges (``TN0_RANGE`` of the genome table, ``BN_CLAMP_RANGE``, seeds in
+[0, 2^63), steps in [0, MAX_STEPS), bottlenecks 0..MAX_BOTTLENECKS - 1).
 
 ``ScheduledTrial`` runs one setup a step at a time (``engine.trial.LiveTrial``): before each
 step it applies the scheduled events that fall due, and ``change_levels`` / ``change_clamp``
