@@ -14,6 +14,7 @@ from engine.analysis import MAX_GRID
 from engine.conditions import api_limits
 from engine.constants import BN_CLAMP_RANGE, MAX_STEPS
 from engine.live import SEED_RANGE, n_sessions, tn0_range
+from engine.network import NETWORK_KINDS, NETWORK_LABELS
 
 SPEED_RANGE = (0.25, 32.0)  # times real time; "max" is as fast as possible
 SPEED_CHOICES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)  # the page's speed menu
@@ -49,4 +50,5 @@ def page_limits() -> dict:
             "dimension_points": list(DIMENSION_POINTS_RANGE),
             "dimension_points_default": DIMENSION_POINTS,
             "dimension_levels": list(DIMENSION_LEVELS_RANGE),
-            "conditions": api_limits()}
+            "conditions": api_limits(),
+            "networks": [[kind, NETWORK_LABELS[kind]] for kind in NETWORK_KINDS]}

@@ -187,6 +187,16 @@ TOPOLOGIES = {"bottleneck": _bottleneck(), "full": _full(), "full11": _full("ful
               "masked": _masked(), "three-level": _three_level(),
               "bottleneck15": _bottleneck15()}
 NETWORK_KINDS = tuple(TOPOLOGIES)
+#: Each kind in a few words, for menus (MODEL.md sections 3 and 10 define them).
+NETWORK_LABELS = {
+    "bottleneck": "bottleneck (11 neurons, two levels)",
+    "full": "fully connected (9 neurons)",
+    "full11": "fully connected, 11 neurons",
+    "masked": "masked (11 neurons, evolvable connections)",
+    "three-level": "three levels (15 neurons, 16-goal maze)",
+    "bottleneck15": "bottleneck, 15 neurons (two levels)",
+}
+assert set(NETWORK_LABELS) == set(NETWORK_KINDS)
 #: The most bottlenecks a network of any kind has (a masked genome's levels emerge as one at
 #: most): the bound of a bottleneck index (``Lesion.cut_bottlenecks``, a BN clamp's pair).
 MAX_BOTTLENECKS = max(len(t.bottlenecks) for t in TOPOLOGIES.values())

@@ -50,6 +50,10 @@ export function applyLimits(lim) {
   speed.replaceChildren(...lim.speeds.map((v) => new Option(`${v}x`, String(v))),
                         new Option("as fast as possible", "max"));
   if (was) speed.value = was;
+  const net = $("evo-network");
+  const chosen = net.value;
+  net.replaceChildren(...lim.networks.map(([kind, label]) => new Option(label, kind)));
+  if (chosen && lim.networks.some(([kind]) => kind === chosen)) net.value = chosen;
 }
 
 // A number field's value if it is a number within [lo, hi] (an integer where asked), else

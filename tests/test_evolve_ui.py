@@ -146,3 +146,13 @@ def test_upload_from_the_page_good_and_malformed(page, tmp_path):
               what="the deleted genome's row to go")
     assert asked and "uploaded-good" in asked[0]
     page.assert_clean(expected_refusals=1)
+
+
+def test_the_network_menu_offers_every_kind_the_engine_evolves(page):
+    from engine.network import NETWORK_KINDS, NETWORK_LABELS
+
+    pg = page.page
+    wait_js(pg, "document.getElementById('evo-network').options.length > 0")
+    options = pg.eval_on_selector_all("#evo-network option",
+                                      "os => os.map((o) => [o.value, o.textContent])")
+    assert options == [[k, NETWORK_LABELS[k]] for k in NETWORK_KINDS]
