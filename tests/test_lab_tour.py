@@ -363,12 +363,16 @@ def test_pointing_at_the_trace_marks_the_pose_and_marks_name_what_happened(user)
         pg.mouse.move(at[0] - 40, at[1])
         pg.mouse.move(*at, steps=8)
 
-    def settled():  # the page names the step the scene marks
-        if not pg.text_content("#trace-readout"):
-            point()
+    def settled():  # the page names the step the scene marks, the one pointed at
         m = user.api.get("/api/scene").json()["marker"]
-        return m and pg.text_content("#trace-readout").startswith(m["label"] + ":") and m
-    marked = user.wait(settled, what="the step named and marked in the scene")
+        if (m and pg.text_content("#trace-readout").startswith(m["label"] + ":")
+                and abs(int(m["label"].split()[1]) - k) <= 2):
+            return m
+        # not there yet, or the plot moved under the pointer since it was measured (a panel
+        # above it resized, a scroll bar came or went): point again, where the plot is now
+        point()
+        return None
+    marked = user.wait(settled, what=f"step {k} (within 2) named and marked in the scene")
     step = int(marked["label"].split()[1])
     assert abs(step - k) <= 2
     assert [marked["pose"]["x_mm"], marked["pose"]["y_mm"]] == tr["pose"][step - 1][:2]
