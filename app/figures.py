@@ -144,7 +144,9 @@ def trace_figure(result: TrialResult, top: Topology, title: str = "") -> go.Figu
     if tr is None:
         raise ValueError("trace_figure needs a trial run with trace=True")
     steps = np.arange(1, tr.gamma.shape[0] + 1)
+    # the TNs and the BNs, with a three-level network's second pair (BN3-BN4) too
     slow = list(top.task) + list(top.bottleneck)
+    slow += [i for b in top.bottlenecks for i in b.neurons if i not in slow]
     fig = make_subplots(rows=3, cols=1, shared_xaxes=True, vertical_spacing=0.06,
                         row_heights=[0.4, 0.3, 0.3],
                         subplot_titles=("task and bottleneck neurons", "motor neurons",

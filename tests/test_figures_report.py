@@ -89,6 +89,17 @@ def test_trace_figure_marks_the_turn_times(champion):
     assert np.array_equal(fig.data[0].y, tr.trace.act[:, 9])
 
 
+def test_trace_figure_draws_both_bn_pairs_of_a_three_level_network():
+    from engine.genome import decode
+
+    bits = random_population("three-level", 1, np.random.default_rng(5))[0]
+    params = decode("three-level", bits)
+    tr = A.trace_trial(params, Conditions(depth=4), session=1)
+    names = [t.name for t in F.trace_figure(tr, params.topology).data]
+    assert names[:6] == ["TN1", "TN2", "BN1", "BN2", "BN3", "BN4"]
+    assert "motor L" in names and "middle 1" not in names
+
+
 def test_other_figures_build(champion):
     p, cond = champion.params, champion.conditions
     c = A.cut_lower_comparison(p, cond, session=A.pick_session(p, cond))
