@@ -286,3 +286,24 @@ def test_scheduler_addresses_are_checked():
     free.close()
     with pytest.raises(ExecutorError, match="cannot reach"):
         probe_scheduler(f"tcp://127.0.0.1:{port}", timeout_s=0.5)
+
+
+def test_refresh_best_ships_a_kind_only_once_a_study_of_it_is_complete(tmp_path):
+    from app.commands.experiment import refresh_best
+    from engine.genome import random_population
+    from engine.genome_file import Genome, load_genome, save_genome
+
+    studies, shipped = tmp_path / "replication", tmp_path
+    study = studies / "default"
+    rng = np.random.default_rng(3)
+    for kind, seeds in (("bottleneck", (1, 2)), ("full", (1, 2)), ("full11", (1,))):
+        for s, bits in zip(seeds, random_population(kind, len(seeds), rng)):
+            (study / f"{kind}-{s:02d}").mkdir(parents=True)
+            save_genome(Genome(kind, bits, Conditions(), result={"goals_reevaluated_mean": s}),
+                        study / f"{kind}-{s:02d}" / "champion.json")
+    (study / "experiment.json").write_text(json.dumps({"runs": 2}))
+    written = refresh_best(studies, shipped)
+    assert sorted(p.name for p in written) == ["bottleneck-best.json", "full-best.json"]
+    assert load_genome(shipped / "full-best.json").origin["shipped_from"] == \
+        "replication/default/full-02"  # the most goals
+    assert not (shipped / "full11-best.json").exists()  # 1 of 2 runs: not yet

@@ -69,13 +69,29 @@ def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
     return written + refresh_best(dest.parent, genomes_dir or dest.parent.parent)
 
 
+def _finished_somewhere(studies: Path, kind: str) -> bool:
+    """True when some study in ``studies`` has every planned run of ``kind`` finished."""
+    for exp in studies.glob("*/experiment.json"):
+        try:
+            runs = int(json.loads(exp.read_text()).get("runs", 0))
+        except (OSError, ValueError, AttributeError):
+            continue
+        if runs and all((exp.parent / f"{kind}-{s:02d}" / "champion.json").exists()
+                        for s in range(1, runs + 1)):
+            return True
+    return False
+
+
 def refresh_best(studies: Path, genomes_dir: Path) -> list[Path]:
-    """Ship, per kind, the champion with the most goals on re-evaluation over every study in
-    ``studies`` (ties: the study whose conditions differ least from the defaults)."""
+    """Ship, per kind with a finished study, the champion with the most goals on
+    re-evaluation over every study in ``studies`` (ties: the study whose conditions differ
+    least from the defaults). A kind ships once a study of it has all its planned runs:
+    a champion of a study half done is not yet the best that study will give."""
     from engine.genome_file import load_genome, save_genome
+    from engine.network import NETWORK_KINDS
 
     written = []
-    for kind in ("bottleneck", "full"):
+    for kind in [k for k in NETWORK_KINDS if _finished_somewhere(studies, k)]:
         best = None
         for f in sorted(studies.glob(f"*/{kind}-*/champion.json")):
             g = load_genome(f, kind)
