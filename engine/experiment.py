@@ -422,7 +422,7 @@ def summary_markdown(s: dict) -> str:
     ]
     lines += _pairs_markdown(s)
     if "wall_s" in s:
-        total = 2 * s["runs"]
+        total = len(s.get("kinds", KINDS)) * s["runs"]  # every kind the study holds
         now = s.get("runs_run_now", total)
         if now >= total:
             lines += [f"Wall time of the study: {s['wall_s'] / 60:.1f} min.", ""]
