@@ -55,6 +55,16 @@ def run_screen(out: Path, runs: int, generations: int, workers: int | None,
         screen_table,
     )
 
+    def write(summaries: dict) -> dict:
+        table = screen_table(summaries)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(out / "screen.json", json.dumps(table, indent=1) + "\n")
+            atomic_write_text(out / "screen.md", screen_markdown(table))
+        except OSError as e:
+            raise CommandError(f"cannot write the screen table into {out}: {e}") from None
+        return table
+
     summaries = {}
     for reading in READINGS:
         label = reading_label(reading)
@@ -73,14 +83,8 @@ def run_screen(out: Path, runs: int, generations: int, workers: int | None,
                                          file=sys.stderr, flush=True))
         except RunError as e:
             raise CommandError(f"{label}: {e}") from None
-    table = screen_table(summaries)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out / "screen.json", json.dumps(table, indent=1) + "\n")
-        atomic_write_text(out / "screen.md", screen_markdown(table))
-    except OSError as e:
-        raise CommandError(f"cannot write the screen table into {out}: {e}") from None
-    return table
+        write(summaries)  # after every reading: the table shows each one as it finishes
+    return write(summaries)
 
 
 def run(args) -> int:
