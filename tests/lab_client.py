@@ -22,3 +22,13 @@ def lab_client(genome_dir: Path, genome: str, data_dir: Path):
     with TestClient(app, base_url="http://127.0.0.1") as c:
         assert c.app.state.worker.ready.wait(60), "the worker process did not start"
         yield c
+
+
+def assert_error(r, status: int, *words: str) -> str:
+    """The response has ``status`` and an ``error`` message holding every one of ``words``
+    (case aside); the message."""
+    assert r.status_code == status, (r.status_code, r.text)
+    msg = r.json()["error"]
+    for w in words:
+        assert w.lower() in msg.lower(), (w, msg)
+    return msg

@@ -6,6 +6,7 @@ import os
 import socket
 import subprocess
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -145,3 +146,13 @@ class LabServer:
         if self._log is not subprocess.DEVNULL:
             self._log.close()
         return self.proc.returncode
+
+
+@contextmanager
+def serving(genome_dir, tmp_path_factory, **kwargs):
+    """A ready ``LabServer`` on ``genome_dir`` (its log in a fresh temporary folder), stopped
+    cleanly after the block: a module's ``server`` fixture in one line."""
+    lab = LabServer(genome_dir, log=tmp_path_factory.mktemp("log") / "serve.log",
+                    **kwargs).wait_ready()
+    yield lab
+    assert lab.stop() == 0, lab.log_text()

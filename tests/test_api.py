@@ -21,7 +21,7 @@ from engine.evaluate import evaluate_population
 from engine.genome_file import load_genome
 from engine.seeds import TAG_REEVALUATION
 from engine.trial import Lesion, LiveTrial
-from lab_client import lab_client
+from lab_client import assert_error, lab_client
 from lab_server import make_genomes
 from lab_wait import wait_until
 
@@ -65,14 +65,6 @@ def wait_done(client):
 def wait_running(client, job_id):
     wait_until(lambda: client.get(f"/api/jobs/{job_id}").json()["status"] != "queued",
                what=f"job {job_id} to start")
-
-
-def assert_error(r, status, *words):
-    assert r.status_code == status, (r.status_code, r.text)
-    msg = r.json()["error"]
-    for w in words:
-        assert w.lower() in msg.lower(), (w, msg)
-    return msg
 
 
 # --- reading ------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from urllib.parse import urlsplit
 import httpx
 import pytest
 
-from lab_server import ROOT, LabServer, make_genomes
+from lab_server import ROOT, make_genomes, serving
 from lab_wait import wait_js, wait_until
 
 pytestmark = pytest.mark.browser
@@ -41,11 +41,9 @@ def genome_dir(tmp_path_factory):
 @pytest.fixture(scope="module")
 def server(genome_dir, tmp_path_factory):
     genome = "bottleneck-best" if (genome_dir / "bottleneck-best.json").exists() else "rand-b"
-    lab = LabServer(genome_dir, genome=genome,
-                    log=tmp_path_factory.mktemp("log") / "serve.log").wait_ready()
-    lab.genome = genome
-    yield lab
-    assert lab.stop() == 0, lab.log_text()
+    with serving(genome_dir, tmp_path_factory, genome=genome) as lab:
+        lab.genome = genome
+        yield lab
 
 
 class Page:

@@ -14,7 +14,7 @@ import pytest
 
 from engine.genome_file import Genome, load_genome, save_genome
 from lab_browser import WatchedPage
-from lab_server import ROOT, LabServer, make_genomes
+from lab_server import ROOT, make_genomes, serving
 from lab_wait import wait_js
 
 pytestmark = pytest.mark.browser
@@ -29,10 +29,8 @@ def server(tmp_path_factory):
     g = load_genome(CHAMPION)
     save_genome(Genome(g.network, g.bits, g.conditions.with_overrides({"depth": 4})),
                 folder / "champion-depth4.json")
-    lab = LabServer(folder, genome="bottleneck-best",
-                    log=tmp_path_factory.mktemp("log") / "serve.log").wait_ready()
-    yield lab
-    assert lab.stop() == 0, lab.log_text()
+    with serving(folder, tmp_path_factory, genome="bottleneck-best") as lab:
+        yield lab
 
 
 @pytest.fixture

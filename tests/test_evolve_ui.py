@@ -14,7 +14,7 @@ import pytest
 from engine.genome import random_population
 from engine.genome_file import Genome, load_genome
 from lab_browser import WatchedPage
-from lab_server import LabServer, make_genomes
+from lab_server import make_genomes, serving
 from lab_wait import wait_js
 
 pytestmark = pytest.mark.browser
@@ -23,10 +23,8 @@ pytestmark = pytest.mark.browser
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     genome_dir = make_genomes(tmp_path_factory.mktemp("ui-genomes"))
-    lab = LabServer(genome_dir, genome="rand-b",
-                    log=tmp_path_factory.mktemp("log") / "serve.log").wait_ready()
-    yield lab
-    assert lab.stop() == 0, lab.log_text()
+    with serving(genome_dir, tmp_path_factory, genome="rand-b") as lab:
+        yield lab
 
 
 @pytest.fixture

@@ -15,6 +15,7 @@ from app.server import LabConfig, create_app
 from engine.genome_file import load_genome
 from engine.graph import graph_measures
 from engine.trial import Lesion, LiveTrial
+from lab_client import assert_error
 from lab_server import LADDER, make_genomes, make_level_genomes
 from lab_wait import wait_until
 
@@ -55,14 +56,6 @@ def genome_of(genome_dir, name):
 
 def gamma(client):
     return np.array(client.get("/api/trace").json()["gamma"])
-
-
-def assert_error(r, status, *words):
-    assert r.status_code == status, (r.status_code, r.text)
-    msg = r.json()["error"]
-    for w in words:
-        assert w.lower() in msg.lower(), (w, msg)
-    return msg
 
 
 # --- what the lab says about a genome -------------------------------------------------------

@@ -13,7 +13,7 @@ the API, the lab's own record.
 import pytest
 
 from lab_browser import WatchedPage
-from lab_server import LADDER, LabServer, make_genomes, make_level_genomes
+from lab_server import LADDER, make_genomes, make_level_genomes, serving
 from lab_wait import wait_js, wait_until
 
 pytestmark = pytest.mark.browser
@@ -22,10 +22,8 @@ pytestmark = pytest.mark.browser
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     genome_dir = make_level_genomes(make_genomes(tmp_path_factory.mktemp("level-genomes")))
-    lab = LabServer(genome_dir, genome="three-a",
-                    log=tmp_path_factory.mktemp("log") / "serve.log").wait_ready()
-    yield lab
-    assert lab.stop() == 0, lab.log_text()
+    with serving(genome_dir, tmp_path_factory, genome="three-a") as lab:
+        yield lab
 
 
 @pytest.fixture

@@ -14,7 +14,7 @@ import httpx
 import pytest
 
 from lab_browser import WatchedPage
-from lab_server import ROOT, LabServer, make_genomes
+from lab_server import ROOT, make_genomes, serving
 from lab_wait import wait_js, wait_until
 
 pytestmark = pytest.mark.browser
@@ -28,11 +28,9 @@ def server(tmp_path_factory):
     if SHIPPED.exists():  # a genome that drives far: its trials are long and reach goals
         shutil.copy(SHIPPED, genome_dir / SHIPPED.name)
         genome = SHIPPED.stem
-    lab = LabServer(genome_dir, genome=genome,
-                    log=tmp_path_factory.mktemp("log") / "serve.log").wait_ready()
-    lab.genome = genome
-    yield lab
-    assert lab.stop() == 0, lab.log_text()
+    with serving(genome_dir, tmp_path_factory, genome=genome) as lab:
+        lab.genome = genome
+        yield lab
 
 
 def finish(page):
