@@ -31,6 +31,7 @@ from .constants import MODEL_VERSION
 from .evolution import EvolutionRun, RunConfig, RunError
 from .genome_file import atomic_write_text, load_genome
 from .network import NETWORK_KINDS, topology
+from .study_measures import adaptation_study, beyond_markdown, graph_study, pair_adaptation
 
 #: The paper's two networks: a study's default kinds.
 KINDS = ("bottleneck", "full")
@@ -163,6 +164,62 @@ def _read_config(out: Path) -> dict:
         raise RunError(f"{out} holds no readable experiment ({e})") from None
 
 
+#: Conditions under which a kind with fixed connections evolves exactly as under the defaults
+#: (MODEL.md section 10.1): a connection cost lowers every such genome's F by the same
+#: constant, and selection ranks.
+FIXED_KIND_INVARIANT = ("connection_cost",)
+
+
+def reference_study(out: Path, config: dict) -> Path | None:
+    """The study whose bottleneck and full runs a study of other kinds only borrows: the
+    sibling folder of the same conditions with every ``FIXED_KIND_INVARIANT`` one at its
+    default, when it exists with the same generations and model (None otherwise, and for a
+    study that runs bottleneck or full itself)."""
+    if any(k in _study_kinds(config) for k in KINDS):
+        return None
+    cond = Conditions.from_dict(config["conditions"])
+    here, default = cond.to_dict(), Conditions().to_dict()
+    if all(here[k] == default[k] for k in FIXED_KIND_INVARIANT):
+        return None
+    ref = cond.with_overrides({k: default[k] for k in FIXED_KIND_INVARIANT})
+    folder = out.parent / ref.label()
+    try:
+        saved = json.loads((folder / "experiment.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    if (saved.get("generations") != config["generations"]
+            or saved.get("model_version") != config.get("model_version")
+            or not _same_conditions(saved.get("conditions", {}), ref.to_dict())):
+        return None
+    return folder
+
+
+def _with_borrowed(out: Path, config: dict, done: list[dict]) -> tuple[list[dict], dict | None]:
+    """``done`` and, for a study that only borrows the paper's kinds (``reference_study``),
+    the reference's finished bottleneck and full runs of its seeds, each marked
+    ``borrowed_from``; with a note of what was borrowed and why (None when nothing)."""
+    ref = reference_study(out, config)
+    if ref is None:
+        return done, None
+    ref_config = _read_config(ref)
+    seeds = range(1, config["runs"] + 1)
+    borrowed = []
+    for seed in seeds:
+        for k in KINDS:
+            if seed <= ref_config["runs"] and (ref / run_name(k, seed) / "champion.json").exists():
+                r = run_one(k, seed, ref_config["generations"], ref_config["conditions"],
+                            str(ref))
+                r["borrowed_from"] = ref.name
+                borrowed.append(r)
+    if not borrowed:
+        return done, None
+    note = {"from": ref.name, "kinds": list(KINDS),
+            "why": f"{', '.join(FIXED_KIND_INVARIANT)} leaves the evolution of a network with "
+                   "fixed connections unchanged (its F moves by a constant; selection ranks), "
+                   "so their runs here would be those of the reference study"}
+    return borrowed + done, note
+
+
 def _finished_runs(out: Path, config: dict) -> list[dict]:
     cond = Conditions.from_dict(config["conditions"])
     done = []
@@ -193,7 +250,7 @@ def summarise_finished(out_dir: str | Path) -> dict:
     ``pairs_finished`` / ``pairs_planned`` say how far it got."""
     out = Path(out_dir)
     config = _read_config(out)
-    done = [r for r in _finished_runs(out, config)]
+    done, borrowed = _with_borrowed(out, config, _finished_runs(out, config))
     seeds = {}
     for r in done:
         seeds.setdefault(r["seed"], set()).add(r["kind"])
@@ -202,6 +259,8 @@ def summarise_finished(out_dir: str | Path) -> dict:
     if not any(r["kind"] in KINDS for r in done):
         raise RunError(f"{out}: no seed has finished runs of both kinds yet")
     summary = summarise(done, Conditions.from_dict(config["conditions"]), config["generations"])
+    if borrowed:
+        summary["borrowed"] = borrowed
     return _write_summary(out, done, config, summary)
 
 
@@ -245,8 +304,10 @@ def run_experiment(out_dir: str | Path, runs: int, generations: int,
         if progress:
             progress(r)
     wall = time.perf_counter() - t0
-    done = _finished_runs(out, saved)
+    done, borrowed = _with_borrowed(out, saved, _finished_runs(out, saved))
     summary = summarise(done, cond, generations)
+    if borrowed:
+        summary["borrowed"] = borrowed
     summary["wall_s"] = round(wall, 1)
     summary["runs_run_now"] = len(to_compute)  # the wall time covers these runs only
     previous = out / "summary.json"
@@ -263,7 +324,8 @@ def run_experiment(out_dir: str | Path, runs: int, generations: int,
 
 def _stats(values) -> dict:
     a = np.asarray(values, dtype=np.float64)
-    return {"mean": float(a.mean()), "sd": float(a.std(ddof=1)) if a.size > 1 else 0.0,
+    return {"mean": float(a.mean()) if a.size else math.nan,
+            "sd": float(a.std(ddof=1)) if a.size > 1 else 0.0,
             "values": a.tolist()}
 
 
@@ -335,11 +397,16 @@ def summarise(runs: list[dict], conditions: Conditions, generations: int) -> dic
             "runs_ge5": int(sum(v >= 5 for v in primary)),
             "median_tau": roles,
             "median_tau_per_neuron": np.median(taus, axis=0).tolist() if len(rs) else [],
-            "run_seconds_mean": float(np.mean([r["result"]["seconds"] for r in rs])),
+            "run_seconds_mean": float(np.mean([r["result"]["seconds"] for r in rs]))
+            if rs else math.nan,
             "generations_to_reach": {
                 str(k): [generations_to_reach(r["best_goals"], k) for r in rs]
                 for k in LEARNING_K if all("best_goals" in r for r in rs)},
         }
+        for name, measure in (("graph", graph_study(kind, rs)),
+                              ("adaptation", adaptation_study(rs))):
+            if measure is not None:  # MODEL.md section 10 (engine.study_measures)
+                s["kinds"][kind][name] = measure
     b = np.array(s["kinds"]["bottleneck"]["goals_reevaluated"]["values"])
     f = np.array(s["kinds"]["full"]["goals_reevaluated"]["values"])
     tests = {}
@@ -376,6 +443,9 @@ def summarise(runs: list[dict], conditions: Conditions, generations: int) -> dic
                         "median_a": float(np.median(ga)) if ga else math.nan,
                         "median_b": float(np.median(gb)) if gb else math.nan,
                         "mean_difference": d["mean"], "wilcoxon_p": d["wilcoxon_p"]}
+            adapt = pair_adaptation(ra, rb, common)
+            if adapt is not None:
+                entry["adaptation"] = adapt
             pairs[f"{ka}-{kb}"] = entry
     s["pairs"] = pairs
     return s
@@ -420,7 +490,17 @@ def summary_markdown(s: dict) -> str:
         f"{kf['run_seconds_mean']:.0f} | | |",
         "",
     ]
+    if not s["runs"]:  # a study of other kinds only, with no reference study to borrow from
+        lines[2:] = ["No bottleneck or fully connected runs: the paper's measures are not "
+                     "compared here.", ""]
+    if s.get("borrowed"):
+        b = s["borrowed"]
+        lines += [f"The {' and '.join(b['kinds'])} runs are the {b['from']} study's: {b['why']}.",
+                  ""]
     lines += _pairs_markdown(s)
+    beyond = beyond_markdown([s])
+    if beyond:
+        lines += [beyond]
     if "wall_s" in s:
         total = len(s.get("kinds", KINDS)) * s["runs"]  # every kind the study holds
         now = s.get("runs_run_now", total)
@@ -505,8 +585,10 @@ def comparison_markdown(summaries: list[dict]) -> str:
                                           (f"full-{k}", f"F - {k}"))
                       if name in s.get("pairs", {})) + ")"
             for k, v in s["kinds"].items() if k not in KINDS and v["seeds"])
+        label = s["condition_label"] + (f" (B and F: the {s['borrowed']['from']} study's runs)"
+                                        if s.get("borrowed") else "")
         rows.append(
-            f"| {s['condition_label']} | {s['runs']} x {s['generations']}"
+            f"| {label} | {s['runs']} x {s['generations']}"
             f"{_partial(s)} | "
             f"{_ms(kb['goals_reevaluated'])} | {_ms(kf['goals_reevaluated'])} | {diff} | "
             f"{'n/a' if p is None else f'{p:.3g}'} | {kb['runs_ge5']}/{s['runs']} / "

@@ -138,6 +138,10 @@ def separators(adj: np.ndarray, tns, motors, candidates, *,
     ``motors`` (undirected; ``directed``: no directed path either way), smallest first."""
     adj = np.asarray(adj, dtype=bool)
     cands = tuple(sorted(int(c) for c in candidates))
+    # removing more neurons only cuts more paths: if all the candidates together do not part
+    # them (a direct TN-motor connection), no subset does, and the search can stop here
+    if not _apart(adj, tns, motors, set(cands), directed):
+        return Separators(cands, None, ())
     for size in range(len(cands) + 1):
         found = tuple(c for c in itertools.combinations(cands, size)
                       if _apart(adj, tns, motors, set(c), directed))
@@ -189,8 +193,13 @@ def genome_topology(top: Topology, adj: np.ndarray) -> Topology:
 def graph_measures(params: NetworkParams) -> dict:
     """The graph measures of one genome (module docstring): connections, Q with its split,
     the separator (undirected) and the directed separator, as JSON."""
-    top = topology(params.kind)  # the kind's own (nominal) roles
-    adj = params.connections
+    return adjacency_measures(topology(params.kind), params.connections)  # the nominal roles
+
+
+def adjacency_measures(top: Topology, adj: np.ndarray) -> dict:
+    """``graph_measures`` of the enabled connections ``adj`` of a network with ``top``'s
+    roles."""
+    adj = np.asarray(adj, dtype=bool)
     q, groups = modularity(adj)
     sep = network_separators(top, adj)
     directed = network_separators(top, adj, directed=True)
@@ -199,3 +208,33 @@ def graph_measures(params: NetworkParams) -> dict:
             "separator": sep.to_dict(), "separator_directed": directed.to_dict(),
             "two_neuron_separator": sep.is_bottleneck}
 
+
+#: Random graphs drawn per champion for the null of its Q and of an emerged bottleneck.
+NULL_SAMPLES = 200
+
+
+def random_graph_null(kind: str, connections: int, seed: int,
+                      samples: int = NULL_SAMPLES) -> dict:
+    """The null of a champion's graph measures: ``samples`` random graphs of ``kind`` with
+    exactly ``connections`` of its allowed pairs enabled (uniform over such subsets, drawn from
+    the ``TAG_GRAPH_NULL`` stream of ``seed``), measured as the champion is.
+
+    Returns ``modularity`` (each sample's Q) and ``two_neuron`` (each sample's separator is a
+    2-neuron one), as lists, with ``samples`` and ``connections``.
+    """
+    from .seeds import TAG_GRAPH_NULL, numpy_rng
+
+    top = topology(kind)
+    pairs = np.array(top.allowed, dtype=np.int64)
+    if not 0 <= connections <= len(pairs):
+        raise ValueError(f"{kind} has {len(pairs)} connections; cannot enable {connections}")
+    rng = numpy_rng(TAG_GRAPH_NULL, int(seed))
+    qs, two = [], []
+    for _ in range(samples):
+        on = pairs[rng.choice(len(pairs), size=connections, replace=False)]
+        adj = np.zeros((top.n_neurons, top.n_neurons), dtype=bool)
+        adj[on[:, 0], on[:, 1]] = True
+        qs.append(modularity(adj)[0])
+        two.append(network_separators(top, adj).is_bottleneck)
+    return {"connections": int(connections), "samples": int(samples), "modularity": qs,
+            "two_neuron": two}

@@ -15,6 +15,7 @@ TAG_POPULATION = 2  # keys: run seed
 TAG_MUTATION = 3  # keys: run seed, generation
 TAG_REEVALUATION = 4  # keys: run seed, repeat, individual, session, trial
 TAG_MAP = 5  # keys: seed, cell
+TAG_GRAPH_NULL = 6  # keys: run seed (random graphs of a champion's connection count)
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)

@@ -62,6 +62,7 @@ def _kinds(text: str | None) -> list[str] | None:
 def run(args) -> int:
     """Print the comparison table (and write the figures); the exit status."""
     from engine.experiment import comparison_markdown
+    from engine.study_measures import beyond_markdown
 
     kinds = _kinds(args.kinds)
     studies = []
@@ -83,6 +84,10 @@ def run(args) -> int:
         runs = folder / "runs.json"
         complete.append(with_pairs(summary, _read_json(runs)) if runs.exists() else summary)
     print(comparison_markdown(complete), end="")
+    beyond = beyond_markdown(complete)
+    if beyond:  # the graph and adaptation measures (MODEL.md section 10)
+        print()
+        print(beyond, end="")
     if args.claims:
         from engine.study_claims import fractions_markdown, study_claims
 

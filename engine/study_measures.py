@@ -1,0 +1,182 @@
+"""Study statistics of the measures beyond the paper (MODEL.md section 10): the evolved graph of
+a masked network, and the adaptation speed under modularly varying goals.
+
+Both are read from the champions' results in a study's runs (``result["graph"]``,
+``result["adaptation"]``), so a study's summary can be recomputed from ``runs.json`` alone.
+
+- **Graph** (per kind whose champions carry a graph): connections, Newman's Q and the separator
+  sizes over the champions, each champion's Q and separator set against the null of
+  ``engine.graph.random_graph_null`` (random graphs of the kind with the champion's number of
+  connections, seeded by the run's seed). A champion's Q is *above chance* when its one-sided
+  empirical p, (1 + #{null Q >= Q}) / (1 + samples), is below 0.05; the study's count of such
+  champions is tested against 5 % (one-sided binomial). Its emerged bottlenecks (2-neuron
+  separators) are tested against the mean null rate of a 2-neuron separator (one-sided
+  binomial at that mean rate: conservative for the sum of the champions' own rates, whose
+  upper tail is never heavier).
+- **Adaptation** (per kind whose champions carry one): every switch's speed d (generations
+  until the best regains, in the new rewarded set, its goal count of the old one), pooled and
+  per run. A run's *mean adaptation* counts a censored switch (never regained within its
+  period) as the generations watched, so it is a lower bound of the true mean; the runs of two
+  kinds are paired by seed (``pair_adaptation``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: A champion's Q is above chance when its empirical p is below this.
+ALPHA = 0.05
+
+
+def _stats(values) -> dict:
+    a = np.asarray(values, dtype=np.float64)
+    return {"mean": float(a.mean()) if a.size else math.nan,
+            "sd": float(a.std(ddof=1)) if a.size > 1 else 0.0, "values": a.tolist()}
+
+
+def _size_key(size) -> str:
+    return "none" if size is None else ("3+" if size >= 3 else str(int(size)))
+
+
+def graph_study(kind: str, runs: list[dict]) -> dict | None:
+    """The graph statistics of ``runs`` (one kind's finished runs, with their seeds), or None
+    when their champions carry no graph."""
+    from scipy import stats
+
+    from .graph import NULL_SAMPLES, random_graph_null
+
+    rs = [r for r in runs if "graph" in r.get("result", {})]
+    if not rs or len(rs) != len(runs):
+        return None
+    conn, q, p_q, null_q, null_two = [], [], [], [], []
+    sizes = {"0": 0, "1": 0, "2": 0, "3+": 0, "none": 0}
+    emerged = 0
+    for r in rs:
+        g = r["result"]["graph"]
+        null = random_graph_null(kind, g["connections"], r["seed"])
+        qn = np.asarray(null["modularity"])
+        conn.append(g["connections"])
+        q.append(g["modularity"])
+        # the same tolerance as modularity's own Q = 0 (rounding of the one-group split)
+        p_q.append((1 + int(np.sum(qn >= g["modularity"] - 1e-12))) / (1 + qn.size))
+        null_q.append(float(qn.mean()))
+        null_two.append(float(np.mean(null["two_neuron"])))
+        sizes[_size_key(g["separator"]["size"])] += 1
+        emerged += bool(g["two_neuron_separator"])
+    n = len(rs)
+    above = int(sum(p < ALPHA for p in p_q))
+    rate = float(np.mean(null_two))
+    return {
+        "n": n, "null_samples": NULL_SAMPLES,
+        "connections": _stats(conn),
+        "modularity": _stats(q),
+        "modularity_null_mean": float(np.mean(null_q)),
+        "modularity_p": p_q,
+        "modularity_above_null": above,
+        "modularity_above_null_p": float(stats.binomtest(above, n, ALPHA,
+                                                         alternative="greater").pvalue),
+        "separator_sizes": sizes,
+        "emerged_bottlenecks": int(emerged),
+        "emerged_null_rate": rate,
+        "emerged_p": float(stats.binomtest(emerged, n, rate, alternative="greater").pvalue)
+        if rate < 1.0 else 1.0,
+    }
+
+
+def run_adaptation(result: dict) -> float | None:
+    """A run's mean adaptation speed, a censored switch counted as the generations watched
+    (a lower bound); None for a run without switches."""
+    sw = result.get("adaptation", {}).get("switches", [])
+    if not sw:
+        return None
+    return float(np.mean([s["generations"] if s["generations"] is not None
+                          else s["censored_after"] for s in sw]))
+
+
+def adaptation_study(runs: list[dict]) -> dict | None:
+    """The adaptation statistics of one kind's runs, or None when they carry none."""
+    rs = [r for r in runs if "adaptation" in r.get("result", {})]
+    if not rs or len(rs) != len(runs):
+        return None
+    speeds = [d for r in rs for d in r["result"]["adaptation"]["speeds"]]
+    switches = sum(len(r["result"]["adaptation"]["switches"]) for r in rs)
+    censored = sum(int(r["result"]["adaptation"]["censored"]) for r in rs)
+    per_run = [v for v in (run_adaptation(r["result"]) for r in rs) if v is not None]
+    return {"n": len(rs), "switches": int(switches), "censored": int(censored),
+            "speeds": speeds,
+            "median_speed": float(np.median(speeds)) if speeds else math.nan,
+            "per_run_mean": _stats(per_run)}
+
+
+def pair_adaptation(ra: dict, rb: dict, common: list[int]) -> dict | None:
+    """Kinds a and b's per-run mean adaptation (``run_adaptation``) over the ``common`` seeds
+    (``ra``, ``rb``: seed -> run), paired: ``engine.experiment.paired_difference``."""
+    from .experiment import paired_difference
+
+    a, b = [], []
+    for s in common:
+        va, vb = run_adaptation(ra[s]["result"]), run_adaptation(rb[s]["result"])
+        if va is not None and vb is not None:
+            a.append(va)
+            b.append(vb)
+    if not a:
+        return None
+    d = paired_difference(a, b)
+    d["median_a"], d["median_b"] = float(np.median(a)), float(np.median(b))
+    return d
+
+
+def _ms(st: dict) -> str:
+    return f"{st['mean']:.2f} ± {st['sd']:.2f}"
+
+
+def _p(v) -> str:
+    return "n/a" if v is None else f"{v:.2g}"
+
+
+def graph_text(g: dict) -> str:
+    """One champion set's graph statistics in a line."""
+    sizes = ", ".join(f"{k}: {v}" for k, v in g["separator_sizes"].items() if v)
+    return (f"connections {_ms(g['connections'])}; Q {_ms(g['modularity'])} (random graphs "
+            f"of the same size {g['modularity_null_mean']:.2f}; above chance in "
+            f"{g['modularity_above_null']}/{g['n']}, p {_p(g['modularity_above_null_p'])}); "
+            f"separator sizes {sizes}; emerged bottlenecks {g['emerged_bottlenecks']}/{g['n']} "
+            f"(chance {100 * g['emerged_null_rate']:.1f} %, p {_p(g['emerged_p'])})")
+
+
+def adaptation_text(a: dict) -> str:
+    """One kind's adaptation statistics in a line."""
+    return (f"{a['switches']} switches, {a['censored']} never regained; median speed "
+            f"{a['median_speed']:.0f} gens; per-run mean (censored as watched) "
+            f"{_ms(a['per_run_mean'])}")
+
+
+def beyond_markdown(summaries: list[dict]) -> str:
+    """The graph and adaptation statistics of every study that has any, one row per study and
+    kind, then the paired adaptation differences; empty when none has."""
+    rows = []
+    pairs = []
+    for s in summaries:
+        for kind, d in s["kinds"].items():
+            if d.get("graph"):
+                rows.append(f"| {s['condition_label']} | {kind} | graph | "
+                            f"{graph_text(d['graph'])} |")
+            if d.get("adaptation"):
+                rows.append(f"| {s['condition_label']} | {kind} | adaptation | "
+                            f"{adaptation_text(d['adaptation'])} |")
+        for name, e in s.get("pairs", {}).items():
+            a = e.get("adaptation")
+            if a:
+                ci = a["ci95"]
+                pairs.append(f"| {s['condition_label']} | {name} | {a['n']} | "
+                             f"{a['median_a']:.1f} vs {a['median_b']:.1f} | {a['mean']:+.2f} "
+                             f"[{ci[0]:+.2f}, {ci[1]:+.2f}] | {_p(a['wilcoxon_p'])} |")
+    if not rows:
+        return ""
+    out = ["| condition | network | measure | champions |", "|---|---|---|---|", *rows, ""]
+    if pairs:
+        out += ["| condition | pair (a - b) | runs | mean adaptation, median a vs b (gens) | "
+                "difference [95 % CI] | Wilcoxon p |", "|---|---|---|---|---|---|", *pairs, ""]
+    return "\n".join(out)
