@@ -315,10 +315,13 @@ def run_experiment(out_dir: str | Path, runs: int, generations: int,
         # nothing was evolved this time: keep the wall time of the study that did the work
         try:
             prev = json.loads(previous.read_text())
-            summary["wall_s"] = prev.get("wall_s", summary["wall_s"])
-            summary["runs_run_now"] = prev.get("runs_run_now", len(tasks))
         except (OSError, json.JSONDecodeError):
-            pass
+            prev = {}
+        for key in ("wall_s", "runs_run_now"):  # none recorded (a summarised-only study):
+            if key in prev:                     # none is invented
+                summary[key] = prev[key]
+            else:
+                summary.pop(key)
     return _write_summary(out, done, saved, summary)
 
 

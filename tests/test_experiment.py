@@ -8,7 +8,7 @@ import pytest
 from app.executors import DaskRunExecutor, ProcessPoolRunExecutor
 from engine.conditions import Conditions
 from engine.evolution import RunError
-from engine.experiment import run_experiment, summarise
+from engine.experiment import run_experiment, summarise, summarise_finished
 
 
 def _pool(n):
@@ -100,6 +100,13 @@ def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
     full = first["kinds"]["full"]["goals_reevaluated"]
     assert again["kinds"]["full"]["goals_reevaluated"] == full
     assert again["wall_s"] == first["wall_s"]  # the study's own wall time, not the re-summary's
+    # a study summarised without evolving (summarise-only) records no wall time; running it
+    # again with nothing to do invents none (a "0.0 min" study)
+    summarise_finished(dest)
+    assert "wall_s" not in json.loads((dest / "summary.json").read_text())
+    third = run_experiment(dest, runs=1, generations=1, executor=_pool(1))
+    assert "wall_s" not in third and "runs_run_now" not in third
+    assert "Wall time" not in (dest / "summary.md").read_text()
 
 
 @pytest.mark.slow
