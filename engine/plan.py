@@ -118,6 +118,61 @@ def resolve(study: PlannedStudy, screen_root: Path) -> tuple[str | None, tuple[s
     return study.conditions().label(), study.overrides
 
 
+def _history(run_dir: Path) -> list[float]:
+    """The generation seconds of a run's history (empty when it has none or it is torn)."""
+    try:
+        return [float(json.loads(line)["seconds"])
+                for line in (run_dir / "history.jsonl").read_text().splitlines() if line]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+
+
+#: A kind's rate in a folder counts once this many generations of it are measured there.
+MIN_MEASURED_GENERATIONS = 10
+
+
+def _rate(folder: Path, kind: str) -> float | None:
+    """Median seconds per generation of ``kind``'s runs in ``folder`` (each run's own mean,
+    single-threaded; the median tempers runs that shared a core), None when too few."""
+    per_run = []
+    for run_dir in sorted(folder.glob(f"{kind}-[0-9]*")):
+        secs = _history(run_dir)
+        if len(secs) >= MIN_MEASURED_GENERATIONS:
+            per_run.append(sum(secs) / len(secs))
+    if not per_run:
+        return None
+    per_run.sort()
+    m = len(per_run)
+    return per_run[m // 2] if m % 2 else 0.5 * (per_run[m // 2 - 1] + per_run[m // 2])
+
+
+def _left(folder: Path, kinds, runs: int, generations: int, reference: Path) -> dict:
+    """What is left of a study's runs: generations per kind, and CPU-seconds at the rate
+    measured in ``folder`` for that kind, else at the ``reference`` (default) study's rate
+    for it, else its bottleneck rate; ``estimated_from`` says which."""
+    seconds, sources, gens_left = 0.0, set(), 0
+    for kind in kinds:
+        left = 0
+        for s in range(1, runs + 1):
+            run_dir = folder / f"{kind}-{s:02d}"
+            if not (run_dir / "champion.json").exists():
+                left += max(0, generations - len(_history(run_dir)))
+        if not left:
+            continue
+        gens_left += left
+        rate, source = _rate(folder, kind), "here"
+        if rate is None:
+            rate, source = _rate(reference, kind), "default"
+        if rate is None:
+            rate, source = _rate(reference, "bottleneck"), "default"
+        if rate is None:
+            return {"generations_left": None, "cpu_seconds_left": None, "estimated_from": None}
+        seconds += left * rate
+        sources.add(source)
+    return {"generations_left": gens_left, "cpu_seconds_left": round(seconds, 1),
+            "estimated_from": "default" if "default" in sources else "here"}
+
+
 def _runs_state(folder: Path, kinds, runs: int) -> dict:
     out = {}
     for kind in kinds:
@@ -133,6 +188,7 @@ def _runs_state(folder: Path, kinds, runs: int) -> dict:
 def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]:
     """Every planned study with its folder and how far it is, in the plan's order."""
     studies_root, screen_root = Path(studies_root), Path(screen_root)
+    reference = studies_root / Conditions().label()
     rows = []
     for study in PLAN:
         row = {"key": study.key, "issue": study.issue, "question": study.question,
@@ -145,6 +201,14 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
                 per[label] = _runs_state(screen_root / label, study.kinds, study.runs)
             row["folder"] = str(screen_root)
             row["readings"] = per
+            lefts = [_left(screen_root / reading_label(r), study.kinds, study.runs,
+                           study.generations, reference) for r in READINGS]
+            row["left"] = {
+                "generations_left": sum(x["generations_left"] or 0 for x in lefts),
+                "cpu_seconds_left": None if any(x["cpu_seconds_left"] is None for x in lefts)
+                else round(sum(x["cpu_seconds_left"] for x in lefts), 1),
+                "estimated_from": "default" if any(x["estimated_from"] == "default"
+                                                   for x in lefts) else "here"}
             finished = sum(k["finished"] for r in per.values() for k in r.values())
             planned = sum(k["planned"] for r in per.values() for k in r.values())
         else:
@@ -152,9 +216,14 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
             if label is None:
                 row.update(folder=None, state="waits for the screen", finished=0,
                            planned=len(study.kinds) * study.runs)
+                # not yet named: estimated at the default study's rate, from scratch
+                row["left"] = _left(screen_root / "-", study.kinds, study.runs,
+                                    study.generations, reference)
                 rows.append(row)
                 continue
             row["folder"] = str(studies_root / label)
+            row["left"] = _left(studies_root / label, study.kinds, study.runs,
+                                study.generations, reference)
             row["kinds_state"] = _runs_state(studies_root / label, study.kinds, study.runs)
             finished = sum(k["finished"] for k in row["kinds_state"].values())
             planned = sum(k["planned"] for k in row["kinds_state"].values())
@@ -165,12 +234,32 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
     return rows
 
 
+def _hours(left: dict) -> str:
+    secs = left.get("cpu_seconds_left")
+    if secs is None:
+        return "?"
+    if not secs:
+        return "0"
+    return f"{secs / 3600:.1f}" + ("*" if left["estimated_from"] == "default" else "")
+
+
 def plan_markdown(rows: list[dict]) -> str:
-    """The plan as one markdown table: study, issue, kinds, runs finished, state."""
-    lines = ["| # | study | issue | kinds | runs x gens | finished | state | folder |",
-             "|---|---|---|---|---|---|---|---|"]
+    """The plan as one markdown table: study, issue, kinds, runs finished, state, and the
+    CPU-hours left at the measured rates, with their total."""
+    lines = ["| # | study | issue | kinds | runs x gens | finished | state | CPU-h left | "
+             "folder |", "|---|---|---|---|---|---|---|---|---|"]
     for i, r in enumerate(rows, 1):
         lines.append(f"| {i} | {r['key']} | {r['issue']} | {', '.join(r['kinds'])} | "
                      f"{r['runs']} x {r['generations']} | {r['finished']}/{r['planned']} | "
-                     f"{r['state']} | {r['folder'] or '(named by the screen)'} |")
+                     f"{r['state']} | {_hours(r.get('left', {}))} | "
+                     f"{r['folder'] or '(named by the screen)'} |")
+    known = [r["left"]["cpu_seconds_left"] for r in rows
+             if r.get("left", {}).get("cpu_seconds_left") is not None]
+    lines += ["", f"CPU-hours left: about {sum(known) / 3600:.1f} "
+              f"(one single-threaded run per core; {len(rows) - len(known)} "
+              "studies without a rate to go by left out): at the seconds per generation measured "
+              "in each folder when its runs ran (the median over runs), and * at the default "
+              "study's, for work not yet measured (the 16-goal maze and network sub-steps run "
+              "slower). An estimate: a machine's speed varies from day to day, this one's by up "
+              "to 4x."]
     return "\n".join(lines) + "\n"

@@ -59,6 +59,44 @@ def test_status_counts_finished_and_checkpointed_runs(tmp_path):
     assert rows["three levels"]["folder"] == str(studies / "depth=4")  # paired by seed
     table = plan.plan_markdown(list(rows.values()))
     assert "| depth=4 | 9.5 | bottleneck, full | 20 x 200 | 2/40 | in progress |" in table
+    assert rows["depth=4"]["left"]["cpu_seconds_left"] is None  # no rate measured anywhere
+    assert "| in progress | ? |" in table
+
+
+def _history(run_dir, seconds):
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "history.jsonl").write_text(
+        "".join(json.dumps({"generation": g, "seconds": s}) + "\n"
+                for g, s in enumerate(seconds)))
+
+
+def test_cpu_hours_left_come_from_the_rates_measured(tmp_path):
+    studies, screen = tmp_path / "studies", tmp_path / "screen"
+    # the default study: bottleneck at 2 s per generation (the median of three runs' means),
+    # full at 3 s
+    for seed, rate in ((1, 1.0), (2, 2.0), (3, 50.0)):
+        _history(studies / "default" / f"bottleneck-{seed:02d}", [rate] * 200)
+        (studies / "default" / f"bottleneck-{seed:02d}" / "champion.json").write_text("{}")
+    _history(studies / "default" / "full-01", [3.0] * 200)
+    # depth=4: one full run 50 generations in at 4 s per generation, measured there
+    _history(studies / "depth=4" / "full-01", [4.0] * 50)
+    rows = {r["key"]: r for r in plan.plan_status(studies, screen)}
+    left = rows["depth=4"]["left"]
+    # bottleneck: 20 runs x 200 generations at the default study's 2 s; full: 150 + 19 x 200
+    # generations at the 4 s measured here
+    assert left["generations_left"] == 4000 + 150 + 19 * 200
+    assert left["cpu_seconds_left"] == pytest.approx(4000 * 2.0 + (150 + 3800) * 4.0)
+    assert left["estimated_from"] == "default"
+    # a kind no study has measured goes at the default study's bottleneck rate
+    masked = rows["masked"]["left"]
+    assert masked["cpu_seconds_left"] == pytest.approx(20 * 200 * 2.0)
+    table = plan.plan_markdown(list(rows.values()))
+    assert f"| {left['cpu_seconds_left'] / 3600:.1f}* |" in table
+    assert "CPU-hours left: about" in table
+    # a torn history is no measurement
+    (studies / "depth=4" / "full-01" / "history.jsonl").write_text("{torn")
+    again = {r["key"]: r for r in plan.plan_status(studies, screen)}["depth=4"]["left"]
+    assert again["generations_left"] == 40 * 200
 
 
 @pytest.mark.slow
