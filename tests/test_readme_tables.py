@@ -1,6 +1,12 @@
-"""The README's study tables are the shipped studies' own output, not copies that can drift."""
+"""The README's study tables are the shipped studies' own output, not copies that can drift.
 
+Run as a script (``python tests/test_readme_tables.py --write``) it rewrites those tables in
+the README from the shipped studies, after a study has finished: the tests below then hold.
+"""
+
+import json
 import re
+import sys
 from pathlib import Path
 
 from engine.experiment import comparison_markdown, with_pairs
@@ -17,15 +23,24 @@ def _block(name: str) -> str:
     return m.group(1)
 
 
-def test_studies_table_is_the_studies_output():
-    import json
-
+def studies_table() -> str:
+    """What ``ctrnn-lab studies`` prints for the shipped studies."""
     summaries = []
     for s in STUDIES:
         folder = ROOT / "genomes" / "replication" / s
         summary = json.loads((folder / "summary.json").read_text())
         summaries.append(with_pairs(summary, json.loads((folder / "runs.json").read_text())))
-    assert _block("studies-table") == comparison_markdown(summaries)
+    return comparison_markdown(summaries)
+
+
+def claims_table() -> str:
+    """What ``ctrnn-lab studies --claims`` prints for them (from each study's cache)."""
+    return fractions_markdown({s: study_claims(ROOT / "genomes" / "replication" / s)
+                               for s in STUDIES})
+
+
+def test_studies_table_is_the_studies_output():
+    assert _block("studies-table") == studies_table()
 
 
 def test_claims_table_is_the_cached_study_claims():
@@ -37,3 +52,22 @@ def test_claims_table_is_the_cached_study_claims():
         # the cache is valid for the shipped champions: nothing was recomputed
         assert (folder / "claims.json").stat().st_mtime_ns == before
     assert _block("claims-table") == fractions_markdown(claims)
+
+
+def write() -> None:
+    """Rewrite the README's tables from the shipped studies."""
+    path = ROOT / "README.md"
+    text = path.read_text()
+    for name, table in (("studies-table", studies_table()), ("claims-table", claims_table())):
+        text, n = re.subn(rf"<!-- {name} -->\n.*?<!-- /{name} -->",
+                          lambda m, t=table, b=name: f"<!-- {b} -->\n{t}<!-- /{b} -->", text,
+                          flags=re.S)
+        if n != 1:
+            raise SystemExit(f"README has {n} {name} blocks, not 1")
+    path.write_text(text)
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        raise SystemExit("usage: python tests/test_readme_tables.py --write")
+    write()
