@@ -222,6 +222,17 @@ class MazeArrays:
                 self.goals, self.checkpoints, self.home)
 
 
+#: The conditions that shape the maze itself (the rest shape the robot, its network or the GA).
+MAZE_CONDITIONS = ("corridor_width_mm", "segment_lengths_mm", "depth")
+
+
+def on_paper_maze(conditions: Conditions) -> bool:
+    """True when ``conditions`` keep the paper's maze: every ``MAZE_CONDITIONS`` one at its
+    default (8 goals, the paper's corridors)."""
+    here, default = conditions.to_dict(), Conditions().to_dict()
+    return all(here[k] == default[k] for k in MAZE_CONDITIONS)
+
+
 def reach_mm(conditions: Conditions) -> float:
     """How far from the robot centre a ray or the body can touch a wall."""
     return max(SENSOR_ORIGIN_MAX_MM + conditions.sensor_range_mm, BODY_RADIUS_MM) + 1.0

@@ -314,3 +314,19 @@ def test_refresh_best_ships_a_kind_only_once_a_study_of_it_is_complete(tmp_path)
     assert load_genome(shipped / "full-best.json").origin["shipped_from"] == \
         "replication/default/full-02"  # the most goals
     assert not (shipped / "full11-best.json").exists()  # 1 of 2 runs: not yet
+    # a study on the 16-goal maze: its bottleneck champion reaches more goals (of 16), which
+    # does not beat the 8-goal maze's; a kind studied only there ships from there
+    deep = studies / "depth=4"
+    deep_cond = Conditions(depth=4)
+    for kind in ("bottleneck", "three-level"):
+        (deep / f"{kind}-01").mkdir(parents=True)
+        bits = random_population(kind, 1, rng)[0]
+        save_genome(Genome(kind, bits, deep_cond, result={"goals_reevaluated_mean": 9.0}),
+                    deep / f"{kind}-01" / "champion.json")
+    (deep / "experiment.json").write_text(json.dumps({"runs": 1}))
+    refresh_best(studies, shipped)
+    assert load_genome(shipped / "bottleneck-best.json").origin["shipped_from"] == \
+        "replication/default/bottleneck-02"
+    three = load_genome(shipped / "three-level-best.json")
+    assert three.origin["shipped_from"] == "replication/depth=4/three-level-01"
+    assert three.conditions.depth == 4

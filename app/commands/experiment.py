@@ -48,8 +48,8 @@ def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
     """Copy a finished study into ``dest`` in the study layout (per run: config, history,
     champion; plus the experiment config, runs, summary and figures), so that
     ``ctrnn-lab experiment --out DEST`` with the same settings finds every run finished.
-    Then pick, over every study shipped beside ``dest``, the champion of each kind that reaches
-    the most goals on re-evaluation into ``genomes_dir/<kind>-best.json``."""
+    Then pick, over every study shipped beside ``dest``, each kind's champion by the rule of
+    ``refresh_best`` into ``genomes_dir/<kind>-best.json``."""
     import shutil
 
     written = []
@@ -84,10 +84,14 @@ def _finished_somewhere(studies: Path, kind: str) -> bool:
 
 def refresh_best(studies: Path, genomes_dir: Path) -> list[Path]:
     """Ship, per kind with a finished study, the champion with the most goals on
-    re-evaluation over every study in ``studies`` (ties: the study whose conditions differ
-    least from the defaults). A kind ships once a study of it has all its planned runs:
-    a champion of a study half done is not yet the best that study will give."""
+    re-evaluation over every study in ``studies`` on the paper's maze (ties: the study whose
+    conditions differ least from the defaults); a kind studied only on other mazes (the
+    three-level networks on the 16-goal one) ships its best there. Goals on another maze do
+    not compete: 9 of 16 goals is not more than 7 of 8. A kind ships once a study of it has
+    all its planned runs: a champion of a study half done is not yet the best that study
+    will give."""
     from engine.genome_file import load_genome, save_genome
+    from engine.maze import on_paper_maze
     from engine.network import NETWORK_KINDS
 
     written = []
@@ -95,8 +99,10 @@ def refresh_best(studies: Path, genomes_dir: Path) -> list[Path]:
         best = None
         for f in sorted(studies.glob(f"*/{kind}-*/champion.json")):
             g = load_genome(f, kind)
-            # most goals on re-evaluation; ties to the study closest to the defaults
-            key = (g.result.get("goals_reevaluated_mean", -1), -len(g.conditions.differences()))
+            # the paper's maze first; then most goals on re-evaluation; ties to the study
+            # closest to the defaults
+            key = (on_paper_maze(g.conditions), g.result.get("goals_reevaluated_mean", -1),
+                   -len(g.conditions.differences()))
             if best is None or key > best[0]:
                 best = (key, f, g)
         if best is not None:
