@@ -27,7 +27,14 @@ from .experiment import paired_difference
 from .genome import bits_to_string
 from .genome_file import atomic_write_text, load_genome
 from .network import NETWORK_KINDS
-from .tn_dimension import DEFAULT_LEVELS, DEFAULT_MAX_POINTS, DEFAULT_SEED, tn_dimension
+from .tn_dimension import (
+    DEFAULT_LEVELS,
+    DEFAULT_MAX_POINTS,
+    DEFAULT_SEED,
+    FINE_EPS,
+    scale_fits,
+    tn_dimension,
+)
 
 DIMENSION_FILE = "tn_dimension.json"
 DIMENSION_VERSION = 1
@@ -65,11 +72,14 @@ def _read_cache(path: Path) -> dict:
 
 def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFAULT_MAX_POINTS,
                        seed: int = DEFAULT_SEED, threads: int | None = None,
-                       progress: Callable[[str], None] | None = None) -> dict:
+                       progress: Callable[[str], None] | None = None,
+                       estimate: bool = True) -> dict:
     """Per kind: every champion's alpha and dimension, their distribution, the paired difference.
 
     ``kinds`` limits the kinds estimated (default: every kind with champions). ``progress`` is
-    told the champion about to be estimated.
+    told the champion about to be estimated. With ``estimate`` false nothing is estimated: the
+    statistics are those of the champions the cache holds (``estimated`` of ``champions``), and
+    the cache file is left as it is.
     """
     folder = Path(folder)
     champions = _champions(folder, kinds)
@@ -85,7 +95,7 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
     wanted = {kind: {name: _genome_key(kind, g, settings) for name, g in items}
               for kind, items in champions.items()}
 
-    def write() -> dict:
+    def write(save: bool = True) -> dict:
         cur = {kind: {n: rows[kind][n] for n, gk in want.items()
                       if n in rows.get(kind, {}) and keys.get(kind, {}).get(n) == gk}
                for kind, want in wanted.items()}
@@ -93,8 +103,12 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
                "study": folder.name, "settings": settings, "per_genome": rows,
                "genome_keys": keys, "kinds": _distributions(cur, wanted),
                "pairs": _pairs(cur)}
-        atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
+        if save:
+            atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
         return out
+
+    if not estimate:
+        return write(save=False)
 
     for kind, items in champions.items():
         rows.setdefault(kind, {})
@@ -123,26 +137,70 @@ def _summary(values: list[float]) -> dict:
             "iqr": [float(q1), float(q3)], "min": float(v.min()), "max": float(v.max())}
 
 
+def fine_scale(row: dict) -> dict:
+    """A cached estimate's fine-scale fit and local slopes (``engine.tn_dimension.scale_fits``,
+    from the levels the cache keeps: no trial is run again)."""
+    return scale_fits(row["eps_relative"], row["n_points"], row["n_uncertain"], row["fitted"])
+
+
+def _finite(v) -> bool:
+    return v is not None and math.isfinite(v)
+
+
 def _distributions(current: dict, wanted: dict) -> dict:
-    """Per kind, over the champions estimated under the current key (``current``)."""
+    """Per kind, over the champions estimated under the current key (``current``): alpha and
+    the dimension over the whole range, and at the fine scales, with two counts per champion:
+    *rough at fine scales* (the fine-scale dimension above 1 by more than twice its error)
+    and *bends* (the whole range's dimension above the fine scales' by more than twice their
+    combined error: roughness that the fine scales do not show); and the one-sided Wilcoxon p
+    of the fine-scale dimensions above 1."""
+    from scipy import stats
+
     out = {}
     for kind, cur in current.items():
         if not cur:
             continue
         alpha = [r["alpha"] for r in cur.values()]
         dim = [r["boundary_dimension"] for r in cur.values()]
+        fine = [fine_scale(r) for r in cur.values()]
+        dim_fine = [f["boundary_dimension_fine"] for f in fine]
+        rough = bends = 0
+        for r, f in zip(cur.values(), fine):
+            if not _finite(f["boundary_dimension_fine"]):
+                continue
+            rough += f["boundary_dimension_fine"] - 1.0 > 2.0 * f["alpha_fine_se"]
+            if _finite(r["boundary_dimension"]) and _finite(r["alpha_se"]):
+                bends += (r["boundary_dimension"] - f["boundary_dimension_fine"]
+                          > 2.0 * math.hypot(r["alpha_se"], f["alpha_fine_se"]))
+        excess = [d - 1.0 for d in dim_fine if _finite(d)]
+        p_rough = (float(stats.wilcoxon(excess, alternative="greater").pvalue)
+                   if len(excess) >= 2 and any(excess) else None)
         out[kind] = {"champions": len(wanted[kind]), "estimated": len(cur),
                      "no_fit": sum(1 for a in alpha if a is None),
-                     "alpha": _summary(alpha), "boundary_dimension": _summary(dim)}
+                     "alpha": _summary(alpha), "boundary_dimension": _summary(dim),
+                     "no_fine_fit": sum(1 for d in dim_fine if not _finite(d)),
+                     "alpha_fine": _summary([f["alpha_fine"] for f in fine]),
+                     "boundary_dimension_fine": _summary(dim_fine),
+                     "rough_at_fine_scales": int(rough), "bends": int(bends),
+                     "fine_above_one_wilcoxon_p": p_rough}
     return out
 
 
 def _pairs(current: dict) -> dict:
-    """Paired by run seed: dimension of the first kind minus the second's."""
+    """Paired by run seed: dimension of the first kind minus the second's (over the whole
+    range; ``fine``: at the fine scales)."""
+    out = _pairs_of(current, lambda r: r["boundary_dimension"])
+    for name, d in _pairs_of(current,
+                             lambda r: fine_scale(r)["boundary_dimension_fine"]).items():
+        out.setdefault(name, {})["fine"] = d
+    return out
+
+
+def _pairs_of(current: dict, value) -> dict:
     by_seed = {}
     for kind, cur in current.items():
-        by_seed[kind] = {int(n.rsplit("-", 1)[1]): r["boundary_dimension"]
-                         for n, r in cur.items() if r["boundary_dimension"] is not None}
+        by_seed[kind] = {int(n.rsplit("-", 1)[1]): value(r)
+                         for n, r in cur.items() if _finite(value(r))}
     out = {}
     kinds = [k for k in NETWORK_KINDS if k in by_seed]
     for i, a in enumerate(kinds):
@@ -155,29 +213,44 @@ def _pairs(current: dict) -> dict:
     return out
 
 
+def _dist(d: dict) -> str:
+    if not d.get("n"):
+        return "-"
+    return f"{d['median']:.3f} [{d['iqr'][0]:.3f}, {d['iqr'][1]:.3f}]"
+
+
 def dimension_markdown(by_study: dict[str, dict]) -> str:
-    """One table: per study and kind, the boundary dimension's distribution; then the pairs."""
-    lines = ["| study | network | champions estimated | boundary dimension median [IQR] | "
-             "mean +- sd | alpha median |", "|---|---|---|---|---|---|"]
+    """One table: per study and kind, the boundary dimension's distribution over the whole
+    range and at the fine scales, with the counts of champions rough at fine scales and of
+    bends; then the pairs."""
+    lines = ["| study | network | champions estimated | dimension, whole range: median [IQR] "
+             f"| dimension, fine scales (eps <= {FINE_EPS:g}): median [IQR] | rough at fine "
+             "scales (Wilcoxon p, D > 1) | bends |", "|---|---|---|---|---|---|---|"]
     for study, r in by_study.items():
         for kind, k in r["kinds"].items():
-            d, a = k["boundary_dimension"], k["alpha"]
-            if not d.get("n"):
-                cells = ["-", "-", "-"]
-            else:
-                sd = "n/a" if d["sd"] is None else f"{d['sd']:.3f}"
-                cells = [f"{d['median']:.3f} [{d['iqr'][0]:.3f}, {d['iqr'][1]:.3f}]",
-                         f"{d['mean']:.3f} +- {sd}", f"{a['median']:.3f}"]
+            fine = k.get("boundary_dimension_fine", {})
+            n_fine = fine.get("n", 0)
+            p = k.get("fine_above_one_wilcoxon_p")
+            rough = (f"{k['rough_at_fine_scales']}/{n_fine}"
+                     + ("" if p is None else f" (p {p:.2g})")) if n_fine else "-"
             lines.append(f"| {study} | {kind} | {k['estimated']}/{k['champions']}"
                          + (f" ({k['no_fit']} without a fit)" if k["no_fit"] else "")
-                         + " | " + " | ".join(cells) + " |")
+                         + f" | {_dist(k['boundary_dimension'])} | {_dist(fine)}"
+                         + (f" ({k['no_fine_fit']} without)" if k.get("no_fine_fit") else "")
+                         + f" | {rough} | {k['bends'] if n_fine else '-'} |")
     pair_lines = []
     for study, r in by_study.items():
-        for name, p in r["pairs"].items():
-            pv = "n/a" if p["p"] is None else f"{p['p']:.3g}"
-            pair_lines.append(f"| {study} | {name} | {p['n']} | {p['mean']:+.3f} "
-                              f"[{p['ci95'][0]:+.3f}, {p['ci95'][1]:+.3f}] | {pv} |")
+        for name, pr in r["pairs"].items():
+            cells = []
+            for d in (pr if "n" in pr else None, pr.get("fine")):
+                if not d:
+                    cells.append("-")
+                    continue
+                pv = "n/a" if d["p"] is None else f"{d['p']:.3g}"
+                cells.append(f"{d['mean']:+.3f} [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}], "
+                             f"p {pv} ({d['n']} seeds)")
+            pair_lines.append(f"| {study} | {name} | {cells[0]} | {cells[1]} |")
     if pair_lines:
-        lines += ["", "| study | pair (dimension A - B) | seeds | mean [95 % CI] | paired p |",
-                  "|---|---|---|---|---|", *pair_lines]
+        lines += ["", "| study | pair (dimension A - B) | whole range: mean [95 % CI] | "
+                  "fine scales: mean [95 % CI] |", "|---|---|---|---|", *pair_lines]
     return "\n".join(lines) + "\n"

@@ -25,6 +25,17 @@ boundary, smaller for a fractal one.
   boundary dimension is 2 - alpha. With fewer than two such levels there is no fit: alpha is
   nan (a window inside one region, or a cap too small for the boundary's length).
 
+Beside the fit over the whole range (MODEL.md section 11's alpha), every estimate gives the
+*fine-scale* alpha, the same least squares over the fitted levels with eps <= ``FINE_EPS`` of the
+width (``alpha_fine``, ``boundary_dimension_fine``), and the *local slope* between each pair of
+neighbouring levels with its counting error (``local_slopes``). The exponent is defined in the
+limit eps -> 0: where the slope is the same at every scale the boundary is self-similar and the
+two estimates agree; where the map has structure only down to some scale (stripes of TN space
+narrower than the large eps, smooth below), f saturates near 1 at the large eps, the local slopes
+climb towards 1 at the small ones, and only the fine-scale estimate reads the boundary's own
+dimension. ``scale_fits`` computes both from the levels alone, so a cached estimate can be read
+again without a trial.
+
 ``tn_dimension`` applies it to a genome: ``TnOutcome`` is F of MODEL.md section 11, the outcome of
 a noise-free trial from home with the TN initial states set to the point (goal 1..G,
 ``TN_TIMEOUT`` 0, ``TN_COLLISION`` -1: the engine's codes), run in parallel by
@@ -51,7 +62,8 @@ from .trial import run_trials
 __all__ = [
     "DimensionError", "UncertaintyExponent", "uncertainty_exponent", "TnOutcome", "TnDimension",
     "tn_dimension", "TN_TIMEOUT", "TN_COLLISION", "DEFAULT_LEVELS", "EPS_RANGE",
-    "DEFAULT_MAX_POINTS", "DEFAULT_SEED", "TARGET_UNCERTAIN", "MIN_FIT_UNCERTAIN",
+    "DEFAULT_MAX_POINTS", "DEFAULT_SEED", "TARGET_UNCERTAIN", "MIN_FIT_UNCERTAIN", "FINE_EPS",
+    "scale_fits",
 ]
 
 TN_TIMEOUT = OUT_TIMEOUT  # 0: the step limit ran out
@@ -67,6 +79,11 @@ TARGET_UNCERTAIN = 100  # a level stops growing at this many uncertain points ..
 #: before the cap, so a real estimate runs far fewer (``app.bench.bench_tn`` times one).
 DEFAULT_MAX_POINTS = 200_000
 MIN_FIT_UNCERTAIN = 30  # levels with fewer uncertain points are left out of the fit
+#: The fine scales: the fitted levels with eps at most this fraction of the window's width (the
+#: smaller half of the default range, 1e-4 ... 1e-6). The exponent is a limit as eps -> 0, and
+#: f(eps) <= 1 bends the line at the large eps, where most points are uncertain: a fit over the
+#: whole range then reads a boundary that is smooth at fine scales as rough (module docstring).
+FINE_EPS = 1e-4
 DEFAULT_SEED = 0
 BLOCK_POINTS = 4096  # points per random block (block b from default_rng([seed, b]))
 FIRST_BATCH = 1000  # points of the first growth step of the first level
@@ -116,6 +133,12 @@ class UncertaintyExponent:
     min_fit_uncertain: int
     evaluations: int
     calls: int
+    alpha_fine: float = float("nan")
+    alpha_fine_se: float = float("nan")
+    boundary_dimension_fine: float = float("nan")
+    n_fitted_fine: int = 0
+    local_slopes: list[float] | None = None
+    local_slopes_se: list[float] | None = None
 
     @property
     def has_fit(self) -> bool:
@@ -281,26 +304,70 @@ def uncertainty_exponent(outcome: Outcome, window=DEFAULT_WINDOW, *,
     return _fit(eps, rel, n_pts, n_unc, window, seed, cap, target, min_fit, f)
 
 
-def _fit(eps, rel, n_pts, n_unc, window, seed, cap, target, min_fit, f) -> UncertaintyExponent:
-    n = np.array(n_pts, dtype=np.float64)
-    u = np.array(n_unc, dtype=np.float64)
+def _line(x: np.ndarray, y: np.ndarray, y_se: np.ndarray) -> tuple[float, float, float, float]:
+    """(slope, its error, its counting error, intercept) of the least squares of y on x: the
+    error from the residuals with 3 or more points, else from the points' errors ``y_se``."""
+    m = x.size
+    if m < 2:
+        return (float("nan"),) * 4
+    dx = x - x.mean()
+    sxx = float(np.sum(dx * dx))
+    slope = float(np.sum(dx * (y - y.mean())) / sxx)
+    intercept = float(y.mean() - slope * x.mean())
+    se_count = float(math.sqrt(np.sum(dx * dx * y_se * y_se)) / sxx)
+    se = se_count
+    if m >= 3:
+        resid = y - (intercept + slope * x)
+        se = float(math.sqrt(np.sum(resid * resid) / (m - 2) / sxx))
+    return slope, se, se_count, intercept
+
+
+def _levels(n_pts, n_unc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = np.asarray(n_pts, dtype=np.float64)
+    u = np.asarray(n_unc, dtype=np.float64)
     frac = u / n
     se = np.sqrt(frac * (1.0 - frac) / n)
     with np.errstate(divide="ignore", invalid="ignore"):
         log_se = np.where(u > 0, se / (frac * math.log(10.0)), np.nan)
-    use = u >= min_fit
+    return frac, se, log_se
+
+
+def scale_fits(eps_relative, n_points, n_uncertain, fitted) -> dict:
+    """The fine-scale alpha and the local slopes of one estimate's levels (module docstring):
+    ``alpha_fine``, ``alpha_fine_se`` (the larger of the residuals' and the counting error),
+    ``boundary_dimension_fine``, ``n_fitted_fine`` (nan / 0 with fewer than two fitted levels
+    at eps <= ``FINE_EPS``), and ``local_slopes`` / ``local_slopes_se`` between levels k and
+    k + 1 (nan where either is not fitted)."""
+    rel = np.asarray(eps_relative, dtype=np.float64)
+    use = np.asarray(fitted, dtype=bool)
+    frac, _, log_se = _levels(n_points, n_uncertain)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lx, ly = np.log10(rel), np.log10(frac)
+    fine = use & (rel <= FINE_EPS * (1.0 + 1e-9))
+    a, a_se, a_se_count, _ = _line(lx[fine], ly[fine], log_se[fine])
+    # three levels leave the residuals one degree of freedom: never quote less than counting
+    a_se = max(a_se, a_se_count)
+    slopes, slopes_se = [], []
+    for k in range(rel.size - 1):
+        if use[k] and use[k + 1]:
+            d = lx[k] - lx[k + 1]
+            slopes.append(float((ly[k] - ly[k + 1]) / d))
+            slopes_se.append(float(math.hypot(log_se[k], log_se[k + 1]) / abs(d)))
+        else:
+            slopes.append(float("nan"))
+            slopes_se.append(float("nan"))
+    return {"alpha_fine": a, "alpha_fine_se": a_se, "boundary_dimension_fine": 2.0 - a,
+            "n_fitted_fine": int(fine.sum()), "local_slopes": slopes,
+            "local_slopes_se": slopes_se}
+
+
+def _fit(eps, rel, n_pts, n_unc, window, seed, cap, target, min_fit, f) -> UncertaintyExponent:
+    frac, se, log_se = _levels(n_pts, n_unc)
+    use = np.asarray(n_unc, dtype=np.float64) >= min_fit
     m = int(use.sum())
-    alpha = se_res = se_count = intercept = float("nan")
-    if m >= 2:
-        xs, ys, ws = np.log10(eps[use]), np.log10(frac[use]), log_se[use]
-        dx = xs - xs.mean()
-        sxx = float(np.sum(dx * dx))
-        alpha = float(np.sum(dx * (ys - ys.mean())) / sxx)
-        intercept = float(ys.mean() - alpha * xs.mean())
-        se_count = float(math.sqrt(np.sum(dx * dx * ws * ws)) / sxx)
-        if m >= 3:
-            resid = ys - (intercept + alpha * xs)
-            se_res = float(math.sqrt(np.sum(resid * resid) / (m - 2) / sxx))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        alpha, se_res, se_count, intercept = _line(np.log10(eps[use]), np.log10(frac[use]),
+                                                   log_se[use])
     alpha_se = se_res if m >= 3 else se_count
     return UncertaintyExponent(
         alpha=alpha, alpha_se=alpha_se, alpha_se_counting=se_count,
@@ -310,7 +377,7 @@ def _fit(eps, rel, n_pts, n_unc, window, seed, cap, target, min_fit, f) -> Uncer
         fraction_se=se.tolist(), log10_fraction_se=log_se.tolist(),
         fitted=[bool(v) for v in use], window=tuple(window), seed=int(seed), max_points=cap,
         target_uncertain=target, min_fit_uncertain=min_fit, evaluations=f.evaluations,
-        calls=f.calls)
+        calls=f.calls, **scale_fits(rel, n_pts, n_unc, use))
 
 
 # --- the TN map's outcome function ------------------------------------------------------------

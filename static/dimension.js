@@ -96,8 +96,16 @@ function readoutLines(r) {
     `${r.max_points.toLocaleString("en")} per level, the command line's default ` +
     `${r.cli_max_points.toLocaleString("en")}), ${r.trials.toLocaleString("en")} trials, ` +
     `${r.seconds.toFixed(1)} s`;
+  // the exponent is a limit as eps -> 0: the fine scales alone, where the cap reaches them
+  const fine = r.n_fitted_fine >= 2
+    ? `fine scales (eps \u2264 1e-4 of the width, ${r.n_fitted_fine} levels): alpha = ` +
+      `${fmt(r.alpha_fine, 3)} \u00B1 ${fmt(r.alpha_fine_se, 3)}, dimension ` +
+      `${fmt(r.boundary_dimension_fine, 3)}`
+    : `fine scales (eps \u2264 1e-4 of the width): ${r.n_fitted_fine} level(s) fitted, 2 are ` +
+      "needed (more points per level reach them)";
   const where = `TN1 ${x0}..${x1}, TN2 ${y0}..${y1}, noise off, seed ${r.seed}`;
-  return [line(head, "dim-head"), line(cost, "muted"), line(where, "muted")];
+  return [line(head, "dim-head"), line(fine, "muted"), line(cost, "muted"),
+          line(where, "muted")];
 }
 
 function draw(r) {

@@ -80,6 +80,10 @@ def test_the_control_computes_the_dimension_of_the_window_shown(page):
     else:
         assert f"alpha = {res['alpha']:.3f} \u00B1 {res['alpha_se']:.3f}" in text
         assert f"2 \u2212 alpha = {res['boundary_dimension']:.3f}" in text
+    if res["n_fitted_fine"] >= 2:  # the fine scales, read alone (MODEL.md section 11)
+        assert f"dimension {res['boundary_dimension_fine']:.3f}" in text
+    else:
+        assert f"fine scales (eps \u2264 1e-4 of the width): {res['n_fitted_fine']} level" in text
     assert pg.is_visible("#tn-dim-plot")
     traces = pg.evaluate("document.getElementById('tn-dim-plot').data.map((t) => t.name)")
     assert "fitted level" in traces

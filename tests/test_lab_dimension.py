@@ -38,7 +38,8 @@ SMALL = {"window": [0, 5, 0, 5], "max_points": 100, "levels": 6, "seed": 3}
 BIG = {"max_points": DIMENSION_POINTS_RANGE[1], "levels": 6}  # minutes: cancelled or killed
 ENGINE_KEYS = ("alpha", "alpha_se", "boundary_dimension", "intercept", "n_fitted", "eps",
                "eps_relative", "fraction_uncertain", "fraction_se", "n_points", "n_uncertain",
-               "fitted", "window", "seed", "max_points", "evaluations", "trials", "steps")
+               "fitted", "window", "seed", "max_points", "evaluations", "trials", "steps",
+               "alpha_fine", "boundary_dimension_fine", "n_fitted_fine", "local_slopes")
 
 
 def depth4(g: Genome) -> Genome:

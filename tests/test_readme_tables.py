@@ -39,6 +39,24 @@ def claims_table() -> str:
                                for s in STUDIES})
 
 
+#: The studies whose champions' TN-map boundary dimension the README reports, and the kinds.
+TN_STUDIES = ["default"]
+TN_KINDS = ["bottleneck", "full"]
+
+
+def tn_dimension_table() -> str:
+    """What ``ctrnn-lab studies --tn-dimension`` reports of the estimates cached so far."""
+    from engine.study_dimension import dimension_markdown, study_tn_dimension
+
+    return dimension_markdown({s: study_tn_dimension(ROOT / "genomes" / "replication" / s,
+                                                     kinds=TN_KINDS, estimate=False)
+                               for s in TN_STUDIES})
+
+
+def test_tn_dimension_table_is_the_cached_estimates():
+    assert _block("tn-dimension-table") == tn_dimension_table()
+
+
 def test_studies_table_is_the_studies_output():
     assert _block("studies-table") == studies_table()
 
@@ -58,7 +76,8 @@ def write() -> None:
     """Rewrite the README's tables from the shipped studies."""
     path = ROOT / "README.md"
     text = path.read_text()
-    for name, table in (("studies-table", studies_table()), ("claims-table", claims_table())):
+    for name, table in (("studies-table", studies_table()), ("claims-table", claims_table()),
+                        ("tn-dimension-table", tn_dimension_table())):
         text, n = re.subn(rf"<!-- {name} -->\n.*?<!-- /{name} -->",
                           lambda m, t=table, b=name: f"<!-- {b} -->\n{t}<!-- /{b} -->", text,
                           flags=re.S)

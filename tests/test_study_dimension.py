@@ -107,3 +107,32 @@ def test_studies_command_refuses_an_unknown_kind(root, tmp_path):
                           "--tn-dimension", "--kinds", "bottleneck,recurrent"], cwd=root,
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 2 and "unknown network kind 'recurrent'" in res.stderr
+
+
+def test_fine_scales_tell_dense_smooth_stripes_from_a_fractal_boundary():
+    """Two champions' cached estimates made on maps of known boundary (the stripes and the
+    Weierstrass boundary of test_tn_dimension): the stripes are counted as a bend and not as
+    rough at fine scales, the fractal as rough and without a bend."""
+    from engine.tn_dimension import uncertainty_exponent
+    from test_tn_dimension import N_TERMS, WEIERSTRASS_WINDOW, stripes, weierstrass
+
+    smooth = uncertainty_exponent(stripes, (0.0, 1.0, 0.0, 1.0), max_points=1_000_000, seed=3)
+    rough = uncertainty_exponent(weierstrass(0.5, 3, N_TERMS), WEIERSTRASS_WINDOW,
+                                 max_points=3_000_000, seed=1)
+    rows = {"bottleneck": {"bottleneck-01": {k: smooth.to_dict()[k] for k in sd.KEPT
+                                             if k in smooth.to_dict()}},
+            "full": {"full-01": {k: rough.to_dict()[k] for k in sd.KEPT
+                                 if k in rough.to_dict()}}}
+    wanted = {k: dict.fromkeys(v, "key") for k, v in rows.items()}
+    kinds = sd._distributions(rows, wanted)
+    b, f = kinds["bottleneck"], kinds["full"]
+    assert b["boundary_dimension"]["median"] > 1.3  # the whole range reads the stripes rough
+    assert abs(b["boundary_dimension_fine"]["median"] - 1.0) < 0.05
+    assert b["bends"] == 1 and b["rough_at_fine_scales"] == 0
+    assert f["bends"] == 0 and f["rough_at_fine_scales"] == 1
+    assert abs(f["boundary_dimension_fine"]["median"] - 1.369) < 0.1
+    # the fine-scale numbers come from the cached levels: the same as the estimate's own
+    assert sd.fine_scale(rows["full"]["full-01"])["alpha_fine"] == rough.alpha_fine
+    table = sd.dimension_markdown({"default": {"kinds": kinds, "pairs": {}}})
+    assert "| default | bottleneck | 1/1 | 1." in table and "| 0/1 | 1 |" in table
+    assert "| 1/1 | 0 |" in table

@@ -3,6 +3,7 @@ on the shipped champion's TN map."""
 
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -95,6 +96,10 @@ def test_weierstrass_boundary_gives_its_box_dimension(a):
     assert r.n_fitted == 6  # every level reaches 100 uncertain points under the cap
     assert abs(r.alpha - (2.0 - d)) < 0.1
     assert abs(r.boundary_dimension - d) < 0.1
+    # self-similar: the fine scales give the same answer, and so does every local slope
+    assert r.n_fitted_fine == 3
+    assert abs(r.alpha_fine - (2.0 - d)) < 0.1 and abs(r.boundary_dimension_fine - d) < 0.1
+    assert all(abs(v - (2.0 - d)) < 0.15 for v in r.local_slopes)
 
 
 def test_weierstrass_boundary_is_not_reported_smooth():
@@ -102,6 +107,37 @@ def test_weierstrass_boundary_is_not_reported_smooth():
     r = uncertainty_exponent(weierstrass(0.5, 3, N_TERMS), WEIERSTRASS_WINDOW,
                              max_points=3_000_000, seed=2)
     assert r.alpha < 0.8 and r.boundary_dimension > 1.2
+
+
+def stripes(points, width=1e-3):
+    """Stripes of TN space 1e-3 of the window wide: every boundary is a straight line
+    (dimension 1), but at the large eps nearly every point is within eps of one."""
+    return (np.floor(points[:, 0] / width) % 2).astype(np.int64)
+
+
+def test_dense_smooth_stripes_are_smooth_at_the_fine_scales():
+    r = uncertainty_exponent(stripes, (0.0, 1.0, 0.0, 1.0), max_points=1_000_000, seed=3)
+    assert r.n_fitted == 6 and r.fraction_uncertain[0] > 0.6  # saturated at eps = 0.1
+    # the fit over the whole range reads the bend as roughness: a dimension near 1.4 ...
+    assert r.boundary_dimension > 1.3
+    # ... while the fine scales, and the local slopes below the stripes' width, read 1
+    assert r.n_fitted_fine == 3 and abs(r.alpha_fine - 1.0) < 0.05
+    assert abs(r.boundary_dimension_fine - 1.0) < 0.05
+    assert r.local_slopes[0] < 0.2 and all(abs(v - 1.0) < 0.1 for v in r.local_slopes[3:])
+    d = r.to_dict()
+    assert {"alpha_fine", "alpha_fine_se", "boundary_dimension_fine", "n_fitted_fine",
+            "local_slopes", "local_slopes_se"} <= set(d)
+
+
+def test_scale_fits_need_two_fine_levels_and_read_cached_levels():
+    from engine.tn_dimension import scale_fits
+
+    r = uncertainty_exponent(straight, (-1, 1, -1, 1), max_points=20_000, seed=3)
+    assert r.n_fitted_fine < 2 and math.isnan(r.alpha_fine)  # a smooth boundary, a small cap
+    # the same numbers from the levels alone (what a cache keeps)
+    again = scale_fits(r.eps_relative, r.n_points, r.n_uncertain, r.fitted)
+    assert again["n_fitted_fine"] == r.n_fitted_fine
+    assert np.allclose(again["local_slopes"], r.local_slopes, equal_nan=True)
 
 
 def test_no_boundary_no_fit():
@@ -256,7 +292,7 @@ def test_cli_json(root, capsys, monkeypatch):
     d = json.loads(capsys.readouterr().out)
     for key in ("alpha", "boundary_dimension", "eps", "fraction_uncertain", "n_points",
                 "n_uncertain", "fraction_se", "log10_fraction_se", "intercept", "alpha_se",
-                "trials", "seconds"):
+                "trials", "seconds", "alpha_fine", "boundary_dimension_fine", "local_slopes"):
         assert key in d
     assert d["window"] == [-10, 0, -10, 0] and d["seed"] == 2 and d["n_points"] == [40] * 6
     assert d["eps"][0] == pytest.approx(1.0) and len(d["eps"]) == 6
@@ -271,7 +307,8 @@ def test_cli_text_and_errors(root, capsys, monkeypatch):
                  "--window", "0", "1", "0", "1"]) == 0
     out = capsys.readouterr().out
     assert "full network" in out and "eps/width" in out and "points per level" in out
-    assert len([ln for ln in out.splitlines() if ln.strip().endswith(("yes", "no"))]) == 6
+    assert len([ln for ln in out.splitlines() if re.match(r"\s+\d\.\d+e[-+]\d+\s", ln)]) == 6
+    assert "fine scales (eps <= 0.0001 of the width)" in out
     for argv, msg in ((["--window", "1", "0", "0", "1"], "empty window"),
                       (["--levels", "5"], "--levels must be at least 6"),
                       (["--max-points", "0"], "--max-points"),

@@ -100,6 +100,8 @@ def run(args) -> int:
 
 
 def _text(name: str, network: str, d) -> str:
+    from engine.tn_dimension import FINE_EPS
+
     ex = d.exponent
     x0, x1, y0, y1 = ex.window
     lines = [f"{name}: {network} network, TN map over TN1 {x0:g}..{x1:g}, TN2 {y0:g}..{y1:g}, "
@@ -116,13 +118,24 @@ def _text(name: str, network: str, d) -> str:
         lines.append(f"no fit: {ex.n_fitted} of {levels} levels have >= {ex.min_fit_uncertain} "
                      "uncertain points, 2 are needed (a window inside one region has no "
                      "boundary; otherwise a larger --max-points finds more)")
+    if ex.n_fitted_fine >= 2:
+        lines.append(f"fine scales (eps <= {FINE_EPS:g} of the width, {ex.n_fitted_fine} levels): "
+                     f"alpha = {ex.alpha_fine:.3f} +- {ex.alpha_fine_se:.3f}, boundary dimension "
+                     f"{ex.boundary_dimension_fine:.3f} (the exponent is a limit as eps -> 0; "
+                     "where the two differ, the local slopes below say where the line bends)")
+    else:
+        lines.append(f"fine scales (eps <= {FINE_EPS:g} of the width): {ex.n_fitted_fine} level(s) "
+                     "fitted, 2 are needed (a larger --max-points reaches them)")
     lines.append(f"  {'eps':>9}  {'eps/width':>9}  {'f':>9}  {'+- se(f)':>9}  {'points':>9}  "
-                 f"{'uncertain':>9}  fit")
+                 f"{'uncertain':>9}  fit  local slope to the next")
     for k in range(levels):
         f, se = ex.fraction_uncertain[k], ex.fraction_se[k]
+        slope = ""
+        if k < levels - 1 and math.isfinite(ex.local_slopes[k]):
+            slope = f"  {ex.local_slopes[k]:.3f} +- {ex.local_slopes_se[k]:.3f}"
         lines.append(f"  {ex.eps[k]:9.2e}  {ex.eps_relative[k]:9.1e}  {f:9.3e}  {se:9.1e}  "
                      f"{ex.n_points[k]:9d}  {ex.n_uncertain[k]:9d}  "
-                     f"{'yes' if ex.fitted[k] else 'no'}")
+                     f"{'yes' if ex.fitted[k] else 'no ':3}{slope}".rstrip())
     steps = f"{d.mean_steps:.0f}" if math.isfinite(d.mean_steps) else "-"
     lines.append(f"{d.trials:,} trials, {steps} steps per trial on average, {d.seconds:.1f} s; "
                  f"seed {ex.seed}, at most {ex.max_points:,} points per level")
