@@ -30,6 +30,9 @@ from .network import NETWORK_KINDS
 
 CLAIMS_FILE = "claims.json"
 CLAIMS_VERSION = 1
+#: The version of the study-level claims: a change to them is recomputed from the cached
+#: per-champion results (seconds), without analysing a champion again (CLAIMS_VERSION would).
+STUDY_CLAIMS_VERSION = 2
 
 #: The paper's figure beside each claim, where it gives one.
 PAPER_FIGURES = {
@@ -42,7 +45,7 @@ PAPER_FIGURES = {
     "tau_motor_selected_fast": "median 1 (20 runs)", "tau_bn_selected_slow": "median 41",
     "tau_tn_selected_slow": "median 52", "motor_memoryless": "median 1",
     "bottleneck_beats_full": "5.1 vs 2.3, p = 0.015", "learning_faster": "4.6 (stated)",
-    "interference": "3.2.4 (predicted)",
+    "interference": "3.2.4 (predicted)", "interference_full11": "3.2.4 (predicted)",
 }
 
 
@@ -89,7 +92,14 @@ def study_claims(folder: str | Path, *, threads: int | None = None, recompute: b
         except (OSError, json.JSONDecodeError):
             saved = {}
         if saved.get("key") == key:
-            return saved
+            if saved.get("study_claims_version") == STUDY_CLAIMS_VERSION:
+                return saved
+            independence = {k: {int(x): float(v) for x, v in d.items()}
+                            for k, d in saved.get("independence", {}).items()}
+            out = dict(saved, study_claims=_study_level(folder, champions, independence),
+                       study_claims_version=STUDY_CLAIMS_VERSION)
+            atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
+            return out
     old_rows = saved.get("per_genome", {})
     old_keys = saved.get("genome_keys", {})
     old_ind = saved.get("independence", {})
@@ -116,7 +126,7 @@ def study_claims(folder: str | Path, *, threads: int | None = None, recompute: b
     study = _study_level(folder, champions, independence)
     out = {"key": key, "model_version": MODEL_VERSION, "study": folder.name,
            "fractions": fractions, "per_genome": per_genome, "genome_keys": genome_keys,
-           "study_claims": study,
+           "study_claims": study, "study_claims_version": STUDY_CLAIMS_VERSION,
            "independence": {k: {str(s): v for s, v in d.items()}
                             for k, d in independence.items()}}
     atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
@@ -147,6 +157,24 @@ def _study_level(folder: Path, champions: dict[str, list],
             ind = {k: [independence[k][s] for s in common] for k in ("bottleneck", "full")}
         _, pop = population_claims(genomes, ind)
         claims += [c.to_dict() for c in pop]
+        # 3.2.4 against the fully connected network of the bottleneck network's size too, so
+        # that the comparison does not confound levels with neuron count (MODEL.md section 9)
+        same_size = sorted(set(independence.get("bottleneck", {})) & set(
+            independence.get("full11", {})))
+        if same_size:
+            r = C.interference([independence["bottleneck"][s] for s in same_size],
+                               [independence["full11"][s] for s in same_size])
+            claims.append({
+                "key": "interference_full11", "section": "3.2.4",
+                "text": "The bottleneck network's TNs are more independent of sensor noise than "
+                        "those of the 11-neuron fully connected network.",
+                "criterion": "per run the mean TN independence over sessions; bottleneck > "
+                             "full11, paired Wilcoxon over runs, p < 0.05",
+                "holds": r["holds"],
+                "measured": f"{r['n']} pairs: bottleneck {r['mean_a']:.3f}, full11 "
+                            f"{r['mean_b']:.3f}, p = "
+                            f"{'n/a' if r['p'] is None else format(r['p'], '.3g')}",
+                "values": r})
     if (folder / "runs.json").exists() and {"bottleneck", "full"} <= set(champions):
         config = json.loads((folder / "experiment.json").read_text())
         all_runs = json.loads((folder / "runs.json").read_text())

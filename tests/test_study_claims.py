@@ -8,11 +8,12 @@ from engine.experiment import run_experiment
 
 
 @pytest.mark.slow
-def test_study_claims_count_champions_and_cache(tmp_path):
+def test_study_claims_count_champions_and_cache(tmp_path, monkeypatch):
     from engine.study_claims import CLAIMS_FILE, fractions_markdown, study_claims
 
     out = tmp_path / "s"
     run_experiment(out, runs=3, generations=1)
+    run_experiment(out, runs=3, generations=1, kinds=["full11"])
     c = study_claims(out, threads=1)
     for kind in ("bottleneck", "full"):
         f = c["fractions"][kind]
@@ -24,9 +25,21 @@ def test_study_claims_count_champions_and_cache(tmp_path):
     assert c["fractions"]["full"]["bn_regions"]["testable"] == 0  # no levels: not testable
     keys = {x["key"] for x in c["study_claims"]}
     assert {"bottleneck_beats_full", "learning_faster", "tau_motor_selected_fast",
-            "motor_memoryless", "interference"} <= keys
+            "motor_memoryless", "interference", "interference_full11"} <= keys
+    same = next(x for x in c["study_claims"] if x["key"] == "interference_full11")
+    assert same["values"]["n"] == 3
     stamp = (out / CLAIMS_FILE).stat().st_mtime_ns
     assert study_claims(out) == json.loads((out / CLAIMS_FILE).read_text())
     assert (out / CLAIMS_FILE).stat().st_mtime_ns == stamp  # served from the cache
+    # a cache made before a study-level claim existed gains it without analysing a champion
+    import engine.study_claims as sc
+
+    old = dict(c, study_claims_version=1,
+               study_claims=[x for x in c["study_claims"] if x["key"] != "interference_full11"])
+    (out / CLAIMS_FILE).write_text(json.dumps(old))
+    monkeypatch.setattr(sc, "analyse_genome", lambda *a, **k: pytest.fail("analysed again"))
+    again = sc.study_claims(out)
+    assert again["study_claims"] == c["study_claims"]
+    assert again["per_genome"] == c["per_genome"]
     table = fractions_markdown({"default": c})
     assert "| motor_fast |" in table and "| bottleneck_beats_full |" in table
