@@ -2,7 +2,9 @@
 
 Every study the project has committed to (MODEL.md sections 9-11) is a ``PlannedStudy``: its
 folder under the studies root, its network kinds, its conditions, runs and generations, and the
-question it answers. The list does not change with outcomes: the screen's two confirmatory
+question it answers. Two analyses close it: the TN-map boundary dimension of the
+champions of the default and the 16-goal studies (``analysis``). The list does not change with
+outcomes: the screen's two confirmatory
 studies are named by the screen's own rule (``engine.screen``) once the screen is complete,
 and until then they wait. ``plan_status`` says how far each study is (finished runs per kind,
 checkpointed runs); ``ctrnn-lab plan --run`` resumes them in order, bit-identically, so a
@@ -51,6 +53,10 @@ class PlannedStudy:
     generations: int = STUDY_GENERATIONS
     screen_pick: int = 0
     is_screen: bool = False
+    #: "tn-dimension": not runs but the TN-map boundary dimension of every champion of
+    #: ``kinds`` in the study folder of ``overrides`` (``engine.study_dimension``), once
+    #: that study's runs of those kinds have all finished
+    analysis: str = ""
 
     def conditions(self, overrides: tuple[str, ...] | None = None) -> Conditions:
         """The study's conditions (``overrides`` in place of its own, for a screen pick)."""
@@ -85,6 +91,13 @@ PLAN: tuple[PlannedStudy, ...] = (
                  "full11 on the 16-goal maze (with that study's bottleneck and full)",
                  kinds=("three-level", "bottleneck15", "full11"),
                  overrides=("depth=4",)),
+    PlannedStudy("TN dimension, 8 goals", "10.4", "the TN map's boundary dimension of every "
+                 "bottleneck and full champion of the default study, over the whole range and "
+                 "at fine scales", analysis="tn-dimension"),
+    PlannedStudy("TN dimension, 16 goals", "10.4", "the same for the 16-goal maze's "
+                 "bottleneck, full and three-level champions: do longer sequences make the "
+                 "map rougher", kinds=("bottleneck", "full", "three-level"),
+                 overrides=("depth=4",), analysis="tn-dimension"),
 )
 
 
@@ -194,6 +207,9 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
         row = {"key": study.key, "issue": study.issue, "question": study.question,
                "kinds": list(study.kinds), "runs": study.runs,
                "generations": study.generations}
+        if study.analysis:
+            rows.append(_analysis_row(study, row, studies_root))
+            continue
         if study.is_screen:
             per = {}
             for reading in READINGS:
@@ -234,6 +250,41 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
     return rows
 
 
+def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
+    """The status of a planned analysis: champions estimated of those planned, and the time
+    left at the median seconds of the estimates so far (their wall time, on the threads they
+    ran with)."""
+    from .study_dimension import study_tn_dimension
+
+    from .genome_file import GenomeFileError
+
+    folder = studies_root / study.conditions().label()
+    runs = _runs_state(folder, study.kinds, study.runs)
+    planned = len(study.kinds) * study.runs
+    try:
+        r = study_tn_dimension(folder, kinds=list(study.kinds), estimate=False)
+    except (GenomeFileError, OSError) as e:  # the status reads; it never stops on one file
+        row.update(analysis=study.analysis, folder=str(folder), finished=0, planned=planned,
+                   left={"cpu_seconds_left": None, "estimated_from": "here"},
+                   state=f"a champion is unreadable: {e}")
+        return row
+    estimated = sum(k["estimated"] for k in r["kinds"].values())
+    seconds = sorted(float(x["seconds"]) for rows in r["per_genome"].values()
+                     for x in rows.values() if isinstance(x, dict) and "seconds" in x)
+    left = None
+    if seconds:
+        left = round((planned - estimated) * seconds[len(seconds) // 2], 1)
+    waits = any(k["finished"] < k["planned"] for k in runs.values())
+    row.update(analysis=study.analysis, folder=str(folder), finished=estimated,
+               planned=planned,
+               left={"cpu_seconds_left": 0.0 if estimated == planned else left,
+                     "estimated_from": "here"},
+               state="done" if estimated == planned else
+               "waits for its study" if waits and not estimated else
+               "not started" if not estimated else "in progress")
+    return row
+
+
 def _hours(left: dict) -> str:
     secs = left.get("cpu_seconds_left")
     if secs is None:
@@ -249,8 +300,10 @@ def plan_markdown(rows: list[dict]) -> str:
     lines = ["| # | study | issue | kinds | runs x gens | finished | state | CPU-h left | "
              "folder |", "|---|---|---|---|---|---|---|---|---|"]
     for i, r in enumerate(rows, 1):
+        size = (f"{r['runs']} champions per kind" if r.get("analysis")
+                else f"{r['runs']} x {r['generations']}")
         lines.append(f"| {i} | {r['key']} | {r['issue']} | {', '.join(r['kinds'])} | "
-                     f"{r['runs']} x {r['generations']} | {r['finished']}/{r['planned']} | "
+                     f"{size} | {r['finished']}/{r['planned']} | "
                      f"{r['state']} | {_hours(r.get('left', {}))} | "
                      f"{r['folder'] or '(named by the screen)'} |")
     known = [r["left"]["cpu_seconds_left"] for r in rows

@@ -126,3 +126,56 @@ def test_study_without_run_is_refused(capsys):
 
     assert main(["plan", "--study", "depth=4"]) == 2
     assert "--study names the study that --run runs" in capsys.readouterr().err
+
+
+def test_an_analysis_waits_for_its_study_then_runs_and_reports(tmp_path, monkeypatch, capsys):
+    """The plan's TN-dimension entries: waiting while the study's champions are unfinished,
+    then run by ``plan --run`` through engine.study_dimension (its estimate faked here by one
+    made on an analytic map: the plan's part is the bookkeeping)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    import engine.study_dimension as sd
+    from app.cli import main
+    from engine.genome import random_population
+    from engine.genome_file import Genome, save_genome
+    from engine.tn_dimension import uncertainty_exponent
+
+    tiny = plan.PlannedStudy("dim", "test", "the dimension of two champions",
+                             kinds=("bottleneck",), runs=2, analysis="tn-dimension")
+    monkeypatch.setattr(plan, "PLAN", (tiny,))
+    studies, screen = tmp_path / "studies", tmp_path / "screen"
+    folder = studies / "default"
+    bits = random_population("bottleneck", 2, np.random.default_rng(1))
+    (folder / "bottleneck-01").mkdir(parents=True)
+    save_genome(Genome("bottleneck", bits[0], Conditions()),
+                folder / "bottleneck-01" / "champion.json")
+    row = plan.plan_status(studies, screen)[0]
+    assert row["state"] == "waits for its study" and row["planned"] == 2
+    assert "| 2 champions per kind | 0/2 | waits for its study | ? |" in plan.plan_markdown([row])
+    (folder / "bottleneck-02").mkdir()
+    save_genome(Genome("bottleneck", bits[1], Conditions()),
+                folder / "bottleneck-02" / "champion.json")
+    assert plan.plan_status(studies, screen)[0]["state"] == "not started"
+
+    line = uncertainty_exponent(lambda p: (p[:, 1] > 0.2).astype(np.int64), (0, 1, 0, 1),
+                                max_points=2000).to_dict()
+    calls = []
+
+    def fake(params, conditions, **kw):
+        calls.append(kw)
+        return SimpleNamespace(to_dict=lambda: {**line, "trials": 1, "steps": 1,
+                                                "seconds": 30.0})
+
+    monkeypatch.setattr(sd, "tn_dimension", fake)
+    assert main(["plan", "--run", "--studies", str(studies), "--screen", str(screen),
+                 "--workers", "1"]) == 0
+    assert len(calls) == 2 and calls[0]["max_points"] == sd.DEFAULT_MAX_POINTS
+    assert "| dim | test | bottleneck | 2 champions per kind | 2/2 | done | 0 |" in \
+        capsys.readouterr().out
+    assert (folder / sd.DIMENSION_FILE).exists()
+    # a broken champion file is reported by the status, which goes on
+    (folder / "bottleneck-02" / "champion.json").write_text("{}")
+    row = plan.plan_status(studies, screen)[0]
+    assert row["state"].startswith("a champion is unreadable") and "bottleneck-02" in row["state"]

@@ -47,6 +47,16 @@ def _run_study(study, studies_root: Path, screen_root: Path, workers: int | None
     if study.is_screen:
         run_screen(screen_root, study.runs, study.generations, workers)
         return
+    if study.analysis:  # the TN-map boundary dimension of a finished study's champions
+        from engine.study_dimension import study_tn_dimension
+
+        folder = studies_root / study.conditions().label()
+        print(f"plan: {study.key} -> {folder} ({', '.join(study.kinds)})", file=sys.stderr,
+              flush=True)
+        study_tn_dimension(folder, kinds=list(study.kinds), threads=workers,
+                           progress=lambda name: print(f"  tn-dimension: {name}",
+                                                       file=sys.stderr, flush=True))
+        return
     label, overrides = resolve(study, screen_root)
     if label is None:
         print(f"plan: {study.key} waits for the screen to finish", file=sys.stderr)
