@@ -254,9 +254,8 @@ def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
     """The status of a planned analysis: champions estimated of those planned, and the time
     left at the median seconds of the estimates so far (their wall time, on the threads they
     ran with)."""
-    from .study_dimension import study_tn_dimension
-
     from .genome_file import GenomeFileError
+    from .study_dimension import study_tn_dimension
 
     folder = studies_root / study.conditions().label()
     runs = _runs_state(folder, study.kinds, study.runs)
