@@ -23,10 +23,10 @@ from . import claim_checks as C
 from .claims import analyse_genome, genome_claims, population_claims
 from .conditions import Conditions
 from .constants import MODEL_VERSION
-from .experiment import LEARNING_K, generations_to_reach, summarise
 from .genome import bits_to_string
 from .genome_file import atomic_write_text, load_genome
 from .network import NETWORK_KINDS
+from .study_stats import LEARNING_K, generations_to_reach, summarise
 
 CLAIMS_FILE = "claims.json"
 CLAIMS_VERSION = 1

@@ -23,10 +23,10 @@ from typing import Callable
 import numpy as np
 
 from .constants import MODEL_VERSION
-from .experiment import paired_difference
 from .genome import bits_to_string
 from .genome_file import atomic_write_text, load_genome
 from .network import NETWORK_KINDS
+from .study_stats import paired_difference
 from .tn_dimension import (
     DEFAULT_LEVELS,
     DEFAULT_MAX_POINTS,

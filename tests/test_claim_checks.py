@@ -155,7 +155,7 @@ def test_cut_lower_similarity_most_sessions():
 
 
 def test_bottleneck_beats_full():
-    from engine.experiment import paired_difference
+    from engine.study_stats import paired_difference
 
     assert C.bottleneck_beats_full(paired_difference([5, 6, 5, 7, 6], [2, 3, 2, 1, 3]))[
         "holds"] is True

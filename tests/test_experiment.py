@@ -8,7 +8,8 @@ import pytest
 from app.executors import DaskRunExecutor, ProcessPoolRunExecutor
 from engine.conditions import Conditions
 from engine.evolution import RunError
-from engine.experiment import run_experiment, summarise, summarise_finished
+from engine.experiment import run_experiment, summarise_finished
+from engine.study_stats import summarise
 
 
 def _pool(n):
@@ -207,7 +208,7 @@ def test_a_study_gains_a_kind_and_keeps_its_numbers(tmp_path):
         "bottleneck", "full", "full11"]
     assert "| full11 | 1 |" in (out / "summary.md").read_text()
     # the studies table gives the third kind's paired differences with both others
-    from engine.experiment import comparison_markdown
+    from engine.study_stats import comparison_markdown
 
     table = comparison_markdown([grown])
     b, f = (grown["pairs"][k]["goals_reevaluated"]["mean"] for k in ("bottleneck-full11",
@@ -220,7 +221,7 @@ def test_a_study_gains_a_kind_and_keeps_its_numbers(tmp_path):
 def test_paired_difference_interval():
     from scipy import stats
 
-    from engine.experiment import generations_to_reach, paired_difference
+    from engine.study_stats import generations_to_reach, paired_difference
 
     a, b = [5.0, 6.0, 4.0, 7.0], [2.0, 3.0, 2.5, 1.0]
     d = paired_difference(a, b)

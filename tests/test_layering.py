@@ -79,7 +79,7 @@ def _importing(prefixes) -> dict[str, list[str]]:
 
 def test_the_source_scan_sees_function_level_imports():
     assert "numba" in _engine_imports()["engine/_jit.py"]
-    assert any("scipy" in n for n in _engine_imports()["engine/experiment.py"])  # lazy import
+    assert any("scipy" in n for n in _engine_imports()["engine/study_stats.py"])  # lazy import
 
 
 def test_every_engine_module_loads_no_web_stack_and_no_pymunk(root):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from engine.conditions import Conditions
-from engine.experiment import run_experiment, summarise
+from engine.experiment import run_experiment
 from engine.graph import (
     Separators,
     _apart,
@@ -26,6 +26,7 @@ from engine.study_measures import (
     pair_adaptation,
     run_adaptation,
 )
+from engine.study_stats import summarise
 
 MASKED = topology("masked")
 

@@ -131,7 +131,7 @@ def run(args) -> int:
         bar.update(1)
 
     from app.executors import DaskRunExecutor, ExecutorError, ProcessPoolRunExecutor
-    from engine.experiment import KINDS
+    from engine.study_stats import KINDS
 
     kinds = KINDS if args.kinds is None else [k.strip() for k in args.kinds.split(",")
                                               if k.strip()]

@@ -61,8 +61,8 @@ def _kinds(text: str | None) -> list[str] | None:
 
 def run(args) -> int:
     """Print the comparison table (and write the figures); the exit status."""
-    from engine.experiment import comparison_markdown
     from engine.study_measures import beyond_markdown
+    from engine.study_stats import comparison_markdown
 
     kinds = _kinds(args.kinds)
     studies = []
@@ -77,7 +77,7 @@ def run(args) -> int:
         for folder, summary in studies:
             write_outputs(folder, summary)
             print(f"wrote {folder / 'figures.html'}", file=sys.stderr)
-    from engine.experiment import with_pairs
+    from engine.study_stats import with_pairs
 
     complete = []
     for folder, summary in studies:
