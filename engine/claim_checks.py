@@ -365,7 +365,7 @@ def cut_lower_similarity(corr_means, rms_values, min_corr: float = 0.9,
 
 def bottleneck_beats_full(paired: dict, alpha: float = 0.05) -> dict:
     """3.1: the paired difference (bottleneck - full) of the primary measure is > 0 with
-    p < 0.05 (``paired``: engine.experiment.paired_difference's dict)."""
+    p < 0.05 (``paired``: engine.study_stats.paired_difference's dict)."""
     if paired.get("p") is None:
         return {"holds": None if paired.get("n", 0) < 2 else False, **paired}
     return {"holds": bool(paired["mean"] > 0 and paired["p"] < alpha), **paired}

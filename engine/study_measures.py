@@ -112,7 +112,7 @@ def adaptation_study(runs: list[dict]) -> dict | None:
 
 def pair_adaptation(ra: dict, rb: dict, common: list[int]) -> dict | None:
     """Kinds a and b's per-run mean adaptation (``run_adaptation``) over the ``common`` seeds
-    (``ra``, ``rb``: seed -> run), paired: ``engine.experiment.paired_difference``."""
+    (``ra``, ``rb``: seed -> run), paired: ``engine.study_stats.paired_difference``."""
     from .study_stats import paired_difference
 
     a, b = [], []
