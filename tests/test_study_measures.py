@@ -175,3 +175,25 @@ def test_a_cost_study_borrows_the_paper_kinds_from_the_study_without_the_cost(tm
     assert "borrowed" not in other and other["runs"] == 0
     assert "No bottleneck or fully connected runs" in (
         tmp_path / "g2" / cost.label() / "summary.md").read_text()
+
+
+@pytest.mark.slow
+def test_under_a_cost_a_fixed_kind_evolves_exactly_as_without_it(tmp_path):
+    """Why a cost study may borrow the bottleneck and full runs: every generation's best and
+    the champion's goals are the same bits and numbers, the fitness lower by cost x 81."""
+    from engine.evolution import EvolutionRun, RunConfig
+    from engine.genome_file import load_genome
+
+    runs = {}
+    for cost in (0.0, 0.1):
+        cfg = RunConfig("bottleneck", 4, 2, Conditions(connection_cost=cost), population=16)
+        run = EvolutionRun(cfg, tmp_path / f"c{cost}", threads=1)
+        runs[cost] = (run, run.run())
+    (a, ra), (b, rb) = runs[0.0], runs[0.1]
+    for ha, hb in zip(a.history, b.history):
+        ga = load_genome(tmp_path / "c0.0" / "best" / f"gen-{ha['generation']:04d}.json")
+        gb = load_genome(tmp_path / "c0.1" / "best" / f"gen-{hb['generation']:04d}.json")
+        assert np.array_equal(ga.bits, gb.bits)
+        assert ha["best_goals"] == hb["best_goals"] and ha["max_goals"] == hb["max_goals"]
+        assert hb["best_fitness"] == pytest.approx(ha["best_fitness"] - 0.1 * 81, abs=1e-9)
+    assert ra["goals_reevaluated"] == rb["goals_reevaluated"]
