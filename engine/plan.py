@@ -198,6 +198,11 @@ def _runs_state(folder: Path, kinds, runs: int) -> dict:
     return out
 
 
+def runs_finished(folder: Path, kinds, runs: int) -> bool:
+    """True when every planned run of ``kinds`` in ``folder`` has its champion."""
+    return all(k["finished"] == k["planned"] for k in _runs_state(folder, kinds, runs).values())
+
+
 def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]:
     """Every planned study with its folder and how far it is, in the plan's order."""
     studies_root, screen_root = Path(studies_root), Path(screen_root)
@@ -258,7 +263,6 @@ def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
     from .study_dimension import study_tn_dimension
 
     folder = studies_root / study.conditions().label()
-    runs = _runs_state(folder, study.kinds, study.runs)
     planned = len(study.kinds) * study.runs
     try:
         r = study_tn_dimension(folder, kinds=list(study.kinds), estimate=False)
@@ -273,7 +277,7 @@ def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
     left = None
     if seconds:
         left = round((planned - estimated) * seconds[len(seconds) // 2], 1)
-    waits = any(k["finished"] < k["planned"] for k in runs.values())
+    waits = not runs_finished(folder, study.kinds, study.runs)
     row.update(analysis=study.analysis, folder=str(folder), finished=estimated,
                planned=planned,
                left={"cpu_seconds_left": 0.0 if estimated == planned else left,

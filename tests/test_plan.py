@@ -154,6 +154,9 @@ def test_an_analysis_waits_for_its_study_then_runs_and_reports(tmp_path, monkeyp
     row = plan.plan_status(studies, screen)[0]
     assert row["state"] == "waits for its study" and row["planned"] == 2
     assert "| 2 champions per kind | 0/2 | waits for its study | ? |" in plan.plan_markdown([row])
+    assert main(["plan", "--run", "--studies", str(studies), "--screen", str(screen)]) == 0
+    assert "dim waits for the runs of bottleneck" in capsys.readouterr().err
+    assert not (folder / "tn_dimension.json").exists()  # nothing estimated while it waits
     (folder / "bottleneck-02").mkdir()
     save_genome(Genome("bottleneck", bits[1], Conditions()),
                 folder / "bottleneck-02" / "champion.json")

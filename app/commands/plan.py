@@ -48,9 +48,14 @@ def _run_study(study, studies_root: Path, screen_root: Path, workers: int | None
         run_screen(screen_root, study.runs, study.generations, workers)
         return
     if study.analysis:  # the TN-map boundary dimension of a finished study's champions
+        from engine.plan import runs_finished
         from engine.study_dimension import study_tn_dimension
 
         folder = studies_root / study.conditions().label()
+        if not runs_finished(folder, study.kinds, study.runs):
+            print(f"plan: {study.key} waits for the runs of {', '.join(study.kinds)} in "
+                  f"{folder}", file=sys.stderr)
+            return
         print(f"plan: {study.key} -> {folder} ({', '.join(study.kinds)})", file=sys.stderr,
               flush=True)
         study_tn_dimension(folder, kinds=list(study.kinds), threads=workers,
