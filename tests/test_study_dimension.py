@@ -89,6 +89,12 @@ def test_cache_resumes_and_recomputes_only_what_changed(tmp_path, monkeypatch):
     r2 = sd.study_tn_dimension(folder, max_points=POINTS, threads=1)
     assert len(calls) == 1
     assert r2["per_genome"]["bottleneck"] == r["per_genome"]["bottleneck"]
+    # what the cache holds, without an estimate and without writing it
+    calls.clear()
+    stamp = (folder / sd.DIMENSION_FILE).stat().st_mtime_ns
+    cached = sd.study_tn_dimension(folder, max_points=POINTS, estimate=False)
+    assert not calls and cached["kinds"] == r2["kinds"]
+    assert (folder / sd.DIMENSION_FILE).stat().st_mtime_ns == stamp
     # other settings are another estimate: every champion again
     calls.clear()
     sd.study_tn_dimension(folder, max_points=POINTS + 1, threads=1)
@@ -107,6 +113,9 @@ def test_studies_command_refuses_an_unknown_kind(root, tmp_path):
                           "--tn-dimension", "--kinds", "bottleneck,recurrent"], cwd=root,
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 2 and "unknown network kind 'recurrent'" in res.stderr
+    res = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(folder), "--cached"],
+                         cwd=root, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "--cached goes with --tn-dimension" in res.stderr
 
 
 def test_fine_scales_tell_dense_smooth_stripes_from_a_fractal_boundary():

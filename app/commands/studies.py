@@ -34,6 +34,9 @@ def register(sub) -> None:
                         "its distribution per study and network, with paired differences")
     p.add_argument("--kinds", default=None, metavar="KIND,KIND",
                    help="with --tn-dimension: only these network kinds")
+    p.add_argument("--cached", action="store_true",
+                   help="with --tn-dimension: report the champions estimated so far and "
+                        "estimate none (no trial runs)")
     p.add_argument("--threads", type=int, default=None,
                    help="numba threads for --claims and --tn-dimension")
     p.set_defaults(func=run)
@@ -65,6 +68,8 @@ def run(args) -> int:
     from engine.study_stats import comparison_markdown
 
     kinds = _kinds(args.kinds)
+    if args.cached and not args.tn_dimension:
+        raise CommandError("--cached goes with --tn-dimension")
     studies = []
     for path in map(Path, args.paths):
         f = path / "summary.json" if path.is_dir() else path
@@ -104,7 +109,7 @@ def run(args) -> int:
         dims = {}
         for folder, summary in studies:
             dims[summary["condition_label"]] = study_tn_dimension(
-                folder, kinds=kinds, threads=args.threads,
+                folder, kinds=kinds, threads=args.threads, estimate=not args.cached,
                 progress=lambda name: print(f"tn-dimension: {name}", file=sys.stderr,
                                             flush=True))
         print()
