@@ -75,6 +75,9 @@ def bench_tn_dimension(genome: str | os.PathLike | Genome, *,
         "n_uncertain": ex.n_uncertain, "alpha": ex.alpha if ex.has_fit else None,
         "alpha_se": ex.alpha_se if ex.has_fit else None,
         "boundary_dimension": ex.boundary_dimension if ex.has_fit else None,
+        "n_fitted_fine": ex.n_fitted_fine,
+        "alpha_fine": ex.alpha_fine if ex.n_fitted_fine >= 2 else None,
+        "boundary_dimension_fine": ex.boundary_dimension_fine if ex.n_fitted_fine >= 2 else None,
         "target_s": TARGETS_S["tn_dimension"],  # the target is for the default cap only
         "met": d.seconds <= TARGETS_S["tn_dimension"] if max_points == DEFAULT_MAX_POINTS
         else None}
