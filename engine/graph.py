@@ -238,3 +238,17 @@ def random_graph_null(kind: str, connections: int, seed: int,
         two.append(network_separators(top, adj).is_bottleneck)
     return {"connections": int(connections), "samples": int(samples), "modularity": qs,
             "two_neuron": two}
+
+
+def against_null(kind: str, measures: dict, seed: int, samples: int = NULL_SAMPLES) -> dict:
+    """One genome's graph measures (``graph_measures``) against ``random_graph_null`` of its
+    size: the null's mean Q, the one-sided empirical p of its Q, (1 + #{null Q >= Q}) /
+    (1 + samples), and the null's rate of a 2-neuron separator."""
+    null = random_graph_null(kind, measures["connections"], seed, samples)
+    qn = np.asarray(null["modularity"])
+    # the same tolerance as modularity's own Q = 0 (the one-group split's rounding)
+    above = int(np.sum(qn >= measures["modularity"] - 1e-12))
+    return {"samples": int(samples), "seed": int(seed),
+            "modularity_mean": float(qn.mean()) if qn.size else float("nan"),
+            "modularity_p": (1 + above) / (1 + qn.size),
+            "two_neuron_rate": float(np.mean(null["two_neuron"])) if qn.size else float("nan")}

@@ -45,7 +45,7 @@ def graph_study(kind: str, runs: list[dict]) -> dict | None:
     when their champions carry no graph."""
     from scipy import stats
 
-    from .graph import NULL_SAMPLES, random_graph_null
+    from .graph import NULL_SAMPLES, against_null
 
     rs = [r for r in runs if "graph" in r.get("result", {})]
     if not rs or len(rs) != len(runs):
@@ -55,14 +55,12 @@ def graph_study(kind: str, runs: list[dict]) -> dict | None:
     emerged = 0
     for r in rs:
         g = r["result"]["graph"]
-        null = random_graph_null(kind, g["connections"], r["seed"])
-        qn = np.asarray(null["modularity"])
+        null = against_null(kind, g, r["seed"])
         conn.append(g["connections"])
         q.append(g["modularity"])
-        # the same tolerance as modularity's own Q = 0 (rounding of the one-group split)
-        p_q.append((1 + int(np.sum(qn >= g["modularity"] - 1e-12))) / (1 + qn.size))
-        null_q.append(float(qn.mean()))
-        null_two.append(float(np.mean(null["two_neuron"])))
+        p_q.append(null["modularity_p"])
+        null_q.append(null["modularity_mean"])
+        null_two.append(null["two_neuron_rate"])
         sizes[_size_key(g["separator"]["size"])] += 1
         emerged += bool(g["two_neuron_separator"])
     n = len(rs)

@@ -152,6 +152,12 @@ function measuresText(g) {
   const [a, b] = m.modularity_split;
   lines.push(`modularity Q = ${m.modularity.toFixed(3)}` +
     (b.length ? ` (split ${a.join(" ")} | ${b.join(" ")})` : " (no split helps)"));
+  if (g.null) {  // a sparse random graph is modular by chance: Q means little without this
+    lines.push(`against ${g.null.samples} random graphs of ${m.connections} connections ` +
+      `(seed ${g.null.seed}): their mean Q ${g.null.modularity_mean.toFixed(3)}, ` +
+      `p = ${g.null.modularity_p.toFixed(3)} for a Q this high; a two-neuron separator in ` +
+      `${(100 * g.null.two_neuron_rate).toFixed(1)} % of them`);
+  }
   const sep = m.separator;
   let sepText;
   if (sep.size === null) sepText = "none: a TN and a motor are joined directly";

@@ -96,6 +96,11 @@ def test_a_masked_genome_is_drawn_from_its_enabled_connections(client, genome_di
     assert graph["bottlenecks"] == [{"index": 0, "label": "BN1-BN2", "neurons": [2, 4],
                                      "below": [0, 1], "above": [3, 8, 9, 10]}]
     assert graph["levels_unavailable"] is None
+    # Q and the separator against random graphs of its size (engine.study_measures' null)
+    from engine.graph import against_null
+
+    assert graph["null"] == against_null("masked", m, 0)  # the file's origin names no seed
+    assert graph["null"]["samples"] == 200 and 0 < graph["null"]["modularity_p"] <= 1
     assert client.get("/api/state").json()["lesion_unavailable"] is None
     load(client, "masked-all")
     graph = client.get("/api/genome/graph").json()
@@ -112,6 +117,7 @@ def test_a_fixed_kinds_graph_is_its_topology(client):
     load(client, "rand-b")
     graph = client.get("/api/genome/graph").json()
     assert not graph["masked"] and graph["measures"]["connections"] == 81
+    assert graph["null"] is None  # a fixed graph is no draw: no null
     assert graph["measures"]["separator"]["sets"] == [[5, 6]]
     load(client, "rand-f")
     graph = client.get("/api/genome/graph").json()

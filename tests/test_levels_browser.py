@@ -153,6 +153,9 @@ def test_a_masked_genome_shows_its_emerged_graph_and_its_levels_work(page):
     assert f"connections: {len(set(LADDER))} enabled of 121 (its enable bits)" in text
     assert "emerged bottleneck: yes" in text
     assert "BN1 (2), BN2 (4); also 3, 8" in text
+    null = p.api.get("/api/genome/graph").json()["null"]
+    assert (f"against 200 random graphs of {len(set(LADDER))} connections (seed 0): their mean "
+            f"Q {null['modularity_mean']:.3f}, p = {null['modularity_p']:.3f}") in text
     # the level controls work on the emerged pair: one bottleneck, the two-level controls
     wait_js(p.page, "!document.getElementById('levels').disabled")
     assert p.page.locator("#bottleneck-cuts input").count() == 0

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 from app.limits import page_limits
 from engine.constants import N_MOTOR_INPUT_NEURONS
-from engine.graph import graph_measures
+from engine.graph import against_null, graph_measures
 from engine.live import levels_unavailable
 from engine.trial import TrialResult
 
@@ -102,6 +102,13 @@ def genome_view(name: str, g, p) -> dict:
             "neurons": [{**n, "tau": float(p.tau[n["index"]])} for n in neurons(top)]}
 
 
+def _run_seed(origin: dict) -> int:
+    """The run seed a genome file's origin names (a whole number >= 0), else 0: the origin is
+    free text from the file, never trusted to be one."""
+    seed = origin.get("seed") if isinstance(origin, dict) else None
+    return seed if isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0 else 0
+
+
 def graph_view(name: str, g, p, load: int = 0) -> dict:
     """A loaded genome's graph (MODEL.md section 10): every neuron with its role (a masked
     genome's from the levels that emerged in its connections), the enabled connections as
@@ -111,13 +118,18 @@ def graph_view(name: str, g, p, load: int = 0) -> dict:
     ``load`` tells one load of a name from the next."""
     top = p.topology
     conn = p.connections
+    measures = graph_measures(p)
     edges = [[int(i), int(j), float(p.w[i, j])] for i, j in zip(*conn.nonzero())]
     return {"name": name, "network": g.network, "load": load, "masked": top.masked,
             "neurons": [{**n, "tau": float(p.tau[n["index"]]),
                          "theta": float(p.theta[n["index"]]),
                          "sensors": n["index"] < N_MOTOR_INPUT_NEURONS}
                         for n in neurons(top)],
-            "connections": edges, "measures": graph_measures(p),
+            "connections": edges, "measures": measures,
+            # a masked genome's Q and separator against random graphs of its size, seeded by
+            # its run's seed as in its study (engine.study_measures), else by 0
+            "null": against_null(g.network, measures, _run_seed(g.origin))
+            if top.masked else None,
             "bottlenecks": bottlenecks(top), "has_levels": top.has_levels,
             "levels_unavailable": levels_unavailable(top)}
 
