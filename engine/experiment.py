@@ -252,7 +252,17 @@ def summarise_finished(out_dir: str | Path) -> dict:
     summary = summarise(done, Conditions.from_dict(config["conditions"]), config["generations"])
     if borrowed:
         summary["borrowed"] = borrowed
+    summary.update(_recorded_wall_time(out))  # summarising is no invocation: keep the last's
     return _write_summary(out, done, config, summary)
+
+
+def _recorded_wall_time(out: Path) -> dict:
+    """The ``wall_s`` and ``runs_run_now`` of the study's last summary, where it has them."""
+    try:
+        prev = json.loads((out / "summary.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    return {k: prev[k] for k in ("wall_s", "runs_run_now") if isinstance(prev, dict) and k in prev}
 
 
 def run_experiment(out_dir: str | Path, runs: int, generations: int,
@@ -304,10 +314,7 @@ def run_experiment(out_dir: str | Path, runs: int, generations: int,
     previous = out / "summary.json"
     if not to_compute and previous.exists():
         # nothing was evolved this time: keep the wall time of the study that did the work
-        try:
-            prev = json.loads(previous.read_text())
-        except (OSError, json.JSONDecodeError):
-            prev = {}
+        prev = _recorded_wall_time(out)
         for key in ("wall_s", "runs_run_now"):  # none recorded (a summarised-only study):
             if key in prev:                     # none is invented
                 summary[key] = prev[key]

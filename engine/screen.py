@@ -88,6 +88,7 @@ def screen_table(summaries: dict[str, dict | None]) -> dict:
     candidates.sort(key=lambda r: -r["difference"])
     confirm = ([r["label"] for r in candidates[:N_CONFIRM_BY_DIFFERENCE]] if complete else [])
     return {"rows": rows, "complete": complete,
+            "holm_over": sum(1 for q in adjusted if q is not None),
             "confirm": confirm + list(ALWAYS_CONFIRMED) if complete else list(ALWAYS_CONFIRMED),
             "runs": SCREEN_RUNS, "generations": SCREEN_GENERATIONS}
 
@@ -114,5 +115,7 @@ def screen_markdown(table: dict) -> str:
     else:
         lines.append("The screen is not complete: the two readings with the largest "
                      "difference are chosen once every reading has finished (depth=4 is "
-                     "studied in full whatever the screen shows).")
+                     "studied in full whatever the screen shows). Until then the Holm p is "
+                     f"over the {table.get('holm_over', 0)} readings finished so far, not yet "
+                     f"over all {len(table['rows'])}.")
     return "\n".join(lines) + "\n"

@@ -101,8 +101,15 @@ def test_shipped_study_is_complete_and_best_genomes_are_refreshed(tmp_path):
     full = first["kinds"]["full"]["goals_reevaluated"]
     assert again["kinds"]["full"]["goals_reevaluated"] == full
     assert again["wall_s"] == first["wall_s"]  # the study's own wall time, not the re-summary's
-    # a study summarised without evolving (summarise-only) records no wall time; running it
-    # again with nothing to do invents none (a "0.0 min" study)
+    # summarising again keeps the wall time of the invocation that evolved the runs
+    summarise_finished(dest)
+    assert json.loads((dest / "summary.json").read_text())["wall_s"] == first["wall_s"]
+    # a study whose summary records no wall time: running it again with nothing to do
+    # invents none (a "0.0 min" study)
+    kept = json.loads((dest / "summary.json").read_text())
+    for key in ("wall_s", "runs_run_now"):
+        kept.pop(key)
+    (dest / "summary.json").write_text(json.dumps(kept))
     summarise_finished(dest)
     assert "wall_s" not in json.loads((dest / "summary.json").read_text())
     third = run_experiment(dest, runs=1, generations=1, executor=_pool(1))

@@ -51,6 +51,10 @@ def test_an_incomplete_screen_chooses_nothing_but_depth4():
     table = screen_table({labels[0]: _summary(0.0, 0.5)})
     assert not table["complete"] and table["confirm"] == list(ALWAYS_CONFIRMED)
     assert "not run yet" in screen_markdown(table)
+    # the interim Holm p says over how many readings it is
+    assert table["holm_over"] == 1
+    assert (f"the Holm p is over the 1 readings finished so far, not yet over all "
+            f"{len(READINGS)}") in screen_markdown(table)
 
 
 @pytest.mark.slow
