@@ -31,6 +31,8 @@ ALPHA = 0.05
 
 
 def _stats(values) -> dict:
+    """Mean, sd (ddof 1; 0 for one value) and the values (nan mean for none): the one form of
+    a study's per-kind figures (engine.study_stats uses it too)."""
     a = np.asarray(values, dtype=np.float64)
     return {"mean": float(a.mean()) if a.size else math.nan,
             "sd": float(a.std(ddof=1)) if a.size > 1 else 0.0, "values": a.tolist()}

@@ -17,20 +17,20 @@ import numpy as np
 from .conditions import Conditions
 from .constants import MODEL_VERSION
 from .network import NETWORK_KINDS, topology
-from .study_measures import adaptation_study, beyond_markdown, graph_study, pair_adaptation
+from .study_measures import (
+    _ms,
+    _stats,
+    adaptation_study,
+    beyond_markdown,
+    graph_study,
+    pair_adaptation,
+)
 
 #: The paper's two networks: a study's default kinds.
 KINDS = ("bottleneck", "full")
 PAPER = {"goals_mean": {"bottleneck": 5.1, "full": 2.3}, "p": 0.015,
          "runs_ge5": {"bottleneck": 14, "full": 6}, "runs": 20,
          "median_tau": {"motor": 1.0, "bottleneck": 41.0, "task": 52.0}}
-
-def _stats(values) -> dict:
-    a = np.asarray(values, dtype=np.float64)
-    return {"mean": float(a.mean()) if a.size else math.nan,
-            "sd": float(a.std(ddof=1)) if a.size > 1 else 0.0,
-            "values": a.tolist()}
-
 
 #: Learning speed (MODEL.md section 9): generations until the best first reaches k goals.
 LEARNING_K = (3, 4, 5, 6)
@@ -152,10 +152,6 @@ def summarise(runs: list[dict], conditions: Conditions, generations: int) -> dic
             pairs[f"{ka}-{kb}"] = entry
     s["pairs"] = pairs
     return s
-
-
-def _ms(st: dict) -> str:
-    return f"{st['mean']:.2f} ± {st['sd']:.2f}"
 
 
 def summary_markdown(s: dict) -> str:
