@@ -74,3 +74,37 @@ def test_screen_command_runs_each_reading_and_writes_its_table(tmp_path, monkeyp
     assert table["complete"] and [r["label"] for r in table["rows"]] == ["default", "slip=0.1"]
     assert (tmp_path / "slip=0.1" / "bottleneck-01" / "champion.json").exists()
     assert (tmp_path / "screen.md").read_text() == out
+
+
+def test_a_screen_stopped_part_way_keeps_the_rows_it_had(tmp_path, monkeypatch):
+    """A resumed screen writes its table before it reaches each reading: a reading it has not
+    reached yet (or the one it stopped in) keeps the pairs that have finished on disk, rather
+    than showing "not run yet" until this invocation gets there."""
+    import json
+
+    import engine.experiment as experiment
+    import engine.screen as screen
+    from app.cli import main
+
+    monkeypatch.setattr(screen, "READINGS", ((), ("slip=0.1",)))
+    args = ["screen", "--out", str(tmp_path), "--runs", "1", "--generations", "1",
+            "--workers", "1"]
+    assert main(args) == 0
+    before = json.loads((tmp_path / "screen.json").read_text())["rows"]
+    assert [r["finished"] for r in before] == [True, True]
+
+    # the same screen resumed, stopped in its second reading: the table written after the
+    # first must still show the second reading's finished pair
+    real = experiment.run_experiment
+
+    def stops_in_slip(folder, *a, **k):
+        if folder.name == "slip=0.1":
+            raise experiment.RunError("stopped")
+        return real(folder, *a, **k)
+
+    monkeypatch.setattr(experiment, "run_experiment", stops_in_slip)
+    assert main(args) != 0
+    rows = json.loads((tmp_path / "screen.json").read_text())["rows"]
+    assert [r["label"] for r in rows] == ["default", "slip=0.1"]
+    assert [r.get("pairs") for r in rows] == [1, 1]
+    assert rows[1]["difference"] == before[1]["difference"]

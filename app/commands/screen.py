@@ -65,13 +65,15 @@ def run_screen(out: Path, runs: int, generations: int, workers: int | None,
             raise CommandError(f"cannot write the screen table into {out}: {e}") from None
         return table
 
-    summaries = {}
+    # every reading as it stands on disk, so that a table written before a reading is resumed
+    # (or by a screen stopped part-way) keeps the rows it had: a reading not reached yet in
+    # this invocation still shows its finished pairs
+    summaries = {reading_label(r): _summary(out / reading_label(r)) for r in READINGS}
+    if summarise_only:
+        return write(summaries)
     for reading in READINGS:
         label = reading_label(reading)
         folder = out / label
-        if summarise_only:
-            summaries[label] = _summary(folder)
-            continue
         print(f"screen: {label} ({runs} pairs x {generations} generations)",
               file=sys.stderr, flush=True)
         try:
