@@ -257,9 +257,14 @@ def bn_clamp_map(params: NetworkParams, grid: int = 21, window=BN_DEFAULT_WINDOW
                  conditions: Conditions | None = None, *, session: int = 1,
                  sensor_noise: bool = False, motor_noise: bool = False, seed: int = 0,
                  max_steps: int = MAX_STEPS, threads: int | None = None,
-                 progress: Progress | None = None) -> BnMap:
+                 progress: Progress | None = None, stop_at_checkpoint: bool = True) -> BnMap:
     """Paper Fig. 4: the upper level cut, both BN gammas held at each cell's (BN1, BN2) for the
     whole trial, which ends at P1 (L) or P2 (R), a collision, or the step limit (none).
+
+    With ``stop_at_checkpoint=False`` each trial runs on past P1 / P2 to a goal, a collision
+    or the step limit: a cell is then a collision if the robot touched a wall anywhere on its
+    way, else L / R by the first turn (the set of clamps over which MODEL.md section 9 judges
+    whether the lower level alone avoids walls).
 
     With the upper level cut the TNs cannot reach the lower level, so ``session`` (whose TN
     pair starts the upper level) does not change the map; it is recorded for completeness.
@@ -280,7 +285,8 @@ def bn_clamp_map(params: NetworkParams, grid: int = 21, window=BN_DEFAULT_WINDOW
     res = _chunked(params, params.w * wm, params.ws * sm, g0,
                    _noise_seeds(n * n, seed, sensor_noise or motor_noise), cond,
                    sensor_noise=sensor_noise, motor_noise=motor_noise, clamp_mask=mask,
-                   clamp_val=clamp_val, stop_at_checkpoint=True, max_steps=max_steps,
+                   clamp_val=clamp_val, stop_at_checkpoint=stop_at_checkpoint,
+                   max_steps=max_steps,
                    threads=threads, progress=progress)
     out = np.full(n * n, BN_NONE, dtype=np.int64)
     out[res["p_first"] == 1] = BN_LEFT

@@ -36,22 +36,50 @@ def _label_regions(mask: np.ndarray) -> tuple[np.ndarray, int]:
 
 # --- time constants (S) ------------------------------------------------------------------------
 
+def unselected_mean_reference(m: int) -> np.ndarray:
+    """The distribution of the mean of ``m`` unselected genes: the mean of every combination
+    of m of the 32 levels (32^m values), tiled to at least 1,600 values (for m = 1 the 32
+    levels 50 times), so that the Mann-Whitney test compares a sample with the distribution
+    itself, not with one small draw."""
+    if m < 1:
+        raise ValueError("a role has at least one neuron")
+    grids = np.meshgrid(*([UNSELECTED_TAU] * m), indexing="ij")
+    means = np.mean([g.ravel() for g in grids], axis=0)
+    return np.tile(means, -(-_REFERENCE_COPIES * 32 // means.size))
+
+
 def tau_against_unselected(values, side: str, alpha: float = 0.05) -> dict:
     """Are these evolved tau values selected ``side`` ("fast" or "slow") of the unselected
-    gene? Two-sided Mann-Whitney test against the uniform 32-level distribution; holds when
-    p < alpha and the median lies on that side of 35.5 (a median of exactly 35.5: neither)."""
+    gene? ``values`` is genomes x the role's neurons (a 1-D array: one neuron per genome).
+    One value per genome, the mean over the role's neurons, so that two neurons of one genome
+    do not count as two independent draws; the test is two-sided Mann-Whitney of those means
+    against the mean of as many unselected genes (``unselected_mean_reference``). Holds when
+    p < alpha and the median of the means lies on that side of 35.5 (exactly 35.5: neither).
+    """
     from scipy import stats
 
-    v = np.asarray(values, dtype=np.float64).ravel()
-    if v.size < 3:
-        return {"holds": None, "n": int(v.size), "median": float(np.median(v)) if v.size else
-                math.nan, "p": None, "reason": "needs at least 3 values"}
-    ref = np.tile(UNSELECTED_TAU, _REFERENCE_COPIES)
-    p = float(stats.mannwhitneyu(v, ref, alternative="two-sided").pvalue)
-    med = float(np.median(v))
+    v = np.asarray(values, dtype=np.float64)
+    v = v.reshape(-1, 1) if v.ndim == 1 else v.reshape(v.shape[0], -1)
+    per_genome = v.mean(axis=1) if v.size else np.zeros(0)
+    m = int(v.shape[1]) if v.ndim == 2 and v.size else 1
+    out = {"n": int(per_genome.size), "neurons_per_genome": m,
+           "median": float(np.median(per_genome)) if per_genome.size else math.nan,
+           "median_of_values": float(np.median(v)) if v.size else math.nan,
+           "unselected_median": UNSELECTED_TAU_MEDIAN}
+    if per_genome.size < 3:
+        return {"holds": None, "p": None, "reason": "needs at least 3 genomes", **out}
+    p = float(stats.mannwhitneyu(per_genome, unselected_mean_reference(m),
+                                 alternative="two-sided").pvalue)
+    med = out["median"]
     on_side = med < UNSELECTED_TAU_MEDIAN if side == "fast" else med > UNSELECTED_TAU_MEDIAN
-    return {"holds": bool(p < alpha and on_side), "n": int(v.size), "median": med, "p": p,
-            "unselected_median": UNSELECTED_TAU_MEDIAN}
+    return {"holds": bool(p < alpha and on_side), "p": p, **out}
+
+
+def tau_order(medians: dict[str, float]) -> dict:
+    """The paper's order of the median time constants, motor < BN < TN (the order only: a tie
+    breaks it)."""
+    m, b, t = (float(medians[k]) for k in ("motor", "BN", "TN"))
+    return {"holds": bool(m < b < t), "motor": m, "BN": b, "TN": t}
 
 
 def motor_memoryless(values) -> dict:
@@ -103,6 +131,34 @@ def tn_slower_than_motor(tn_mean, motor_mean, alpha: float = 0.02) -> dict:
     return out
 
 
+def motor_fast(motor_tau, slow_tau) -> dict:
+    """Fig. 3, one genome: the motor neurons much faster than the BNs and TNs, read as the
+    largest motor tau at most half the smallest BN / TN tau (equal to half: holds)."""
+    mo = np.asarray(motor_tau, dtype=np.float64).ravel()
+    sl = np.asarray(slow_tau, dtype=np.float64).ravel()
+    if mo.size == 0 or sl.size == 0:
+        return {"holds": None, "largest_motor": math.nan, "smallest_slow": math.nan}
+    return {"holds": bool(mo.max() * 2 <= sl.min()), "largest_motor": float(mo.max()),
+            "smallest_slow": float(sl.min())}
+
+
+def genome_tn_slower(tn_tau, motor_tau) -> dict:
+    """One genome: mean TN tau above mean motor tau (equal: does not hold)."""
+    tn = float(np.mean(tn_tau))
+    mo = float(np.mean(motor_tau))
+    return {"holds": bool(tn > mo), "tn": tn, "motor": mo}
+
+
+def tn_map_goals(map_goals, evolved_goals) -> dict:
+    """Fig. 6: every goal reached from the evolved TN pairs is reached from some cell of the
+    map (None where no evolved session reaches a goal). A weak check: a 21 x 21 map usually
+    holds every evolved goal, so it fails only for a map too coarse to show one."""
+    found, evolved = sorted(set(map_goals)), sorted(set(evolved_goals))
+    missing = sorted(set(evolved) - set(found))
+    return {"holds": (not missing) if evolved else None, "map": found, "evolved": evolved,
+            "extra": sorted(set(found) - set(evolved)), "missing": missing}
+
+
 # --- BN clamp map (G) --------------------------------------------------------------------------
 
 def bn_map_regions(labels: np.ndarray, left: int, right: int, collision: int,
@@ -130,18 +186,48 @@ def bn_map_regions(labels: np.ndarray, left: int, right: int, collision: int,
     return out
 
 
-def lower_level_alone(clamp_labels: np.ndarray, collision: int, free_outcomes,
-                      max_collision_share: float = 0.2, min_free_ok: int = 10) -> dict:
-    """3.2.1: with the upper level cut the lower level avoids walls: over the clamp map's
-    trials at most 20 % end in collision, and with the BNs free at least 10 of the 12 sessions
-    run without collision (outcome != -1)."""
-    clamp_labels = np.asarray(clamp_labels)
-    share = float(np.mean(clamp_labels == collision)) if clamp_labels.size else math.nan
-    free = np.asarray(free_outcomes)
+def lower_level_alone(clamp_collided, free_outcomes, max_collision_share: float = 0.2,
+                      min_free_ok: int = 10) -> dict:
+    """3.2.1: with the upper level cut the lower level avoids walls from home for the whole
+    trial. ``clamp_collided``: per trial of the set of BN clamps (the clamp map's cells, each
+    run to a goal, a collision or the step limit), whether it collided; at most 20 % may.
+    ``free_outcomes``: the 12 sessions with the BNs free (outcome, -1 a collision); at least
+    10 must run without collision."""
+    c = np.asarray(clamp_collided, dtype=bool).ravel()
+    free = np.asarray(free_outcomes).ravel()
+    if c.size == 0 or free.size == 0:
+        return {"holds": None, "clamp_trials": int(c.size), "free_sessions": int(free.size)}
+    share = float(c.mean())
     ok_free = int(np.sum(free != -1))
     return {"holds": bool(share <= max_collision_share and ok_free >= min_free_ok),
-            "clamp_collision_share": share, "free_sessions_without_collision": ok_free,
-            "free_sessions": int(free.size)}
+            "clamp_trials": int(c.size), "clamp_collision_share": share,
+            "free_sessions_without_collision": ok_free, "free_sessions": int(free.size)}
+
+
+def bn_avoid_collision(steps_in_collision: int, steps_inside: int, steps_total: int,
+                       map_collision_share: float, collided_sessions, max_fraction: float = 0.05,
+                       min_inside: float = 0.5, min_map_share: float = 0.01) -> dict:
+    """3.2.1, Fig. 4: the evolved controller's BN states stay out of the clamp map's collision
+    region. Only steps whose BN state lies inside the map's window can be judged (the map says
+    nothing beyond it), so the fraction is over those; the chance level is the map's collision
+    share (BN states spread evenly over the window would land in collision cells that often).
+    Not testable when the map has no collision region (< 1 % of its cells) or fewer than half
+    of the steps lie inside the window. Holds when no session collides, and the fraction of
+    the inside steps in collision cells is at most 5 % and at most half the map's share."""
+    collided = list(collided_sessions)
+    inside_share = steps_inside / steps_total if steps_total else 0.0
+    out = {"steps": int(steps_total), "steps_inside": int(steps_inside),
+           "inside_share": float(inside_share), "map_collision_share": float(map_collision_share),
+           "collided_sessions": collided,
+           "fraction": (steps_in_collision / steps_inside) if steps_inside else math.nan}
+    if map_collision_share < min_map_share:
+        return {"holds": None, "reason": "the clamp map has no collision region", **out}
+    if inside_share < min_inside:
+        return {"holds": None, "reason": "most BN states lie outside the clamp map's window",
+                **out}
+    f = out["fraction"]
+    return {"holds": bool(not collided and f <= max_fraction and f <= map_collision_share / 2),
+            **out}
 
 
 # --- BN activity at turns (G) -------------------------------------------------------------------
@@ -262,8 +348,10 @@ def tn_map_ordering(outcome: np.ndarray, goal_sequences: dict[int, str], n_null:
 
     First turn: the number of 4-connected regions of first-turn classes on the map, against
     ``n_null`` maps in which the goals present swap their turn sequences by a random
-    permutation; holds if the map has fewer regions than 95 % of them (a null map with as few
-    regions counts against). Second turn: the same within each first-turn class (sequences
+    permutation; holds if the permutation p, (1 + the null maps with at most as many regions)
+    / (1 + ``n_null``), is below 1 - ``quantile`` (0.05: with 999 null maps, at most 48 of
+    them as ordered as the real one; a null map with as few regions counts against). Second
+    turn: the same within each first-turn class (sequences
     permuted among that class's goals), region counts summed over the classes. With 8 goals a
     class holds 4, whose sequences can be paired in only 3 distinct ways: no map can beat 95 %
     of that null, so the level is reported as not testable (``holds`` None) whenever the null
@@ -276,15 +364,18 @@ def tn_map_ordering(outcome: np.ndarray, goal_sequences: dict[int, str], n_null:
     rng = np.random.default_rng(seed)
 
     def test(real: int, null: np.ndarray, reachable: float) -> dict:
-        fewer = float(np.mean(null > real))  # ties count against
+        fewer = float(np.mean(null > real))
+        # the permutation p counts the real map as one of the maps (a null map with as few
+        # regions counts against): it is never 0, and holds means p < 1 - quantile
+        p = (1.0 + float(np.sum(null <= real))) / (1.0 + null.size)
         out = {"regions": real, "null_median": float(np.median(null)),
                "null_q05": float(np.quantile(null, 0.05)), "fraction_of_null_with_more": fewer,
-               "p": float(np.mean(null <= real)), "best_reachable": reachable}
+               "p": p, "best_reachable": reachable}
         if reachable < quantile:
             out.update(holds=None, reason=f"the permutation null cannot reach {quantile:.0%} "
                                           f"with these goals (at most {reachable:.0%})")
         else:
-            out["holds"] = bool(fewer >= quantile)
+            out["holds"] = bool(p < 1.0 - quantile)
         return out
 
     def classes(depth: int) -> bool:
@@ -374,7 +465,8 @@ def bottleneck_beats_full(paired: dict, alpha: float = 0.05) -> dict:
 def learning_faster(gens_a: dict[str, list[int]], gens_b: dict[str, list[int]],
                     alpha: float = 0.05) -> dict:
     """4.6: a learns faster than b if, for some k, its generations to first reach k goals are
-    fewer (paired Wilcoxon, Holm-corrected over the k values, p < 0.05) and for no k more."""
+    fewer (paired Wilcoxon, Holm-corrected over the k values, p < 0.05, the median of the
+    paired differences below 0) and for no k more."""
     from scipy import stats
 
     from .screen import holm
@@ -390,15 +482,18 @@ def learning_faster(gens_a: dict[str, list[int]], gens_b: dict[str, list[int]],
             continue
         p = float(stats.wilcoxon(a, b).pvalue)
         rows[k] = {"median_a": float(np.median(a)), "median_b": float(np.median(b)),
-                   "mean_difference": float(np.mean(a - b)), "p": p}
+                   "mean_difference": float(np.mean(a - b)),
+                   "median_difference": float(np.median(a - b)), "p": p}
         ps.append(p)
     adjusted = holm(ps)
     faster = slower = False
     for (k, row), q in zip(rows.items(), adjusted):
         row["p_holm"] = q
+        # the side of a signed-rank test is that of the paired differences' median, as in
+        # ``interference`` (a zero median: neither side)
         if q is not None and q < alpha:
-            faster |= row["mean_difference"] < 0
-            slower |= row["mean_difference"] > 0
+            faster |= row["median_difference"] < 0
+            slower |= row["median_difference"] > 0
     testable = any(q is not None for q in adjusted)
     return {"holds": (bool(faster and not slower) if testable else None), "per_k": rows}
 

@@ -42,6 +42,10 @@ TURN_WINDOW_STEPS = 20  # BN activity "at a turn": mean over the 20 steps before
 TN_NULL_MAPS = 999  # null maps of the TN-map ordering test
 INTERFERENCE_SENSOR_NOISE = 0.1  # sensor noise of the interference measure
 INTERFERENCE_SEED = 7  # its fixed seed
+#: Seed of the 12 sessions run with the upper level cut, the BNs free and the evaluation's
+#: noise on (lower_level_alone): noise-free they would be one trial 12 times, since with the
+#: upper level cut the sessions' TN states cannot reach the lower level.
+LOWER_ALONE_SEED = 11
 
 
 @dataclass
@@ -73,6 +77,12 @@ class GenomeAnalyses:
     trace: TrialResult
     tn_map: TnMap
     bn_map: BnMap | None = None  # None on a fully connected network
+    #: the clamp map's BN clamps, each trial run to its end (a goal, a collision or the step
+    #: limit) instead of stopping at P1 / P2: the set of clamps of lower_level_alone
+    clamp_whole: BnMap | None = None
+    #: outcomes of the 12 sessions with the upper level cut, the BNs free and the evaluation's
+    #: sensor and motor noise on (seed LOWER_ALONE_SEED)
+    free_noisy: list[int] = field(default_factory=list)
     cut_lower: CutLowerComparison | None = None  # of the shown session (Fig. 5)
     cut_lower_sessions: list[CutLowerComparison] = field(default_factory=list)  # goal sessions
     tn_independence: list[float] = field(default_factory=list)  # per session (interference)
@@ -108,6 +118,11 @@ def analyse_genome(params: NetworkParams, conditions: Conditions | None = None, 
     an = GenomeAnalyses(name, params, cond, rows, traces, shown, traces[shown - 1], tmap)
     if top.has_levels:
         an.bn_map = bn_clamp_map(params, bn_grid, conditions=cond, threads=threads)
+        an.clamp_whole = bn_clamp_map(params, bn_grid, conditions=cond, threads=threads,
+                                      stop_at_checkpoint=False)
+        free = lesion_outcomes(params, Lesion(cut_upper=True), cond, sensor_noise=True,
+                               motor_noise=True, seed=LOWER_ALONE_SEED, threads=threads)
+        an.free_noisy = [int(o) for o in free.outcome]
         an.cut_lower = cut_lower_comparison(params, cond, session=shown)
         an.cut_lower_sessions = [an.cut_lower if row["session"] == shown else
                                  cut_lower_comparison(params, cond, session=row["session"])
@@ -118,41 +133,14 @@ def analyse_genome(params: NetworkParams, conditions: Conditions | None = None, 
 
 # --- measurements the claims read ----------------------------------------------------------
 
-def turn_activity(traces: list[TrialResult], neurons, window: int = TURN_WINDOW_STEPS) -> dict:
-    """Mean activity A of ``neurons`` over the ``window`` steps up to each junction exit, for
-    every exit of the given trials; the point-biserial correlation of each neuron's value with
-    the exit side (R = 1, L = 0)."""
-    values, sides = [], []
-    for tr in traces:
-        if tr.trace is None:
-            continue
-        for _j, side, step in tr.exits:
-            lo = max(0, step - window + 1)
-            values.append(tr.trace.act[lo:step + 1, list(neurons)].mean(axis=0))
-            sides.append(1.0 if side == "R" else 0.0)
-    v = np.array(values).reshape(-1, len(neurons))
-    s = np.array(sides)
-    r = []
-    for q in range(len(neurons)):
-        if s.size >= 3 and 0 < s.sum() < s.size and np.std(v[:, q]) > 1e-12:
-            r.append(float(np.corrcoef(v[:, q], s)[0, 1]))
-        else:
-            r.append(float("nan"))
-    return {"n_left": int(np.sum(s == 0)), "n_right": int(np.sum(s == 1)),
-            "mean_left": [float(np.mean(v[s == 0, q])) if np.any(s == 0) else None
-                          for q in range(len(neurons))],
-            "mean_right": [float(np.mean(v[s == 1, q])) if np.any(s == 1) else None
-                           for q in range(len(neurons))],
-            "r": r}
-
-
 def bn_states_in_region(bn: BnMap, traces: list[TrialResult], neurons, code: int) -> dict:
-    """Of all steps of the given trials, the fraction whose (BN1, BN2) gamma falls in a cell of
-    the map with ``code`` (nearest cell), and the fraction outside the map's window."""
+    """Of all steps of the given trials: how many there are, how many have their (BN1, BN2)
+    gamma inside the map's window (its cells' extent), and how many of those fall in a cell
+    with ``code`` (nearest cell)."""
     x, y = bn.x, bn.y
     hx = (x[-1] - x[0]) / (2 * (x.size - 1)) if x.size > 1 else 0.0
     hy = (y[-1] - y[0]) / (2 * (y.size - 1)) if y.size > 1 else 0.0
-    total = inside = outside = 0
+    total = inside = in_code = 0
     for tr in traces:
         g = tr.trace.gamma[:, list(neurons)]
         c = np.abs(g[:, 0:1] - x[None, :]).argmin(axis=1)
@@ -160,10 +148,9 @@ def bn_states_in_region(bn: BnMap, traces: list[TrialResult], neurons, code: int
         out = ((g[:, 0] < x[0] - hx) | (g[:, 0] > x[-1] + hx) | (g[:, 1] < y[0] - hy)
                | (g[:, 1] > y[-1] + hy))
         total += g.shape[0]
-        outside += int(out.sum())
-        inside += int(np.sum((bn.outcome[r, c] == code) & ~out))
-    return {"steps": total, "fraction": inside / total if total else float("nan"),
-            "outside": outside / total if total else float("nan")}
+        inside += int((~out).sum())
+        in_code += int(np.sum((bn.outcome[r, c] == code) & ~out))
+    return {"steps": total, "inside": inside, "in_code": in_code}
 
 
 # --- claims ----------------------------------------------------------------------------------
@@ -229,7 +216,7 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
     motor = p.tau[list(top.motor)]
     slow_idx = list(top.bottleneck) + list(top.task)
     slow = p.tau[slow_idx]
-    holds = bool(motor.max() * 2 <= slow.min())
+    holds = C.motor_fast(motor, slow)["holds"]
     claims.append(Claim(
         "motor_fast", "3.2, Fig. 3",
         "The motor neurons' time constants are much faster than those of the TNs and BNs.",
@@ -238,12 +225,13 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
         "tau motor L, R = " + ", ".join(f"{v:.1f}" for v in motor) + "; " + ", ".join(
             f"{top.neuron_label(i)} = {p.tau[i]:.1f}" for i in slow_idx),
         {"tau": {top.neuron_label(i): float(p.tau[i]) for i in range(top.n_neurons)}}))
-    tn_mean, mo_mean = float(p.tau[list(top.task)].mean()), float(motor.mean())
+    ts = C.genome_tn_slower(p.tau[list(top.task)], motor)
     claims.append(Claim(
         "tn_slower_than_motor", "3.2.3, Fig. 7",
         "The TNs have larger time constants than the output neurons.",
-        "mean TN tau > mean motor tau (equal: does not hold)", bool(tn_mean > mo_mean),
-        f"mean tau TN {tn_mean:.1f}, motor {mo_mean:.1f}", {"tn": tn_mean, "motor": mo_mean}))
+        "mean TN tau > mean motor tau (equal: does not hold)", ts["holds"],
+        f"mean tau TN {ts['tn']:.1f}, motor {ts['motor']:.1f}",
+        {"tn": ts["tn"], "motor": ts["motor"]}))
 
     # 3.2 / Fig. 3: BN activity correlates with left / right turns
     text_turns = "The BN activation profiles correlate with right and left turns."
@@ -288,25 +276,36 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
             f"region(s), largest {reg['L']['largest_region']}; R {reg['R']['cells']} in "
             f"{reg['R']['regions']}, largest {reg['R']['largest_region']}; collision "
             f"{reg['collision']['cells']} ({100 * reg['collision']['share_of_map']:.1f} %)", reg))
-        free = [row.get("cut_upper", 0) for row in an.sessions]
-        alone = C.lower_level_alone(bm.outcome, BN_COLLISION, free)
+        alone = C.lower_level_alone(
+            an.clamp_whole.outcome == BN_COLLISION if an.clamp_whole is not None else [],
+            an.free_noisy)
         claims.append(Claim(
             "lower_level_alone", "3.2.1", text_alone,
-            "at most 20 % of the clamp map's trials collide, and with the BNs free at least 10 "
-            "of the 12 sessions run their whole trial without collision", alone["holds"],
-            f"{100 * alone['clamp_collision_share']:.0f} % of clamped trials collide; "
-            f"{alone['free_sessions_without_collision']} of {alone['free_sessions']} free "
-            "sessions without collision", alone))
+            "with the upper level cut: at most 20 % of the trials with the BNs clamped to the "
+            "clamp map's cells collide, each run to its end (a goal, a collision or the step "
+            "limit), and with the BNs free and the evaluation's noise on at least 10 of the "
+            "12 sessions run without collision", alone["holds"],
+            (f"{100 * alone['clamp_collision_share']:.0f} % of {alone['clamp_trials']} "
+             f"clamped whole trials collide; {alone['free_sessions_without_collision']} of "
+             f"{alone['free_sessions']} noisy free sessions without collision")
+            if alone["holds"] is not None else "not measured", alone))
         inr = bn_states_in_region(bm, an.session_traces, top.bottleneck, BN_COLLISION)
         collided = [row["session"] for row in an.sessions if row["intact"] == -1]
-        ok = bool(not collided and inr["fraction"] <= 0.05)
+        av = C.bn_avoid_collision(inr["in_code"], inr["inside"], inr["steps"],
+                                  reg["collision"]["share_of_map"], collided)
+        frac = ("n/a" if not inr["inside"] else f"{100 * av['fraction']:.1f}%")
         claims.append(Claim(
             "bn_avoid_collision_region", "3.2.1, Fig. 4", text_avoid,
-            "no session's trial collides and at most 5% of their steps have the BN state in a "
-            "collision cell of the clamp map (nearest cell)", ok,
-            f"sessions colliding: {collided or 'none'}; {100 * inr['fraction']:.1f}% of "
-            f"{inr['steps']} steps in collision cells, {100 * inr['outside']:.1f}% outside the "
-            "map's window", {**inr, "collided_sessions": collided}))
+            "no session's trial collides, and of the steps whose BN state lies inside the "
+            "clamp map's window at most 5 % and at most half the map's collision share are in "
+            "a collision cell (nearest cell); not testable when the map has no collision "
+            "region (< 1 % of cells) or fewer than half of the steps lie inside the window",
+            av["holds"],
+            f"sessions colliding: {collided or 'none'}; {frac} of the {inr['inside']} steps "
+            f"inside the window in collision cells (map: "
+            f"{100 * av['map_collision_share']:.1f}%); {100 * (1 - av['inside_share']):.1f}% "
+            f"of {inr['steps']} steps outside the window"
+            + (f"; {av['reason']}" if av.get("reason") else ""), av))
     else:
         claims.append(Claim("bn_regions", "3.2.1, Fig. 4", text4, "", None, no_levels))
         claims.append(Claim("lower_level_alone", "3.2.1", text_alone, "", None, no_levels))
@@ -339,21 +338,18 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
 
     # 3.2.2 / Fig. 6: the map yields the evolved goals
     m = an.tn_map
-    evolved = sorted({row["intact"] for row in an.sessions if row["intact"] > 0})
-    found = m.goals_found
-    extra = sorted(set(found) - set(evolved))
-    missing = sorted(set(evolved) - set(found))
+    tg = C.tn_map_goals(m.goals_found, [row["intact"] for row in an.sessions
+                                        if row["intact"] > 0])
     claims.append(Claim(
         "tn_map_goals", "3.2.2, Fig. 6",
         "The TN initial-state map yields the sequences found from the 12 evolved TN states "
         "(in some runs it finds additional goals).",
         "every goal reached from the 12 evolved pairs is reached from some cell of the map "
-        "(a weak check: a 21 x 21 map usually holds them all)",
-        (not missing) if evolved else None,
-        f"{m.grid}x{m.grid} map: goals {_fmt_goals(found)}; evolved sessions: "
-        f"{_fmt_goals(evolved)}; only in the map: {_fmt_goals(extra)}; missing from the map: "
-        f"{_fmt_goals(missing)}", {"map": found, "evolved": evolved, "extra": extra,
-                                   "missing": missing}))
+        "(a weak check: a 21 x 21 map usually holds them all)", tg["holds"],
+        f"{m.grid}x{m.grid} map: goals {_fmt_goals(tg['map'])}; evolved sessions: "
+        f"{_fmt_goals(tg['evolved'])}; only in the map: {_fmt_goals(tg['extra'])}; missing "
+        f"from the map: {_fmt_goals(tg['missing'])}",
+        {k: tg[k] for k in ("map", "evolved", "extra", "missing")}))
 
     # 3.2.2 / Fig. 6: ordered by first turn, then by second, against a permutation null
     order = C.tn_map_ordering(m.outcome, m.goal_sequences(), n_null=TN_NULL_MAPS)
@@ -363,11 +359,12 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
             return f"{r.get('regions', 0)} regions; {r.get('reason', '')}"
         return (f"{r['regions']} regions vs null median {r['null_median']:.0f} (5 % quantile "
                 f"{r['null_q05']:.0f}); {100 * r['fraction_of_null_with_more']:.1f} % of "
-                f"{TN_NULL_MAPS} null maps have more" + (f"; {r['reason']}" if r.get("reason")
-                                                          else ""))
+                f"{TN_NULL_MAPS} null maps have more, p = {_p(r['p'])}"
+                + (f"; {r['reason']}" if r.get("reason") else ""))
 
-    null_text = (f"fewer 4-connected regions than 95 % of {TN_NULL_MAPS} null maps that keep "
-                 "every cell's goal region and permute the goals' sequences")
+    null_text = (f"fewer 4-connected regions than {TN_NULL_MAPS} null maps that keep every "
+                 "cell's goal region and permute the goals' sequences, permutation p (the "
+                 "real map counted among them) < 0.05")
     claims.append(Claim(
         "tn_first_turn_order", "3.2.2, Fig. 6",
         "The TN initial-state space is grossly clustered by the first turn of the sequence.",
@@ -420,8 +417,8 @@ def population_claims(genomes: list[NetworkParams],
             "Motor neurons evolve small time constants (median 1), BNs larger (41), TNs the "
             "largest (52): the order.",
             "median tau over the bottleneck genomes: motor < BN < TN (the order only; see "
-            "the claims against the unselected gene for selection)", bool(
-                med["motor"] < med["BN"] < med["TN"]),
+            "the claims against the unselected gene for selection)",
+            C.tau_order(med)["holds"],
             f"{len(b['tau'])} bottleneck genome(s): median tau motor {med['motor']:.1f}, BN "
             f"{med['BN']:.1f}, TN {med['TN']:.1f} (paper: 1, 41, 52)", med))
         for key, role, idx, side, paper in (
@@ -432,10 +429,12 @@ def population_claims(genomes: list[NetworkParams],
             claims.append(Claim(
                 key, "3.2.3, Fig. 7",
                 f"The {role} time constants are selected {side} (paper median {paper}).",
-                f"two-sided Mann-Whitney test of the {role} tau values against the unselected "
-                f"gene (uniform over the 32 levels, median 35.5): p < 0.05 and the median "
-                f"{'below' if side == 'fast' else 'above'} 35.5", r["holds"],
-                f"{r['n']} values, median {r['median']:.1f}, p = {_p(r['p'])}", r))
+                f"per genome the mean tau of its {len(idx)} {role} neurons; two-sided "
+                f"Mann-Whitney test of those means against the mean of {len(idx)} unselected "
+                f"genes (each uniform over the 32 levels, median 35.5): p < 0.05 and the "
+                f"median {'below' if side == 'fast' else 'above'} 35.5", r["holds"],
+                f"{r['n']} genomes, median of their mean {role} tau {r['median']:.1f}, "
+                f"p = {_p(r['p'])}", r))
         mm = C.motor_memoryless(tau[:, list(top.motor)])
         claims.append(Claim(
             "motor_memoryless", "3.2.3, Fig. 7",

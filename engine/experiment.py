@@ -230,6 +230,11 @@ def _write_summary(out: Path, done: list[dict], config: dict, summary: dict) -> 
     summary["pairs_finished"] = sum(1 for s in by_seed.values() if set(KINDS) <= s)
     summary["kinds_planned"] = kinds
     summary["runs_finished"] = {k: sum(1 for r in done if r["kind"] == k) for k in kinds}
+    from .study_claims import cached_claims, summary_claims
+
+    claims = cached_claims(out)  # the claim fractions, where they are judged for these runs
+    if claims is not None:
+        summary["claims"] = summary_claims(claims)
     atomic_write_text(out / "runs.json", json.dumps(done) + "\n")
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     atomic_write_text(out / "summary.md", summary_markdown(summary))

@@ -29,10 +29,13 @@ from .network import NETWORK_KINDS
 from .study_stats import LEARNING_K, generations_to_reach, summarise
 
 CLAIMS_FILE = "claims.json"
-CLAIMS_VERSION = 1
+#: 2: lower_level_alone over whole clamped trials and noisy free sessions; bn_avoid_collision
+#: over the steps inside the clamp map's window; the TN-map permutation p counts the real map.
+CLAIMS_VERSION = 2
 #: The version of the study-level claims: a change to them is recomputed from the cached
 #: per-champion results (seconds), without analysing a champion again (CLAIMS_VERSION would).
-STUDY_CLAIMS_VERSION = 2
+#: 3: time constants judged one value per genome.
+STUDY_CLAIMS_VERSION = 3
 
 #: The paper's figure beside each claim, where it gives one.
 PAPER_FIGURES = {
@@ -46,7 +49,18 @@ PAPER_FIGURES = {
     "tau_tn_selected_slow": "median 52", "motor_memoryless": "median 1",
     "bottleneck_beats_full": "5.1 vs 2.3, p = 0.015", "learning_faster": "4.6 (stated)",
     "interference": "3.2.4 (predicted)", "interference_full11": "3.2.4 (predicted)",
+    "tau_order": "median 1 / 41 / 52 (20 runs)", "tn_slower_than_motor_": "p << 0.02 (20 runs)",
+    "tn_largest_": "stated (20 runs)",
 }
+
+
+def paper_figure(key: str) -> str:
+    """The paper's figure for a claim (a per-kind study claim, ``tn_largest_full``, by its
+    prefix); "" where the paper gives none."""
+    if key in PAPER_FIGURES:
+        return PAPER_FIGURES[key]
+    return next((v for k, v in PAPER_FIGURES.items() if k.endswith("_") and key.startswith(k)),
+                "")
 
 
 def _champions(folder: Path) -> dict[str, list]:
@@ -74,6 +88,43 @@ def _key(champions: dict[str, list]) -> str:
     return h.hexdigest()
 
 
+def cached_claims(folder: str | Path) -> dict | None:
+    """The study's claims from its cache, if the cache is of its current champions and of
+    this version of the checks; else None (nothing is analysed)."""
+    folder = Path(folder)
+    try:
+        saved = json.loads((folder / CLAIMS_FILE).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    if not isinstance(saved, dict) or saved.get("study_claims_version") != STUDY_CLAIMS_VERSION:
+        return None
+    try:
+        return saved if saved.get("key") == _key(_champions(folder)) else None
+    except Exception:  # an unreadable champion: the cache cannot be vouched for
+        return None
+
+
+def summary_claims(claims: dict) -> dict:
+    """What a study's summary carries of its claims: the fractions per kind and each
+    study-level claim's verdict and figure."""
+    return {"fractions": claims["fractions"],
+            "study_claims": [{k: x[k] for k in ("key", "holds", "measured")}
+                             for x in claims["study_claims"]]}
+
+
+def _refresh_summary(folder: Path, claims: dict) -> None:
+    """Put the claims into the study's summary.json and summary.md (where it has them)."""
+    from .study_stats import summary_markdown
+
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return
+    summary["claims"] = summary_claims(claims)
+    atomic_write_text(folder / "summary.json", json.dumps(summary, indent=1) + "\n")
+    atomic_write_text(folder / "summary.md", summary_markdown(summary))
+
+
 def study_claims(folder: str | Path, *, threads: int | None = None, recompute: bool = False,
                  progress: Callable[[str], None] | None = None) -> dict:
     """Claim fractions per kind and the study-level claims of one study folder (cached).
@@ -99,6 +150,7 @@ def study_claims(folder: str | Path, *, threads: int | None = None, recompute: b
             out = dict(saved, study_claims=_study_level(folder, champions, independence),
                        study_claims_version=STUDY_CLAIMS_VERSION)
             atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
+            _refresh_summary(folder, out)
             return out
     old_rows = saved.get("per_genome", {})
     old_keys = saved.get("genome_keys", {})
@@ -130,6 +182,7 @@ def study_claims(folder: str | Path, *, threads: int | None = None, recompute: b
            "independence": {k: {str(s): v for s, v in d.items()}
                             for k, d in independence.items()}}
     atomic_write_text(cache, json.dumps(out, indent=1) + "\n")
+    _refresh_summary(folder, out)
     return out
 
 
@@ -207,8 +260,10 @@ def _study_level(folder: Path, champions: dict[str, list],
                     "key": "learning_faster", "section": "4.6",
                     "text": "The bottleneck network learns faster than the fully connected one.",
                     "criterion": "generations until the best first reaches k goals (k = 3-6; "
-                                 "201 if never), paired Wilcoxon per k, Holm over k: faster for "
-                                 "some k and slower for none", "holds": lr["holds"],
+                                 f"{config['generations'] + 1} if never), paired Wilcoxon per "
+                                 "k, Holm over k: faster for some k and slower for none (the "
+                                 "side: the median of the paired differences)",
+                    "holds": lr["holds"],
                     "measured": "; ".join(
                         f"{k} goals: {v['median_a']:.0f} vs {v['median_b']:.0f} gens (Holm p "
                         f"{'n/a' if v.get('p_holm') is None else format(v['p_holm'], '.2g')})"
@@ -230,9 +285,9 @@ def fractions_markdown(claims_by_study: dict[str, dict]) -> str:
         for study, kind in cols:
             f = claims_by_study[study]["fractions"][kind].get(key)
             cells.append("-" if not f or not f["testable"] else f"{f['held']}/{f['testable']}")
-        lines.append(f"| {key} | {PAPER_FIGURES.get(key, '')} | " + " | ".join(cells) + " |")
-    lines += ["", "| study claim | " + " | ".join(claims_by_study) + " |",
-              "|---|" + "---|" * len(claims_by_study)]
+        lines.append(f"| {key} | {paper_figure(key)} | " + " | ".join(cells) + " |")
+    lines += ["", "| study claim | paper | " + " | ".join(claims_by_study) + " |",
+              "|---|---|" + "---|" * len(claims_by_study)]
     skeys: list[str] = []
     for c in claims_by_study.values():
         skeys += [x["key"] for x in c["study_claims"] if x["key"] not in skeys]
@@ -243,5 +298,5 @@ def fractions_markdown(claims_by_study: dict[str, dict]) -> str:
             cells.append("-" if x is None else
                          f"{'holds' if x['holds'] else 'n/a' if x['holds'] is None else 'no'}: "
                          f"{x['measured']}")
-        lines.append(f"| {key} | " + " | ".join(cells) + " |")
+        lines.append(f"| {key} | {paper_figure(key)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

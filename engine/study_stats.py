@@ -110,20 +110,30 @@ def summarise(runs: list[dict], conditions: Conditions, generations: int) -> dic
                               ("adaptation", adaptation_study(rs))):
             if measure is not None:  # MODEL.md section 10 (engine.study_measures)
                 s["kinds"][kind][name] = measure
-    b = np.array(s["kinds"]["bottleneck"]["goals_reevaluated"]["values"])
-    f = np.array(s["kinds"]["full"]["goals_reevaluated"]["values"])
+    # the paper's measures paired by seed: run i of one kind against run i of the other, over
+    # the seeds both have finished (a study cut short may hold a run whose partner has not)
+    seeds_b = s["kinds"]["bottleneck"]["seeds"]
+    seeds_f = s["kinds"]["full"]["seeds"]
+    common = sorted(set(seeds_b) & set(seeds_f))
+    ib = [seeds_b.index(x) for x in common]
+    jf = [seeds_f.index(x) for x in common]
+
+    def paired(kind, name, idx):
+        return np.array(s["kinds"][kind][name]["values"], dtype=np.float64)[idx]
+
+    b = paired("bottleneck", "goals_reevaluated", ib)
+    f = paired("full", "goals_reevaluated", jf)
     tests = {}
     for name in ("goals_reevaluated", "goals_last_generation", "goals_last10"):
-        bb = np.array(s["kinds"]["bottleneck"][name]["values"])
-        ff = np.array(s["kinds"]["full"][name]["values"])
-        if len(bb) > 1 and len(bb) == len(ff) and np.any(bb - ff != 0):
+        bb = paired("bottleneck", name, ib)
+        ff = paired("full", name, jf)
+        if len(bb) > 1 and np.any(bb - ff != 0):
             t, p = stats.ttest_rel(bb, ff)
             tests[name] = {"t": float(t), "p": float(p)}
         else:
             tests[name] = {"t": None, "p": None}
     s["paired_t_test"] = tests
-    s["bottleneck_minus_full"] = float((b - f).mean()) if len(b) and len(b) == len(f) \
-        else math.nan
+    s["bottleneck_minus_full"] = float((b - f).mean()) if len(b) else math.nan
     # every pair of kinds over their common seeds: the primary measure's paired difference
     # with its 95 % interval (claim 3.1) and learning speed (claim 4.6, paired Wilcoxon per k)
     present = [k for k in s["kinds"] if s["kinds"][k]["seeds"]]
@@ -200,6 +210,12 @@ def summary_markdown(s: dict) -> str:
     beyond = beyond_markdown([s])
     if beyond:
         lines += [beyond]
+    if s.get("claims"):
+        from .study_claims import fractions_markdown
+
+        lines += ["How common is each finding (MODEL.md section 9; champions judged noise off, "
+                  "held / testable):", "",
+                  fractions_markdown({s["condition_label"]: s["claims"]})]
     if "wall_s" in s:
         total = len(s.get("kinds", KINDS)) * s["runs"]  # every kind the study holds
         now = s.get("runs_run_now", total)

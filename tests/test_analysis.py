@@ -278,6 +278,19 @@ def test_claims_report_what_was_measured(champion):
     p = champion.params
     assert claims["motor_fast"].holds == bool(
         p.tau[[0, 1]].max() * 2 <= p.tau[[5, 6, 9, 10]].min())
+    # the lower level alone: whole trials over the clamp map's cells; a trial that collided
+    # before P1 / P2 runs the same steps to the same wall, so the map's collisions are a subset
+    whole = an.clamp_whole.outcome == BN_COLLISION
+    assert whole.shape == (21, 21) and np.all(whole[an.bn_map.outcome == BN_COLLISION])
+    assert np.array_equal(an.clamp_whole.outcome[~whole] == BN_LEFT,
+                          an.bn_map.outcome[~whole] == BN_LEFT)  # the same first turns
+    alone = claims["lower_level_alone"].values
+    assert alone["clamp_trials"] == 441 and alone["free_sessions"] == 12
+    assert alone["clamp_collision_share"] == pytest.approx(whole.mean())
+    assert alone["free_sessions_without_collision"] == sum(o != -1 for o in an.free_noisy)
+    av = claims["bn_avoid_collision_region"].values
+    assert av["steps"] == sum(t.steps for t in an.session_traces)
+    assert 0 <= av["steps_inside"] <= av["steps"]
 
 
 def test_a_claim_that_does_not_hold_is_reported_so(champion):

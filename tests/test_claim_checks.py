@@ -26,6 +26,51 @@ def test_tau_against_the_unselected_gene():
     assert C.UNSELECTED_TAU_MEDIAN == pytest.approx(35.5)
 
 
+def test_tau_is_judged_one_value_per_genome_against_the_mean_of_unselected_genes():
+    rng = np.random.default_rng(2)
+    ref = C.unselected_mean_reference(2)
+    assert ref.size >= 1600 and np.median(ref) == pytest.approx(35.5)
+    assert C.unselected_mean_reference(1).size == 32 * 50
+    fast = C.UNSELECTED_TAU[rng.integers(0, 6, size=(20, 2))]  # levels 0-5: tau <= 12.1
+    r = C.tau_against_unselected(fast, "fast")
+    assert r["holds"] is True and r["n"] == 20 and r["neurons_per_genome"] == 2
+    unselected = C.UNSELECTED_TAU[rng.integers(0, 32, size=(20, 2))]
+    assert C.tau_against_unselected(unselected, "fast")["holds"] is False
+    assert C.tau_against_unselected(unselected, "slow")["holds"] is False
+    # one slow neuron and one fast neuron per genome: the role is not selected either way,
+    # though each half alone would be
+    mixed = np.c_[C.UNSELECTED_TAU[rng.integers(0, 4, 20)], C.UNSELECTED_TAU[
+        rng.integers(28, 32, 20)]]
+    assert C.tau_against_unselected(mixed[:, 0], "fast")["holds"] is True
+    assert C.tau_against_unselected(mixed, "fast")["holds"] is False
+    # the same 40 values counted as 40 genomes look far more certain than as 20 genomes
+    pseudo = C.tau_against_unselected(fast.ravel(), "fast")["p"]
+    assert pseudo < C.tau_against_unselected(fast, "fast")["p"]
+    assert C.tau_against_unselected(fast[:2], "fast")["holds"] is None
+
+
+def test_tau_order_is_strict():
+    assert C.tau_order({"motor": 1, "BN": 41, "TN": 52})["holds"] is True
+    assert C.tau_order({"motor": 16.6, "BN": 41, "TN": 33})["holds"] is False
+    assert C.tau_order({"motor": 1, "BN": 41, "TN": 41})["holds"] is False  # a tie
+
+
+def test_motor_fast_and_tn_slower_per_genome():
+    assert C.motor_fast([1.0, 3.2], [41.0, 52.0, 6.4])["holds"] is True  # 3.2 * 2 <= 6.4
+    assert C.motor_fast([1.0, 14.4], [21.0, 50.0])["holds"] is False
+    assert C.motor_fast([], [1.0])["holds"] is None
+    assert C.genome_tn_slower([52.0, 41.0], [1.0, 3.2])["holds"] is True
+    assert C.genome_tn_slower([14.4, 29.9], [63.3, 14.4])["holds"] is False
+    assert C.genome_tn_slower([10.0], [10.0])["holds"] is False  # equal: does not hold
+
+
+def test_tn_map_goals():
+    assert C.tn_map_goals([1, 2, 5, 7], [5, 7, 7])["holds"] is True
+    r = C.tn_map_goals([1, 2, 5], [5, 7])
+    assert r["holds"] is False and r["missing"] == [7] and r["extra"] == [1, 2]
+    assert C.tn_map_goals([1, 2], [])["holds"] is None
+
+
 def test_motor_memoryless_is_the_median_near_one_not_the_order():
     assert C.motor_memoryless([1.0, 1.0, 3.2258, 12.0])["holds"] is True
     assert C.motor_memoryless([16.6, 12.1, 1.0])["holds"] is False  # fast-ish, not memoryless
@@ -89,12 +134,32 @@ def test_bn_regions_hold_for_three_blobs_and_fail_when_scattered():
 
 
 def test_lower_level_alone():
-    m = _three_regions()
-    assert C.lower_level_alone(m, X, [0] * 10 + [-1] * 2)["holds"] is True
-    assert C.lower_level_alone(m, X, [0] * 9 + [-1] * 3)["holds"] is False
-    crashy = m.copy()
-    crashy[:, :12] = X
-    assert C.lower_level_alone(crashy, X, [0] * 12)["holds"] is False
+    safe = np.zeros(441, dtype=bool)
+    safe[:88] = True  # 20 % of the clamped whole trials collide: still holds
+    assert C.lower_level_alone(safe, [0] * 10 + [-1] * 2)["holds"] is True
+    assert C.lower_level_alone(safe, [0] * 9 + [-1] * 3)["holds"] is False
+    crashy = np.zeros(441, dtype=bool)
+    crashy[:89] = True
+    r = C.lower_level_alone(crashy, [3] * 12)
+    assert r["holds"] is False and r["clamp_collision_share"] > 0.2
+    assert C.lower_level_alone([], [0] * 12)["holds"] is None
+
+
+def test_bn_avoid_collision_judges_only_the_steps_inside_the_window():
+    # 1 % of the inside steps in collision cells, the map 30 % collision: holds
+    assert C.bn_avoid_collision(10, 1000, 1200, 0.3, [])["holds"] is True
+    # a session collided: fails however few steps are in the region
+    assert C.bn_avoid_collision(0, 1000, 1000, 0.3, [4])["holds"] is False
+    # 4 % of the steps against a map with 6 % collision cells: under 5 %, but no better
+    # than half of chance
+    assert C.bn_avoid_collision(40, 1000, 1000, 0.06, [])["holds"] is False
+    # 10 % in the region: fails
+    assert C.bn_avoid_collision(100, 1000, 1000, 0.5, [])["holds"] is False
+    # most steps outside the window: the map cannot say (it held vacuously before)
+    r = C.bn_avoid_collision(0, 80, 10000, 0.3, [])
+    assert r["holds"] is None and "outside" in r["reason"]
+    # a map without a collision region: nothing to stay out of
+    assert C.bn_avoid_collision(0, 1000, 1000, 0.0, [])["holds"] is None
 
 
 def test_bn_turn_correlation():
@@ -139,6 +204,15 @@ def test_tn_map_ordering_holds_for_an_ordered_map_and_fails_for_a_permuted_one()
     assert r["first_turn"]["holds"] is True and r["second_turn"]["regions"] == 8
     one_class = np.where(ordered <= 4, ordered, 0)  # only L-first goals: nothing to order
     assert C.tn_map_ordering(one_class, SEQ, n_null=50)["first_turn"]["holds"] is None
+
+
+def test_tn_map_ordering_p_counts_the_real_map():
+    ordered = np.repeat(np.arange(1, 9), 3)[None, :].repeat(12, axis=0)
+    r = C.tn_map_ordering(ordered, SEQ, n_null=199)["first_turn"]
+    assert r["p"] >= 1 / 200 and r["holds"] is True
+    # 19 null maps: p is at least 1/20 = 0.05, never below it, so nothing can hold
+    r = C.tn_map_ordering(ordered, SEQ, n_null=19)["first_turn"]
+    assert r["p"] >= 1 / 20 and r["holds"] is False
 
 
 def test_tn_map_ordering_is_deterministic():

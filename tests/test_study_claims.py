@@ -43,3 +43,21 @@ def test_study_claims_count_champions_and_cache(tmp_path, monkeypatch):
     assert again["per_genome"] == c["per_genome"]
     table = fractions_markdown({"default": c})
     assert "| motor_fast |" in table and "| bottleneck_beats_full |" in table
+    # the paper's figure stands beside the study claims too
+    assert "| bottleneck_beats_full | 5.1 vs 2.3, p = 0.015 |" in table
+    assert "| tn_largest_full | stated (20 runs) |" in table
+
+    # the study's summary carries the fractions once they are judged, and keeps them when
+    # the study is summarised again; a new champion makes them stale, and they go
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["claims"]["fractions"] == c["fractions"]
+    md = (out / "summary.md").read_text()
+    assert "How common is each finding" in md and "| motor_fast |" in md
+    from engine.experiment import summarise_finished
+
+    assert summarise_finished(out)["claims"]["fractions"] == c["fractions"]
+    assert "| motor_fast |" in (out / "summary.md").read_text()
+    monkeypatch.undo()
+    run_experiment(out, runs=4, generations=1)
+    assert "claims" not in json.loads((out / "summary.json").read_text())
+    assert "How common is each finding" not in (out / "summary.md").read_text()
