@@ -257,8 +257,8 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
 
 def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
     """The status of a planned analysis: champions estimated of those planned, and the time
-    left at the median seconds of the estimates so far (their wall time, on the threads they
-    ran with)."""
+    left at the median CPU seconds of the estimates so far (each one's wall time times the
+    threads it ran on)."""
     from .genome_file import GenomeFileError
     from .study_dimension import study_tn_dimension
 
@@ -272,7 +272,10 @@ def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
                    state=f"a champion is unreadable: {e}")
         return row
     estimated = sum(k["estimated"] for k in r["kinds"].values())
-    seconds = sorted(float(x["seconds"]) for rows in r["per_genome"].values()
+    # CPU seconds: an estimate's wall seconds times the threads it ran on (1 for estimates
+    # cached before the threads were recorded: those ran on one)
+    seconds = sorted(float(x["seconds"]) * int(x.get("threads", 1))
+                     for rows in r["per_genome"].values()
                      for x in rows.values() if isinstance(x, dict) and "seconds" in x)
     left = None
     if seconds:

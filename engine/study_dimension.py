@@ -122,9 +122,17 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
             d = tn_dimension(g.params, g.conditions, max_points=max_points, seed=seed,
                              threads=threads).to_dict()
             rows[kind][name] = {k: d[k] for k in KEPT}
+            # the threads it ran on: its seconds are wall time, and the plan counts CPU time
+            rows[kind][name]["threads"] = _threads_used(threads)
             keys[kind][name] = gk
             write()  # after every champion: an interrupted study resumes here
     return write()
+
+
+def _threads_used(threads: int | None) -> int:
+    import numba
+
+    return int(threads) if threads else int(numba.get_num_threads())
 
 
 def _summary(values: list[float]) -> dict:

@@ -12,12 +12,19 @@ Both are read from the champions' results in a study's runs (``result["graph"]``
   champions is tested against 5 % (one-sided binomial). Its emerged bottlenecks (2-neuron
   separators) are tested against the mean null rate of a 2-neuron separator (one-sided
   binomial at that mean rate: conservative for the sum of the champions' own rates, whose
-  upper tail is never heavier).
+  upper tail is never heavier). Each champion's rate is counted as (1 + hits) / (1 + samples),
+  the real graph among the random ones, so that a null in which no random graph has a
+  2-neuron separator gives a small rate, not an impossible event with p = 0.
 - **Adaptation** (per kind whose champions carry one): every switch's speed d (generations
   until the best regains, in the new rewarded set, its goal count of the old one), pooled and
   per run. A run's *mean adaptation* counts a censored switch (never regained within its
   period) as the generations watched, so it is a lower bound of the true mean; the runs of two
-  kinds are paired by seed (``pair_adaptation``).
+  kinds are paired by seed (``pair_adaptation``). A switch whose target is 0 goals (the best
+  reached none of the old set) is regained at once by definition and says nothing about
+  adaptation: it is left out of every figure (counted as ``trivial``). The pooled median is
+  the Kaplan-Meier median of the switches' speeds, the censored ones as censored at the
+  generations watched (the median of the uncensored speeds alone is biased low); None when
+  fewer than half of the switches are ever regained.
 """
 
 from __future__ import annotations
@@ -67,7 +74,8 @@ def graph_study(kind: str, runs: list[dict]) -> dict | None:
         emerged += bool(g["two_neuron_separator"])
     n = len(rs)
     above = int(sum(p < ALPHA for p in p_q))
-    rate = float(np.mean(null_two))
+    rate_raw = float(np.mean(null_two))
+    rate = float(np.mean([(v * NULL_SAMPLES + 1.0) / (NULL_SAMPLES + 1.0) for v in null_two]))
     return {
         "n": n, "null_samples": NULL_SAMPLES,
         "connections": _stats(conn),
@@ -80,19 +88,42 @@ def graph_study(kind: str, runs: list[dict]) -> dict | None:
         "separator_sizes": sizes,
         "emerged_bottlenecks": int(emerged),
         "emerged_null_rate": rate,
+        "emerged_null_rate_raw": rate_raw,
         "emerged_p": float(stats.binomtest(emerged, n, rate, alternative="greater").pvalue)
         if rate < 1.0 else 1.0,
     }
 
 
+def _informative(result: dict) -> list[dict]:
+    """A run's switches that say something about adaptation: target > 0 goals."""
+    return [s for s in result.get("adaptation", {}).get("switches", []) if s["target"] > 0]
+
+
 def run_adaptation(result: dict) -> float | None:
-    """A run's mean adaptation speed, a censored switch counted as the generations watched
-    (a lower bound); None for a run without switches."""
-    sw = result.get("adaptation", {}).get("switches", [])
+    """A run's mean adaptation speed over its informative switches (target > 0), a censored
+    switch counted as the generations watched (a lower bound); None for a run without one."""
+    sw = _informative(result)
     if not sw:
         return None
     return float(np.mean([s["generations"] if s["generations"] is not None
                           else s["censored_after"] for s in sw]))
+
+
+def km_median(times, events) -> float | None:
+    """The Kaplan-Meier median of ``times`` (``events`` True: observed; False: censored at that
+    time): the smallest time at which the survival estimate falls to 0.5 or below; None when
+    it never does (fewer than half are ever observed) or there are no times."""
+    t = np.asarray(times, dtype=np.float64)
+    e = np.asarray(events, dtype=bool)
+    if t.size == 0:
+        return None
+    surv = 1.0
+    for v in np.unique(t[e]):
+        at_risk = int(np.sum(t >= v))
+        surv *= 1.0 - int(np.sum((t == v) & e)) / at_risk
+        if surv <= 0.5:
+            return float(v)
+    return None
 
 
 def adaptation_study(runs: list[dict]) -> dict | None:
@@ -100,13 +131,17 @@ def adaptation_study(runs: list[dict]) -> dict | None:
     rs = [r for r in runs if "adaptation" in r.get("result", {})]
     if not rs or len(rs) != len(runs):
         return None
-    speeds = [d for r in rs for d in r["result"]["adaptation"]["speeds"]]
-    switches = sum(len(r["result"]["adaptation"]["switches"]) for r in rs)
-    censored = sum(int(r["result"]["adaptation"]["censored"]) for r in rs)
+    every = [s for r in rs for s in r["result"]["adaptation"]["switches"]]
+    sw = [s for r in rs for s in _informative(r["result"])]
+    speeds = [s["generations"] for s in sw if s["generations"] is not None]
+    censored = sum(s["generations"] is None for s in sw)
     per_run = [v for v in (run_adaptation(r["result"]) for r in rs) if v is not None]
-    return {"n": len(rs), "switches": int(switches), "censored": int(censored),
-            "speeds": speeds,
-            "median_speed": float(np.median(speeds)) if speeds else math.nan,
+    times = [s["generations"] if s["generations"] is not None else s["censored_after"]
+             for s in sw]
+    return {"n": len(rs), "switches": len(sw), "trivial": len(every) - len(sw),
+            "censored": int(censored), "speeds": speeds,
+            "median_speed": km_median(times, [s["generations"] is not None for s in sw]),
+            "median_uncensored": float(np.median(speeds)) if speeds else math.nan,
             "per_run_mean": _stats(per_run)}
 
 
@@ -148,9 +183,11 @@ def graph_text(g: dict) -> str:
 
 def adaptation_text(a: dict) -> str:
     """One kind's adaptation statistics in a line."""
-    return (f"{a['switches']} switches, {a['censored']} never regained; median speed "
-            f"{a['median_speed']:.0f} gens; per-run mean (censored as watched) "
-            f"{_ms(a['per_run_mean'])}")
+    med = ("not reached (fewer than half regained)" if a["median_speed"] is None
+           else f"{a['median_speed']:.0f} gens")
+    return (f"{a['switches']} switches ({a.get('trivial', 0)} more from 0 goals left out), "
+            f"{a['censored']} never regained; Kaplan-Meier median speed {med}; per-run mean "
+            f"(censored as watched) {_ms(a['per_run_mean'])}")
 
 
 def beyond_markdown(summaries: list[dict]) -> str:

@@ -74,9 +74,10 @@ EPS_RANGE = (1e-1, 1e-6)  # largest and smallest eps, as fractions of the window
 TARGET_UNCERTAIN = 100  # a level stops growing at this many uncertain points ...
 #: ... or at this many points. For a TN map a level costs up to 2 trials per point, so even
 #: with every level at the cap an estimate runs 13 x 200,000 = 2.6 M trials, about 1.8 G steps
-#: at the shipped champions' 570-780 steps per trial: under 5 minutes at the 6.5 M steps/s that
-#: ``ctrnn-lab bench`` measures on 2 quiet cores. The larger eps reach 100 uncertain points long
-#: before the cap, so a real estimate runs far fewer (``app.bench.bench_tn`` times one).
+#: at the shipped champions' 570-780 steps per trial: under 5 minutes at the 6.5-7 M steps/s
+#: that ``ctrnn-lab bench`` measured on 2 quiet cores (on a loaded day 2-2.4 M, and then up to
+#: 15 minutes). The larger eps reach 100 uncertain points long before the cap, so a real
+#: estimate runs far fewer (``app.bench.bench_tn`` times one).
 DEFAULT_MAX_POINTS = 200_000
 MIN_FIT_UNCERTAIN = 30  # levels with fewer uncertain points are left out of the fit
 #: The fine scales: the fitted levels with eps at most this fraction of the window's width (the

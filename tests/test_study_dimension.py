@@ -118,6 +118,21 @@ def test_studies_command_refuses_an_unknown_kind(root, tmp_path):
     assert res.returncode == 2 and "--cached goes with --tn-dimension" in res.stderr
 
 
+def test_studies_that_share_a_condition_label_keep_a_column_each():
+    """The default study and the screen's default reading are both "default": keyed by label
+    alone, the second's claims and dimensions would replace the first's."""
+    from pathlib import Path
+
+    from app.commands.studies import _names
+
+    studies = [(Path("genomes/replication/default"), {"condition_label": "default"}),
+               (Path("genomes/screen/default"), {"condition_label": "default"}),
+               (Path("genomes/replication/slip=0.1"), {"condition_label": "slip=0.1"})]
+    names = _names(studies)
+    assert len(set(names)) == 3 and names[2] == "slip=0.1"
+    assert names[0] == "default (genomes/replication/default)"
+
+
 def test_fine_scales_tell_dense_smooth_stripes_from_a_fractal_boundary():
     """Two champions' cached estimates made on maps of known boundary (the stripes and the
     Weierstrass boundary of test_tn_dimension): the stripes are counted as a bend and not as

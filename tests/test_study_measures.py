@@ -126,6 +126,33 @@ def test_adaptation_counts_a_censored_switch_as_the_generations_watched():
     assert a["median_speed"] == 2.0 and a["per_run_mean"]["values"] == [8.0, 2.0]
 
 
+def test_a_switch_from_no_goals_says_nothing_and_is_left_out():
+    trivial = _adaptation([0, 4])
+    trivial["switches"][0]["target"] = 0  # regained at once by definition
+    assert run_adaptation({"adaptation": trivial}) == pytest.approx(4.0)
+    a = adaptation_study([_run("full", 1, adaptation=trivial)])
+    assert a["switches"] == 1 and a["trivial"] == 1 and a["speeds"] == [4]
+
+
+def test_the_median_speed_is_kaplan_meier_not_the_uncensored_median():
+    from engine.study_measures import km_median
+
+    # two quick switches and three never regained in 20 generations: the uncensored median
+    # says 1 generation, but most switches take longer than 20
+    a = adaptation_study([_run("full", 1, adaptation=_adaptation([1, 1, None, None, None]))])
+    assert a["median_uncensored"] == 1.0 and a["median_speed"] is None
+    assert km_median([1, 3, 20, 5], [True, True, False, True]) == 3.0
+    assert km_median([2, 2, 2], [True, True, True]) == 2.0
+    assert km_median([], []) is None
+
+
+def test_an_emerged_bottleneck_against_a_null_that_never_has_one_is_not_p_zero():
+    adj = topology("bottleneck").weight_mask
+    g = graph_study("masked", [_run("masked", 1, adj)])
+    assert g["emerged_null_rate_raw"] == 0.0
+    assert 0.0 < g["emerged_null_rate"] and 0.0 < g["emerged_p"] < 0.01
+
+
 def test_adaptation_is_paired_by_seed_and_reported():
     runs = []
     for s, (fast, slow) in enumerate([([0, 1], [5, 6]), ([1, 1], [4, None]), ([0, 2], [7, 3]),
@@ -197,3 +224,21 @@ def test_under_a_cost_a_fixed_kind_evolves_exactly_as_without_it(tmp_path):
         assert ha["best_goals"] == hb["best_goals"] and ha["max_goals"] == hb["max_goals"]
         assert hb["best_fitness"] == pytest.approx(ha["best_fitness"] - 0.1 * 81, abs=1e-9)
     assert ra["goals_reevaluated"] == rb["goals_reevaluated"]
+
+
+def test_the_paired_t_test_pairs_runs_by_seed():
+    """A study cut short can hold a run whose partner has not finished: the paper's measures
+    are paired by seed, never by position."""
+    from scipy import stats
+
+    b = {1: 2.0, 2: 5.0, 3: 4.0, 4: 6.0}
+    f = {2: 3.0, 3: 3.5, 4: 4.0, 5: 1.0}
+    runs = ([_run("bottleneck", s, goals=v) for s, v in b.items()]
+            + [_run("full", s, goals=v) for s, v in f.items()])
+    s = summarise(runs, Conditions(), 100)
+    common = [2, 3, 4]
+    t = stats.ttest_rel([b[x] for x in common], [f[x] for x in common])
+    assert s["paired_t_test"]["goals_reevaluated"]["p"] == pytest.approx(float(t.pvalue))
+    assert s["bottleneck_minus_full"] == pytest.approx(np.mean([b[x] - f[x] for x in common]))
+    assert s["pairs"]["bottleneck-full"]["goals_reevaluated"]["p"] == pytest.approx(
+        float(t.pvalue))

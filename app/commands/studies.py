@@ -62,6 +62,15 @@ def _kinds(text: str | None) -> list[str] | None:
     return kinds
 
 
+def _names(studies: list[tuple[Path, dict]]) -> list[str]:
+    """A column name per study: its condition label, or where two studies share one (the
+    default study and the screen's default reading), its folder, so that neither hides the
+    other."""
+    labels = [str(summary.get("condition_label", folder.name)) for folder, summary in studies]
+    return [label if labels.count(label) == 1 else f"{label} ({folder})"
+            for label, (folder, _) in zip(labels, studies)]
+
+
 def run(args) -> int:
     """Print the comparison table (and write the figures); the exit status."""
     from engine.study_measures import beyond_markdown
@@ -74,6 +83,7 @@ def run(args) -> int:
     for path in map(Path, args.paths):
         f = path / "summary.json" if path.is_dir() else path
         studies.append((f.parent, _read_json(f)))
+    names = _names(studies)
     if args.figures:  # every study's runs are read before anything is written
         from app.commands.experiment import write_outputs
 
@@ -97,8 +107,8 @@ def run(args) -> int:
         from engine.study_claims import fractions_markdown, study_claims
 
         claims = {}
-        for folder, summary in studies:
-            claims[summary["condition_label"]] = study_claims(
+        for (folder, _), name in zip(studies, names):
+            claims[name] = study_claims(
                 folder, threads=args.threads,
                 progress=lambda name: print(f"claims: {name}", file=sys.stderr, flush=True))
         print()
@@ -107,8 +117,8 @@ def run(args) -> int:
         from engine.study_dimension import dimension_markdown, study_tn_dimension
 
         dims = {}
-        for folder, summary in studies:
-            dims[summary["condition_label"]] = study_tn_dimension(
+        for (folder, _), name in zip(studies, names):
+            dims[name] = study_tn_dimension(
                 folder, kinds=kinds, threads=args.threads, estimate=not args.cached,
                 progress=lambda name: print(f"tn-dimension: {name}", file=sys.stderr,
                                             flush=True))
