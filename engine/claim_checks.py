@@ -235,7 +235,8 @@ def bn_avoid_collision(steps_in_collision: int, steps_inside: int, steps_total: 
 def bn_turn_correlation(values: np.ndarray, sides, levels=None, min_r: float = 0.5,
                         alpha: float = 0.01) -> dict:
     """Per BN, the correlation of its activity before each junction turn (``values``: turns x
-    BNs) with the turn's side (R = 1, L = 0); holds when some BN has |r| >= 0.5 and p < 0.01
+    BNs) with the turn's side (R = 1, L = 0); holds when some BN has |r| >= 0.5 and its p,
+    Bonferroni-corrected over the BNs tried (p x the number of testable BNs), is below 0.01,
     over the pooled turns. Reported per junction level as well (``levels``: one per turn)."""
     from scipy import stats
 
@@ -262,8 +263,11 @@ def bn_turn_correlation(values: np.ndarray, sides, levels=None, min_r: float = 0
             m = lv == level
             out["per_level"][str(level)] = corr(v[m], s[m])
     testable = [c for c in pooled if c["r"] is not None]
+    for c in testable:
+        c["p_bonferroni"] = min(1.0, c["p"] * len(testable))
     out["holds"] = (None if not testable else
-                    bool(any(abs(c["r"]) >= min_r and c["p"] < alpha for c in testable)))
+                    bool(any(abs(c["r"]) >= min_r and c["p_bonferroni"] < alpha
+                             for c in testable)))
     return out
 
 

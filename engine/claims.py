@@ -182,6 +182,19 @@ def bn_turn_values(traces: list[TrialResult], neurons, junction_levels: dict[int
     return (np.array(values).reshape(-1, len(neurons)), np.array(sides), np.array(levels))
 
 
+def distinct_sequences(traces: list[TrialResult]) -> list[TrialResult]:
+    """The trials with distinct junction-exit sequences, the first of each (noise-free trials
+    that make the same turns run nearly the same trace: pooling them would count one turn
+    several times)."""
+    seen, out = set(), []
+    for tr in traces:
+        key = "".join(side for _j, side, _step in tr.exits)
+        if key not in seen:
+            seen.add(key)
+            out.append(tr)
+    return out
+
+
 def tn_independence(params: NetworkParams, conditions: Conditions, session: int,
                     noise: float = INTERFERENCE_SENSOR_NOISE,
                     seed: int = INTERFERENCE_SEED) -> float:
@@ -238,12 +251,17 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
     if levels:
         maze = build_maze(an.conditions)
         jl = {j.index: j.level for j in maze.junctions}
-        v, sides, lv = bn_turn_values(an.session_traces, top.bottleneck, jl)
+        distinct = distinct_sequences(an.session_traces)
+        v, sides, lv = bn_turn_values(distinct, top.bottleneck, jl)
         c = C.bn_turn_correlation(v, sides, lv)
+        c["sessions"] = len(distinct)
         pooled = c["pooled"]
-        meas = (f"{c['left']} left and {c['right']} right turns over the 12 noise-free sessions; "
+        meas = (f"{c['left']} left and {c['right']} right turns over the {len(distinct)} of "
+                f"{len(an.session_traces)} noise-free sessions with distinct turn sequences; "
                 + ", ".join(f"{top.neuron_label(i)} r = "
-                            + ("n/a" if q["r"] is None else f"{q['r']:+.2f} (p {_p(q['p'])})")
+                            + ("n/a" if q["r"] is None else
+                               f"{q['r']:+.2f} (p {_p(q['p'])}, x{len(pooled)} "
+                               f"{_p(q.get('p_bonferroni'))})")
                             for i, q in zip(top.bottleneck, pooled)))
         per = "; ".join(f"level {k}: " + ", ".join(
             "n/a" if q["r"] is None else f"{q['r']:+.2f}" for q in rows)
@@ -251,8 +269,10 @@ def genome_claims(an: GenomeAnalyses) -> list[Claim]:
         claims.append(Claim(
             "bn_turns", "3.2, Fig. 3", text_turns,
             f"a BN's mean A over the {TURN_WINDOW_STEPS} steps before each junction turn "
-            "correlates with the side: |r| >= 0.5 and p < 0.01 over the pooled turns "
-            "(per junction level reported too)", c["holds"],
+            "correlates with the side: |r| >= 0.5 and p < 0.01 Bonferroni-corrected over the "
+            "BNs, over the pooled turns of the sessions with distinct turn sequences (two "
+            "sessions that make the same turns repeat nearly the same trace; per junction "
+            "level reported too)", c["holds"],
             meas + (f"; per level {per}" if per else ""), c))
     else:
         claims.append(Claim("bn_turns", "3.2, Fig. 3", text_turns, "", None, no_levels))

@@ -31,7 +31,8 @@ from .study_stats import LEARNING_K, generations_to_reach, summarise
 CLAIMS_FILE = "claims.json"
 #: 2: lower_level_alone over whole clamped trials and noisy free sessions; bn_avoid_collision
 #: over the steps inside the clamp map's window; the TN-map permutation p counts the real map.
-CLAIMS_VERSION = 2
+#: 3: bn_turns over the sessions with distinct turn sequences, Bonferroni over the BNs.
+CLAIMS_VERSION = 3
 #: The version of the study-level claims: a change to them is recomputed from the cached
 #: per-champion results (seconds), without analysing a champion again (CLAIMS_VERSION would).
 #: 3: time constants judged one value per genome.

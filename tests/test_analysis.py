@@ -288,6 +288,8 @@ def test_claims_report_what_was_measured(champion):
     assert alone["clamp_trials"] == 441 and alone["free_sessions"] == 12
     assert alone["clamp_collision_share"] == pytest.approx(whole.mean())
     assert alone["free_sessions_without_collision"] == sum(o != -1 for o in an.free_noisy)
+    turns = {"".join(side for _j, side, _s in t.exits) for t in an.session_traces}
+    assert claims["bn_turns"].values["sessions"] == len(turns)  # one session per sequence
     av = claims["bn_avoid_collision_region"].values
     assert av["steps"] == sum(t.steps for t in an.session_traces)
     assert 0 <= av["steps_inside"] <= av["steps"]

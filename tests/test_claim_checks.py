@@ -174,6 +174,19 @@ def test_bn_turn_correlation():
     noise = C.bn_turn_correlation(np.c_[bn2, rng.uniform(0, 1, sides.size)], sides)
     assert noise["holds"] is False
     assert C.bn_turn_correlation(np.c_[bn1, bn2][:4], [0, 0, 0, 0])["holds"] is None
+    # two BNs tried: each p counts twice. A BN with r = 0.51 over 26 turns (p about 0.008)
+    # would hold uncorrected; corrected it does not
+    sides26 = np.array([0, 1] * 13, dtype=float)
+    sc = sides26 - sides26.mean()
+    e = rng.normal(0, 1, 26)
+    e -= e.mean()
+    e -= sc * (e @ sc) / (sc @ sc)
+    bn = 0.51 * sc / np.linalg.norm(sc) + np.sqrt(1 - 0.51 ** 2) * e / np.linalg.norm(e)
+    r = C.bn_turn_correlation(np.c_[bn, rng.uniform(0, 1, 26)], sides26)
+    q = r["pooled"][0]
+    assert q["r"] == pytest.approx(0.51) and 0.005 < q["p"] < 0.01
+    assert q["p_bonferroni"] == pytest.approx(min(1.0, 2 * q["p"]))
+    assert r["holds"] is False
 
 
 # --- TN map ordering -----------------------------------------------------------------------------
