@@ -219,6 +219,31 @@ def test_tn_map_ordering_holds_for_an_ordered_map_and_fails_for_a_permuted_one()
     assert C.tn_map_ordering(one_class, SEQ, n_null=50)["first_turn"]["holds"] is None
 
 
+SEQ16 = {i + 1: "".join("LR"[(i >> (3 - b)) & 1] for b in range(4)) for i in range(16)}
+
+
+def test_second_turn_order_is_testable_with_16_goals():
+    """On the 16-goal maze a first-turn class holds 8 goals, 4 of each second turn: 35
+    distinct layouts each, 35 x 35 over the two classes, so the within-class null can reach 95 %
+    (it cannot with 8 goals)."""
+    assert SEQ16[1] == "LLLL" and SEQ16[16] == "RRRR" and SEQ16[6] == "LRLR"
+    ordered = np.repeat(np.arange(1, 17), 2)[None, :].repeat(10, axis=0)  # tree order
+    r = C.tn_map_ordering(ordered, SEQ16, n_null=199)
+    assert r["second_turn"]["best_reachable"] == pytest.approx(1 - 1 / 35 ** 2)
+    assert r["second_turn"]["holds"] is True and r["second_turn"]["regions"] == 4
+    # first turns still in halves, second turns alternating within each half
+    swap = {}
+    for first in "LR":
+        goals = [g for g, q in SEQ16.items() if q[0] == first]
+        by_second = {t: [g for g in goals if SEQ16[g][1] == t] for t in "LR"}
+        order = [x for pair in zip(by_second["L"], by_second["R"]) for x in pair]
+        swap.update(dict(zip(goals, order)))
+    mixed = np.vectorize(swap.get)(ordered)
+    r = C.tn_map_ordering(mixed, SEQ16, n_null=199)
+    assert r["first_turn"]["holds"] is True
+    assert r["second_turn"]["holds"] is False and r["second_turn"]["regions"] == 16
+
+
 def test_tn_map_ordering_p_counts_the_real_map():
     ordered = np.repeat(np.arange(1, 9), 3)[None, :].repeat(12, axis=0)
     r = C.tn_map_ordering(ordered, SEQ, n_null=199)["first_turn"]
