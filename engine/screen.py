@@ -93,6 +93,41 @@ def screen_table(summaries: dict[str, dict | None]) -> dict:
             "runs": SCREEN_RUNS, "generations": SCREEN_GENERATIONS}
 
 
+def screen_findings(table: dict) -> str:
+    """What the finished readings show, in words: how many favour each network, whether any
+    interval excludes 0, and the smallest Holm p ("" before any reading has finished). A
+    screen reports; only a reading's full study confirms."""
+    done = [r for r in table["rows"] if r.get("finished") and "difference" in r]
+    if not done:
+        return ""
+
+    def one(r):
+        return f"{r['label']} {r['difference']:+.2f}, p {r['p']:.3g}" if r["p"] is not None \
+            else f"{r['label']} {r['difference']:+.2f}"
+
+    ahead = [r for r in done if r["difference"] > 0]
+    behind = [r for r in done if r["difference"] < 0]
+    parts = [f"{len(done)} of {len(table['rows'])} readings finished."]
+    parts.append(f"The bottleneck network is ahead in {len(ahead)}"
+                 + (" (" + "; ".join(one(r) for r in ahead) + ")" if ahead else "")
+                 + f" and behind in {len(behind)}"
+                 + (f" ({min(r['difference'] for r in behind):+.2f} to "
+                    f"{max(r['difference'] for r in behind):+.2f})" if behind else "")
+                 + (f", level in {len(done) - len(ahead) - len(behind)}"
+                    if len(done) > len(ahead) + len(behind) else "") + ".")
+    excl = [r for r in done if r["ci95"][0] > 0 or r["ci95"][1] < 0]
+    parts.append("No 95 % interval excludes 0" if not excl else
+                 "95 % intervals that exclude 0: " + "; ".join(one(r) for r in excl))
+    holm_done = [r for r in done if r.get("p_holm") is not None]
+    if holm_done:
+        best = min(holm_done, key=lambda r: r["p_holm"])
+        parts[-1] += (f"; the smallest Holm p is {best['p_holm']:.3g} ({best['label']})."
+                      if best["p_holm"] < 1 else "; every Holm p is 1.")
+    else:
+        parts[-1] += "."
+    return " ".join(parts)
+
+
 def screen_markdown(table: dict) -> str:
     """The screen as one markdown table, with the readings chosen for full studies."""
     lines = ["| reading | pairs x gens | bottleneck goals | full goals | B - F [95 % CI] | "
@@ -109,6 +144,9 @@ def screen_markdown(table: dict) -> str:
                      f"{r['bottleneck']:.2f} | {r['full']:.2f} | {r['difference']:+.2f} "
                      f"[{ci[0]:+.2f}, {ci[1]:+.2f}] | {p} | {q} |")
     lines.append("")
+    findings = screen_findings(table)
+    if findings:
+        lines += [findings, ""]
     if table["complete"]:
         lines.append("Full 20 x 200 studies (chosen by the pre-registered rule): "
                      + ", ".join(table["confirm"]) + ".")

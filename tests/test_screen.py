@@ -7,6 +7,7 @@ from engine.screen import (
     READINGS,
     holm,
     reading_label,
+    screen_findings,
     screen_markdown,
     screen_table,
 )
@@ -108,3 +109,25 @@ def test_a_screen_stopped_part_way_keeps_the_rows_it_had(tmp_path, monkeypatch):
     assert [r["label"] for r in rows] == ["default", "slip=0.1"]
     assert [r.get("pairs") for r in rows] == [1, 1]
     assert rows[1]["difference"] == before[1]["difference"]
+
+
+def test_the_screen_says_what_its_finished_readings_show():
+    def row(label, d, lo, hi, p, q):
+        return {"label": label, "finished": True, "pairs": 8, "generations": 100,
+                "bottleneck": 3.0 + d, "full": 3.0, "difference": d, "ci95": [lo, hi],
+                "p": p, "p_holm": q}
+
+    table = {"rows": [row("default", 0.3, -1.0, 1.6, 0.57, 1.0),
+                      row("slip=0.1", -0.8, -2.4, 0.8, 0.28, 1.0),
+                      {"label": "depth=4", "finished": False}], "complete": False,
+             "holm_over": 2}
+    text = screen_findings(table)
+    assert text.startswith("2 of 3 readings finished.")
+    assert "ahead in 1 (default +0.30, p 0.57) and behind in 1 (-0.80 to -0.80)" in text
+    assert "No 95 % interval excludes 0; every Holm p is 1." in text
+    assert text in screen_markdown(table)
+    table["rows"][1] = row("slip=0.1", -1.5, -2.4, -0.6, 0.004, 0.008)
+    text = screen_findings(table)
+    assert "intervals that exclude 0: slip=0.1 -1.50, p 0.004" in text
+    assert "the smallest Holm p is 0.008 (slip=0.1)" in text
+    assert screen_findings({"rows": [{"label": "default", "finished": False}]}) == ""
