@@ -39,6 +39,18 @@ def claims_table() -> str:
                                for s in STUDIES})
 
 
+def screen_table() -> str:
+    """The screen's table as it stands (``genomes/screen/screen.json``), as ``screen.md``."""
+    from engine.screen import screen_markdown
+
+    return screen_markdown(json.loads((ROOT / "genomes" / "screen" / "screen.json").read_text()))
+
+
+def test_screen_table_is_the_screens_own():
+    assert _block("screen-table") == screen_table()
+    assert screen_table() == (ROOT / "genomes" / "screen" / "screen.md").read_text()
+
+
 #: The studies whose champions' TN-map boundary dimension the README reports, and the kinds.
 TN_STUDIES = ["default"]
 TN_KINDS = ["bottleneck", "full"]
@@ -77,7 +89,8 @@ def write() -> None:
     path = ROOT / "README.md"
     text = path.read_text()
     for name, table in (("studies-table", studies_table()), ("claims-table", claims_table()),
-                        ("tn-dimension-table", tn_dimension_table())):
+                        ("tn-dimension-table", tn_dimension_table()),
+                        ("screen-table", screen_table())):
         text, n = re.subn(rf"<!-- {name} -->\n.*?<!-- /{name} -->",
                           lambda m, t=table, b=name: f"<!-- {b} -->\n{t}<!-- /{b} -->", text,
                           flags=re.S)
