@@ -140,9 +140,11 @@ def screen_markdown(table: dict) -> str:
         p = "n/a" if r["p"] is None else f"{r['p']:.3g}"
         q = "n/a" if r["p_holm"] is None else f"{r['p_holm']:.3g}"
         part = "" if r["finished"] else " (partial)"
+        interval = ("(one pair: no interval)" if any(math.isnan(v) for v in ci)
+                    else f"[{ci[0]:+.2f}, {ci[1]:+.2f}]")
         lines.append(f"| {r['label']} | {r['pairs']} x {r['generations']}{part} | "
                      f"{r['bottleneck']:.2f} | {r['full']:.2f} | {r['difference']:+.2f} "
-                     f"[{ci[0]:+.2f}, {ci[1]:+.2f}] | {p} | {q} |")
+                     f"{interval} | {p} | {q} |")
     lines.append("")
     findings = screen_findings(table)
     if findings:
