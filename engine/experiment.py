@@ -27,7 +27,7 @@ from .constants import MODEL_VERSION
 from .evolution import EvolutionRun, RunConfig, RunError
 from .genome_file import atomic_write_text, load_genome
 from .network import NETWORK_KINDS
-from .study_stats import KINDS, summarise, summary_markdown
+from .study_stats import KINDS, summarise, write_summary_files
 
 #: Files of a finished run, as a remote executor returns them (name -> text).
 RUN_FILES = ("config.json", "history.jsonl", "champion.json")
@@ -236,8 +236,7 @@ def _write_summary(out: Path, done: list[dict], config: dict, summary: dict) -> 
     if claims is not None:
         summary["claims"] = summary_claims(claims)
     atomic_write_text(out / "runs.json", json.dumps(done) + "\n")
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
-    atomic_write_text(out / "summary.md", summary_markdown(summary))
+    write_summary_files(out, summary)
     return summary
 
 

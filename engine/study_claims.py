@@ -115,15 +115,14 @@ def summary_claims(claims: dict) -> dict:
 
 def _refresh_summary(folder: Path, claims: dict) -> None:
     """Put the claims into the study's summary.json and summary.md (where it has them)."""
-    from .study_stats import summary_markdown
+    from .study_stats import write_summary_files
 
     try:
         summary = json.loads((folder / "summary.json").read_text())
     except (OSError, json.JSONDecodeError):
         return
     summary["claims"] = summary_claims(claims)
-    atomic_write_text(folder / "summary.json", json.dumps(summary, indent=1) + "\n")
-    atomic_write_text(folder / "summary.md", summary_markdown(summary))
+    write_summary_files(folder, summary)
 
 
 def study_claims(folder: str | Path, *, threads: int | None = None, recompute: bool = False,

@@ -164,6 +164,18 @@ def summarise(runs: list[dict], conditions: Conditions, generations: int) -> dic
     return s
 
 
+def write_summary_files(folder, summary: dict) -> None:
+    """A study's ``summary.json`` and its ``summary.md``, each written atomically."""
+    import json
+    from pathlib import Path
+
+    from .genome_file import atomic_write_text
+
+    folder = Path(folder)
+    atomic_write_text(folder / "summary.json", json.dumps(summary, indent=1) + "\n")
+    atomic_write_text(folder / "summary.md", summary_markdown(summary))
+
+
 def summary_markdown(s: dict) -> str:
     """A study's summary as markdown: the paper's measures, then every pair of kinds."""
     kb, kf = s["kinds"]["bottleneck"], s["kinds"]["full"]
