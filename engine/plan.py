@@ -159,10 +159,13 @@ def _rate(folder: Path, kind: str) -> float | None:
     return per_run[m // 2] if m % 2 else 0.5 * (per_run[m // 2 - 1] + per_run[m // 2])
 
 
-def _left(folder: Path, kinds, runs: int, generations: int, reference: Path) -> dict:
+def _left(folder: Path, kinds, runs: int, generations: int, reference: Path,
+          screened: Path | None = None) -> dict:
     """What is left of a study's runs: generations per kind, and CPU-seconds at the rate
-    measured in ``folder`` for that kind, else at the ``reference`` (default) study's rate
-    for it, else its bottleneck rate; ``estimated_from`` says which."""
+    measured in ``folder`` for that kind, else in ``screened`` (the screen's reading of the
+    same conditions: the same seconds per generation, measured on a nearer day), else at the
+    ``reference`` (default) study's rate for it, else its bottleneck rate;
+    ``estimated_from`` says which ("here", "screen" or "default", the least direct used)."""
     seconds, sources, gens_left = 0.0, set(), 0
     for kind in kinds:
         left = 0
@@ -174,6 +177,8 @@ def _left(folder: Path, kinds, runs: int, generations: int, reference: Path) -> 
             continue
         gens_left += left
         rate, source = _rate(folder, kind), "here"
+        if rate is None and screened is not None:
+            rate, source = _rate(screened, kind), "screen"
         if rate is None:
             rate, source = _rate(reference, kind), "default"
         if rate is None:
@@ -182,8 +187,9 @@ def _left(folder: Path, kinds, runs: int, generations: int, reference: Path) -> 
             return {"generations_left": None, "cpu_seconds_left": None, "estimated_from": None}
         seconds += left * rate
         sources.add(source)
+    least = next((x for x in ("default", "screen") if x in sources), "here")
     return {"generations_left": gens_left, "cpu_seconds_left": round(seconds, 1),
-            "estimated_from": "default" if "default" in sources else "here"}
+            "estimated_from": least}
 
 
 def _runs_state(folder: Path, kinds, runs: int) -> dict:
@@ -243,8 +249,10 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
                 rows.append(row)
                 continue
             row["folder"] = str(studies_root / label)
+            screened = screen_root / label
             row["left"] = _left(studies_root / label, study.kinds, study.runs,
-                                study.generations, reference)
+                                study.generations, reference,
+                                screened if screened.is_dir() else None)
             row["kinds_state"] = _runs_state(studies_root / label, study.kinds, study.runs)
             finished = sum(k["finished"] for k in row["kinds_state"].values())
             planned = sum(k["planned"] for k in row["kinds_state"].values())
@@ -297,7 +305,8 @@ def _hours(left: dict) -> str:
         return "?"
     if not secs:
         return "0"
-    return f"{secs / 3600:.1f}" + ("*" if left["estimated_from"] == "default" else "")
+    mark = {"default": "*", "screen": "+"}.get(left["estimated_from"], "")
+    return f"{secs / 3600:.1f}{mark}"
 
 
 def plan_markdown(rows: list[dict]) -> str:
@@ -317,8 +326,10 @@ def plan_markdown(rows: list[dict]) -> str:
     lines += ["", f"CPU-hours left: about {sum(known) / 3600:.1f} "
               f"(one single-threaded run per core; {len(rows) - len(known)} "
               "studies without a rate to go by left out): at the seconds per generation measured "
-              "in each folder when its runs ran (the median over runs), and * at the default "
-              "study's, for work not yet measured (the 16-goal maze and network sub-steps run "
-              "slower). An estimate: a machine's speed varies from day to day, this one's by up "
-              "to 4x."]
+              "in each folder when its runs ran (the median over runs); + at the screen's, for a "
+              "study whose conditions the screen has run (the same seconds per generation); and "
+              "* at the default study's, for work not yet measured (the 16-goal maze and "
+              "network sub-steps run slower). An estimate: a machine's speed varies with the day "
+              "and its load (this one ran the defaults at 0.66 s per generation in one study "
+              "and 9.5 s in the screen)."]
     return "\n".join(lines) + "\n"

@@ -99,6 +99,29 @@ def test_cpu_hours_left_come_from_the_rates_measured(tmp_path):
     assert again["generations_left"] == 40 * 200
 
 
+def test_a_study_the_screen_has_run_is_estimated_at_the_screens_rate(tmp_path):
+    studies, screen = tmp_path / "studies", tmp_path / "screen"
+    for kind, rate in (("bottleneck", 2.0), ("full", 3.0)):
+        _history(studies / "default" / f"{kind}-01", [rate] * 200)
+    # the screen's depth=4 reading: bottleneck measured at 7 s per generation, full not yet
+    _history(screen / "depth=4" / "bottleneck-01", [7.0] * 100)
+    _history(screen / "depth=4" / "full-01", [9.0] * 5)  # too few generations to count
+    rows = {r["key"]: r for r in plan.plan_status(studies, screen)}
+    left = rows["depth=4"]["left"]
+    assert left["cpu_seconds_left"] == pytest.approx(4000 * 7.0 + 4000 * 3.0)
+    assert left["estimated_from"] == "default"  # the least direct source used
+    _history(screen / "depth=4" / "full-01", [9.0] * 100)
+    rows = {r["key"]: r for r in plan.plan_status(studies, screen)}
+    left = rows["depth=4"]["left"]
+    assert left["cpu_seconds_left"] == pytest.approx(4000 * 7.0 + 4000 * 9.0)
+    assert left["estimated_from"] == "screen"
+    assert f"| {left['cpu_seconds_left'] / 3600:.1f}+ |" in plan.plan_markdown(list(rows.values()))
+    # a rate measured in the study's own folder comes first
+    _history(studies / "depth=4" / "full-01", [1.0] * 50)
+    left = {r["key"]: r for r in plan.plan_status(studies, screen)}["depth=4"]["left"]
+    assert left["cpu_seconds_left"] == pytest.approx(4000 * 7.0 + (150 + 3800) * 1.0)
+
+
 @pytest.mark.slow
 def test_plan_run_runs_a_study_as_experiment_would_and_then_reports_it(tmp_path, monkeypatch,
                                                                        capsys):
