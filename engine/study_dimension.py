@@ -9,7 +9,10 @@ their dimensions (the same statistics as the goals: mean, 95 % CI, t-test and Wi
 One estimate takes minutes, so the cache (``tn_dimension.json`` beside the study's summary) is
 written after every champion, keyed by the champion's bits, its conditions, the model version
 and the settings: an interrupted run resumes where it stopped, and a study that gains runs
-estimates only the new champions.
+estimates only the new champions. Inside a champion, the trials run so far are kept in a
+journal (``tn_dimension.partial/<run>.json``, ``engine.tn_dimension.OutcomeJournal``, under the
+same key), so a stopped estimate resumes from its last kept chunk of trials, with the same
+result; the journal is removed once the champion's estimate is in the cache.
 """
 
 from __future__ import annotations
@@ -32,11 +35,13 @@ from .tn_dimension import (
     DEFAULT_MAX_POINTS,
     DEFAULT_SEED,
     FINE_EPS,
+    OutcomeJournal,
     scale_fits,
     tn_dimension,
 )
 
 DIMENSION_FILE = "tn_dimension.json"
+PARTIAL_DIR = "tn_dimension.partial"  # the journals of estimates stopped part-way
 DIMENSION_VERSION = 1
 
 #: What is kept of one estimate (the fitted line's points stay with it, for the figure).
@@ -117,15 +122,21 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
             gk = wanted[kind][name]
             if keys[kind].get(name) == gk and name in rows[kind]:
                 continue
+            journal = OutcomeJournal(folder / PARTIAL_DIR / f"{name}.json", gk)
             if progress:
-                progress(f"{folder.name}/{name}")
+                if journal.note:
+                    progress(journal.note)
+                resumed = (f" (resumed: {journal.trials} trials kept)" if journal.trials
+                           else "")
+                progress(f"{folder.name}/{name}{resumed}")
             d = tn_dimension(g.params, g.conditions, max_points=max_points, seed=seed,
-                             threads=threads).to_dict()
+                             threads=threads, journal=journal).to_dict()
             rows[kind][name] = {k: d[k] for k in KEPT}
             # the threads it ran on: its seconds are wall time, and the plan counts CPU time
             rows[kind][name]["threads"] = _threads_used(threads)
             keys[kind][name] = gk
             write()  # after every champion: an interrupted study resumes here
+            journal.discard()  # only once the estimate is in the cache
     return write()
 
 

@@ -45,9 +45,14 @@ agree cell for cell, and on any thread count.
 
 from __future__ import annotations
 
+import base64
+import hashlib
+import json
 import math
 import time
+import zlib
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -63,7 +68,7 @@ __all__ = [
     "DimensionError", "UncertaintyExponent", "uncertainty_exponent", "TnOutcome", "TnDimension",
     "tn_dimension", "TN_TIMEOUT", "TN_COLLISION", "DEFAULT_LEVELS", "EPS_RANGE",
     "DEFAULT_MAX_POINTS", "DEFAULT_SEED", "TARGET_UNCERTAIN", "MIN_FIT_UNCERTAIN", "FINE_EPS",
-    "scale_fits",
+    "scale_fits", "OutcomeJournal",
 ]
 
 TN_TIMEOUT = OUT_TIMEOUT  # 0: the step limit ran out
@@ -381,6 +386,133 @@ def _fit(eps, rel, n_pts, n_unc, window, seed, cap, target, min_fit, f) -> Uncer
         calls=f.calls, **scale_fits(rel, n_pts, n_unc, use))
 
 
+# --- resuming an estimate inside a genome -----------------------------------------------------
+
+JOURNAL_VERSION = 1
+
+
+class OutcomeJournal:
+    """The chunks of trials an estimate has run, kept on disk so that a stopped estimate
+    resumes where it stopped instead of from its first trial.
+
+    The estimator is deterministic: the same genome, settings and seed ask for the same
+    points in the same order. So the journal keeps, chunk by chunk in the order they were
+    run, each chunk's outcomes, its steps and seconds, and a digest of its points; a resumed
+    estimate is answered from the journal while its chunks' points match, and runs trials
+    from the first chunk that does not (or is not there). Its result is the uninterrupted
+    estimate's, bit for bit (a trial's outcome does not depend on the chunk it runs in).
+
+    ``key`` names what the journal is of (the caller's genome-and-settings key): a journal of
+    another key, another version, or one that does not parse is discarded, never trusted, and
+    ``note`` says why. It is written (atomically) at most every ``save_every_s`` seconds of
+    trials and by ``flush``; ``discard`` removes it once the estimate is kept elsewhere.
+    """
+
+    def __init__(self, path: str | Path, key: str, *, save_every_s: float = 15.0):
+        self.path = Path(path)
+        self.key = str(key)
+        self.save_every_s = float(save_every_s)
+        self.chunks: list[dict] = []  # {"n", "digest", "steps", "seconds"}, in run order
+        self.outcomes: list[np.ndarray] = []
+        self.note: str | None = None
+        self.replayed = 0  # chunks answered from the journal in this session
+        self._dirty = False
+        self._last_save = time.monotonic()
+        self._load()
+
+    @staticmethod
+    def digest(points: np.ndarray) -> str:
+        """A digest of a chunk's points (their exact float64 bits)."""
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        return hashlib.blake2b(pts.tobytes(), digest_size=16).hexdigest()
+
+    def _load(self) -> None:
+        if not self.path.exists():
+            return
+        try:
+            d = json.loads(self.path.read_text())
+            if not isinstance(d, dict) or d.get("version") != JOURNAL_VERSION:
+                raise ValueError("another journal version")
+            if d.get("key") != self.key:
+                raise ValueError("it is of another genome or other settings")
+            chunks = d["chunks"]
+            raw = np.frombuffer(zlib.decompress(base64.b64decode(d["outcomes"])),
+                                dtype=np.int16)
+            sizes = [int(c["n"]) for c in chunks]
+            if any(n <= 0 for n in sizes) or sum(sizes) != raw.size:
+                raise ValueError("its chunks and outcomes do not add up")
+            outs, lo = [], 0
+            for c, n in zip(chunks, sizes):
+                outs.append(raw[lo:lo + n].astype(np.int64))
+                lo += n
+                if not isinstance(c["digest"], str):
+                    raise ValueError("a chunk has no digest")
+                int(c["steps"]), float(c["seconds"])
+        except (OSError, ValueError, KeyError, TypeError, zlib.error) as e:
+            self.note = f"the partial estimate {self.path} was discarded ({e}); starting over"
+            return
+        self.chunks = [{"n": int(c["n"]), "digest": c["digest"], "steps": int(c["steps"]),
+                        "seconds": float(c["seconds"])} for c in chunks]
+        self.outcomes = outs
+
+    @property
+    def trials(self) -> int:
+        """Trials the journal holds."""
+        return sum(c["n"] for c in self.chunks)
+
+    def replay(self, index: int, points: np.ndarray):
+        """(outcomes, steps, seconds) of chunk ``index`` if the journal holds it for exactly
+        these points, else None; a chunk that does not match drops it and all after it."""
+        if index >= len(self.chunks):
+            return None
+        c = self.chunks[index]
+        if c["n"] != points.shape[0] or c["digest"] != self.digest(points):
+            del self.chunks[index:], self.outcomes[index:]
+            self._dirty = True
+            return None
+        self.replayed += 1
+        return self.outcomes[index], c["steps"], c["seconds"]
+
+    def record(self, index: int, points: np.ndarray, outcomes: np.ndarray, steps: int,
+               seconds: float) -> None:
+        """Keep chunk ``index``'s outcomes (the chunk after the last one kept)."""
+        if index != len(self.chunks):
+            raise ValueError(f"chunk {index} recorded after {len(self.chunks)} chunks")
+        out = np.asarray(outcomes, dtype=np.int64)
+        if out.size and (out.min() < np.iinfo(np.int16).min or out.max() > np.iinfo(np.int16).max):
+            raise ValueError("outcome codes out of the journal's range")
+        self.chunks.append({"n": int(points.shape[0]), "digest": self.digest(points),
+                            "steps": int(steps), "seconds": float(seconds)})
+        self.outcomes.append(out.copy())
+        self._dirty = True
+        if time.monotonic() - self._last_save >= self.save_every_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the journal if anything changed since it was last written."""
+        if not self._dirty:
+            return
+        from .genome_file import atomic_write_text
+
+        raw = (np.concatenate(self.outcomes) if self.outcomes else np.zeros(0)).astype(np.int16)
+        text = json.dumps({"version": JOURNAL_VERSION, "key": self.key, "chunks": self.chunks,
+                           "outcomes": base64.b64encode(zlib.compress(raw.tobytes(), 6))
+                           .decode("ascii")})
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(self.path, text + "\n")
+        self._dirty = False
+        self._last_save = time.monotonic()
+
+    def discard(self) -> None:
+        """Remove the journal (and its folder, if that leaves it empty)."""
+        self.path.unlink(missing_ok=True)
+        try:
+            self.path.parent.rmdir()
+        except OSError:
+            pass
+        self.chunks, self.outcomes, self._dirty = [], [], False
+
+
 # --- the TN map's outcome function ------------------------------------------------------------
 
 class TnOutcome:
@@ -394,14 +526,18 @@ class TnOutcome:
 
     def __init__(self, params: NetworkParams, conditions: Conditions | None = None, *,
                  max_steps: int = MAX_STEPS, threads: int | None = None,
-                 progress: Callable[[int, int], None] | None = None):
+                 progress: Callable[[int, int], None] | None = None,
+                 journal: OutcomeJournal | None = None):
         self.params = params
         self.conditions = conditions or Conditions()
         self.max_steps = max_steps
         self.threads = threads
         self.progress = progress
+        self.journal = journal
         self.trials = 0
         self.steps = 0
+        self.replayed_seconds = 0.0  # the seconds of the chunks the journal answered
+        self._chunk = 0  # chunks asked for so far, over every call
         self._task = list(params.topology.task)
 
     def __call__(self, points) -> np.ndarray:
@@ -416,14 +552,27 @@ class TnOutcome:
         out = np.empty(k, dtype=np.int64)
         for lo in range(0, k, TN_CHUNK_TRIALS):
             hi = min(lo + TN_CHUNK_TRIALS, k)
-            g0 = np.zeros((hi - lo, p.topology.n_neurons))
-            g0[:, self._task] = pts[lo:hi]
-            res = run_trials(p.tau, p.theta, p.w, p.ws, np.zeros(hi - lo, np.int64), g0,
-                             np.zeros(hi - lo, np.uint64), self.conditions, sensor_noise=False,
-                             motor_noise=False, max_steps=self.max_steps, threads=self.threads)
-            out[lo:hi] = res.outcome
+            chunk, index = pts[lo:hi], self._chunk
+            self._chunk += 1
+            kept = self.journal.replay(index, chunk) if self.journal is not None else None
+            if kept is not None:
+                out[lo:hi], steps, seconds = kept
+                self.replayed_seconds += seconds
+            else:
+                t0 = time.perf_counter()
+                g0 = np.zeros((hi - lo, p.topology.n_neurons))
+                g0[:, self._task] = chunk
+                res = run_trials(p.tau, p.theta, p.w, p.ws, np.zeros(hi - lo, np.int64), g0,
+                                 np.zeros(hi - lo, np.uint64), self.conditions,
+                                 sensor_noise=False, motor_noise=False,
+                                 max_steps=self.max_steps, threads=self.threads)
+                out[lo:hi] = res.outcome
+                steps = int(res.steps.sum())
+                if self.journal is not None:
+                    self.journal.record(index, chunk, res.outcome, steps,
+                                        time.perf_counter() - t0)
             self.trials += hi - lo
-            self.steps += int(res.steps.sum())
+            self.steps += steps
             if self.progress:
                 self.progress(hi, k)
         return out
@@ -456,13 +605,23 @@ def tn_dimension(params: NetworkParams, conditions: Conditions | None = None,
                  seed: int = DEFAULT_SEED, n_levels: int = DEFAULT_LEVELS,
                  max_steps: int = MAX_STEPS, threads: int | None = None,
                  progress: LevelProgress | None = None,
-                 trial_progress: Callable[[int, int], None] | None = None) -> TnDimension:
+                 trial_progress: Callable[[int, int], None] | None = None,
+                 journal: OutcomeJournal | None = None) -> TnDimension:
     """The uncertainty exponent and boundary dimension of a genome's TN map (noise off) over
     ``window`` (default [-10, 10]^2); the arguments as for ``uncertainty_exponent``, and
-    ``trial_progress`` as ``TnOutcome``'s ``progress``."""
+    ``trial_progress`` as ``TnOutcome``'s ``progress``.
+
+    With a ``journal`` (``OutcomeJournal``) the trials are kept as they run and a stopped
+    estimate resumes from them: the result is the same, and its ``trials``, ``steps`` and
+    ``seconds`` count every session's trials, as if it had run in one."""
     t0 = time.perf_counter()
     f = TnOutcome(params, conditions, max_steps=max_steps, threads=threads,
-                  progress=trial_progress)
-    ex = uncertainty_exponent(f, window, n_levels=n_levels, max_points=max_points, seed=seed,
-                              progress=progress)
-    return TnDimension(ex, f.trials, f.steps, time.perf_counter() - t0, threads)
+                  progress=trial_progress, journal=journal)
+    try:
+        ex = uncertainty_exponent(f, window, n_levels=n_levels, max_points=max_points,
+                                  seed=seed, progress=progress)
+    finally:
+        if journal is not None:
+            journal.flush()  # stopped or finished: what has run is kept
+    return TnDimension(ex, f.trials, f.steps, time.perf_counter() - t0 + f.replayed_seconds,
+                       threads)

@@ -106,6 +106,38 @@ def test_cache_resumes_and_recomputes_only_what_changed(tmp_path, monkeypatch):
     assert len(calls) == 4
 
 
+@pytest.mark.slow
+def test_a_champion_stopped_part_way_resumes_from_its_journal(tmp_path, monkeypatch):
+    import engine.tn_dimension as tnd
+
+    folder = _study(tmp_path / "s", seeds=(1,))
+    reference = sd.study_tn_dimension(_study(tmp_path / "r", seeds=(1,)),  # the same champions
+                                      max_points=POINTS, threads=1)
+    monkeypatch.setattr(tnd, "TN_CHUNK_TRIALS", 64)
+    real, calls = tnd.run_trials, []
+
+    def stopping(*a, **kw):
+        calls.append(1)
+        if len(calls) == 5:
+            raise KeyboardInterrupt  # stopped inside the first champion
+        return real(*a, **kw)
+
+    monkeypatch.setattr(tnd, "run_trials", stopping)
+    with pytest.raises(KeyboardInterrupt):
+        sd.study_tn_dimension(folder, max_points=POINTS, threads=1)
+    partial = folder / sd.PARTIAL_DIR / "bottleneck-01.json"
+    assert partial.exists() and not (folder / sd.DIMENSION_FILE).exists()
+    monkeypatch.setattr(tnd, "run_trials", real)
+    said = []
+    r = sd.study_tn_dimension(folder, max_points=POINTS, threads=1, progress=said.append)
+    assert said[0].startswith("s/bottleneck-01 (resumed: 256 trials kept)")
+    assert not (folder / sd.PARTIAL_DIR).exists()  # removed once the estimates are cached
+    for kind in ("bottleneck", "full"):
+        for key in ("alpha", "n_points", "n_uncertain", "trials", "steps"):
+            assert (r["per_genome"][kind][f"{kind}-01"][key]
+                    == reference["per_genome"][kind][f"{kind}-01"][key]), (kind, key)
+
+
 def test_studies_command_refuses_an_unknown_kind(root, tmp_path):
     folder = _study(tmp_path / "s", seeds=(1,))
     (folder / "summary.json").write_text("{}")

@@ -270,6 +270,94 @@ def test_tn_dimension_of_the_champion_small_cap(champion):
     assert again.exponent.to_dict() == ex.to_dict()  # same points, 1 thread or all
 
 
+# --- a stopped estimate resumes from its journal ----------------------------------------------
+
+
+class _Stop(Exception):
+    pass
+
+
+def _stopped_after(levels_done: int):
+    """A level progress that stops the estimate once ``levels_done`` levels have grown."""
+    def progress(level, n_levels, n, u):
+        if level >= levels_done:
+            raise _Stop
+    return progress
+
+
+def _counting_trials(monkeypatch):
+    import engine.tn_dimension as tnd
+
+    ran = []
+    real = tnd.run_trials
+
+    def counted(*a, **kw):
+        ran.append(a[4].shape[0])  # the chunk's initial states: its trials
+        return real(*a, **kw)
+
+    monkeypatch.setattr(tnd, "run_trials", counted)
+    monkeypatch.setattr(tnd, "TN_CHUNK_TRIALS", 64)  # several chunks per call
+    return ran
+
+
+def test_a_stopped_estimate_resumes_from_its_journal_with_the_same_result(
+        champion, tmp_path, monkeypatch):
+    from engine.tn_dimension import OutcomeJournal
+
+    ran = _counting_trials(monkeypatch)
+    kw = dict(max_points=60, seed=3, threads=1)
+    whole = tn_dimension(champion.params, champion.conditions, **kw)
+    ran.clear()
+    path = tmp_path / "partial" / "b.json"
+    with pytest.raises(_Stop):  # stopped in its fourth level: the journal keeps what ran
+        tn_dimension(champion.params, champion.conditions, progress=_stopped_after(3),
+                     journal=OutcomeJournal(path, "k", save_every_s=1e9), **kw)
+    before = sum(ran)
+    assert path.exists() and 0 < before < whole.trials
+    ran.clear()
+    j = OutcomeJournal(path, "k")
+    assert j.note is None and j.trials == before
+    again = tn_dimension(champion.params, champion.conditions, journal=j, **kw)
+    assert again.exponent.to_dict() == whole.exponent.to_dict()
+    assert (again.trials, again.steps) == (whole.trials, whole.steps)  # as if in one session
+    assert sum(ran) == whole.trials - before and j.replayed > 0  # only what had not run
+    j.discard()
+    assert not path.exists() and not path.parent.exists()
+
+
+def test_a_journal_of_other_points_or_another_key_or_torn_is_not_trusted(
+        champion, tmp_path, monkeypatch):
+    from engine.tn_dimension import OutcomeJournal
+
+    ran = _counting_trials(monkeypatch)
+    kw = dict(max_points=60, threads=1)
+    whole = tn_dimension(champion.params, champion.conditions, seed=3, **kw)
+    path = tmp_path / "j.json"
+    # a journal of another seed under the same key: its chunks' points do not match
+    tn_dimension(champion.params, champion.conditions, seed=4,
+                 journal=OutcomeJournal(path, "k"), **kw)
+    ran.clear()
+    j = OutcomeJournal(path, "k")
+    got = tn_dimension(champion.params, champion.conditions, seed=3, journal=j, **kw)
+    assert got.exponent.to_dict() == whole.exponent.to_dict()
+    assert sum(ran) == whole.trials and j.replayed == 0  # every trial run again
+    # another key, or a torn or tampered file: discarded with a note, the estimate starts over
+    assert OutcomeJournal(path, "other").trials == 0
+    assert "another genome" in OutcomeJournal(path, "other").note
+    text = path.read_text()
+    d = json.loads(text)
+    d["chunks"][0]["n"] += 1
+    path.write_text(json.dumps(d))
+    tampered = OutcomeJournal(path, "k")
+    assert tampered.trials == 0 and "do not add up" in tampered.note
+    path.write_text(text[: len(text) // 2])
+    torn = OutcomeJournal(path, "k")
+    assert torn.trials == 0 and "discarded" in torn.note
+    ran.clear()
+    got = tn_dimension(champion.params, champion.conditions, seed=3, journal=torn, **kw)
+    assert got.exponent.to_dict() == whole.exponent.to_dict() and sum(ran) == whole.trials
+
+
 def test_engine_module_loads_no_web_stack(root):
     code = ("import sys, json, engine.tn_dimension;"
             "print(json.dumps([m for m in ('fastapi', 'viser', 'plotly', 'tqdm', 'uvicorn') "
