@@ -42,6 +42,33 @@ from .tn_dimension import (
 
 DIMENSION_FILE = "tn_dimension.json"
 PARTIAL_DIR = "tn_dimension.partial"  # the journals of estimates stopped part-way
+LOCK_FILE = ".tn_dimension.lock"  # held while a process estimates the study's champions
+
+
+class DimensionBusyError(RuntimeError):
+    """Another process is estimating this study's TN dimensions (two would overwrite each
+    other's cache and journal)."""
+
+
+class _StudyLock:
+    """An exclusive lock on ``FOLDER/.tn_dimension.lock`` while a process estimates; the OS
+    drops it when its holder dies, however it dies."""
+
+    def __init__(self, folder: Path):
+        self._file = open(folder / LOCK_FILE, "w")
+        try:
+            import fcntl
+        except ImportError:  # not on Linux/macOS: no lock
+            return
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._file.close()
+            raise DimensionBusyError(f"another process is estimating the TN dimensions of "
+                                     f"{folder}; wait for it or stop it") from None
+
+    def release(self) -> None:
+        self._file.close()
 DIMENSION_VERSION = 1
 
 #: What is kept of one estimate (the fitted line's points stay with it, for the figure).
@@ -115,6 +142,18 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
     if not estimate:
         return write(save=False)
 
+    lock = _StudyLock(folder)
+    try:
+        _estimate(folder, champions, wanted, rows, keys, write, max_points, seed, threads,
+                  progress)
+    finally:
+        lock.release()
+    return write()
+
+
+def _estimate(folder, champions, wanted, rows, keys, write, max_points, seed, threads,
+              progress) -> None:
+    """Estimate every champion the cache does not hold for its key, writing after each."""
     for kind, items in champions.items():
         rows.setdefault(kind, {})
         keys.setdefault(kind, {})
@@ -137,7 +176,6 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
             keys[kind][name] = gk
             write()  # after every champion: an interrupted study resumes here
             journal.discard()  # only once the estimate is in the cache
-    return write()
 
 
 def _threads_used(threads: int | None) -> int:

@@ -138,9 +138,36 @@ def test_a_champion_stopped_part_way_resumes_from_its_journal(tmp_path, monkeypa
                     == reference["per_genome"][kind][f"{kind}-01"][key]), (kind, key)
 
 
+def test_a_second_process_is_refused_while_one_estimates(root, tmp_path):
+    import shutil
+
+    folder = _study(tmp_path / "s", seeds=(1,))
+    # a real study's summary, for the table the command prints before it estimates
+    shutil.copy(root / "genomes" / "replication" / "default" / "summary.json", folder)
+    holder = sd._StudyLock(folder)  # as a process estimating the study holds it
+    try:
+        with pytest.raises(sd.DimensionBusyError, match="another process is estimating"):
+            sd.study_tn_dimension(folder, max_points=POINTS, threads=1)
+        assert not (folder / sd.DIMENSION_FILE).exists()  # nothing written, nothing lost
+        r = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(folder),
+                            "--tn-dimension"], cwd=root, capture_output=True, text=True,
+                           timeout=300)
+        assert r.returncode == 2 and "another process is estimating" in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr
+        # reading the cache needs no lock
+        assert sd.study_tn_dimension(folder, estimate=False)["kinds"] == {}  # none estimated
+    finally:
+        holder.release()
+    sd._StudyLock(folder).release()  # free again once its holder lets go
+
+
 def test_studies_command_refuses_an_unknown_kind(root, tmp_path):
     folder = _study(tmp_path / "s", seeds=(1,))
     (folder / "summary.json").write_text("{}")
+    res = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(folder)], cwd=root,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "is not a study summary" in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr
     res = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(folder),
                           "--tn-dimension", "--kinds", "bottleneck,recurrent"], cwd=root,
                          capture_output=True, text=True, timeout=300)

@@ -49,7 +49,7 @@ def _run_study(study, studies_root: Path, screen_root: Path, workers: int | None
         return
     if study.analysis:  # the TN-map boundary dimension of a finished study's champions
         from engine.plan import runs_finished
-        from engine.study_dimension import study_tn_dimension
+        from engine.study_dimension import DimensionBusyError, study_tn_dimension
 
         folder = studies_root / study.conditions().label()
         if not runs_finished(folder, study.kinds, study.runs):
@@ -58,9 +58,12 @@ def _run_study(study, studies_root: Path, screen_root: Path, workers: int | None
             return
         print(f"plan: {study.key} -> {folder} ({', '.join(study.kinds)})", file=sys.stderr,
               flush=True)
-        study_tn_dimension(folder, kinds=list(study.kinds), threads=workers,
-                           progress=lambda name: print(f"  tn-dimension: {name}",
-                                                       file=sys.stderr, flush=True))
+        try:
+            study_tn_dimension(folder, kinds=list(study.kinds), threads=workers,
+                               progress=lambda name: print(f"  tn-dimension: {name}",
+                                                           file=sys.stderr, flush=True))
+        except DimensionBusyError as e:
+            raise CommandError(f"{study.key}: {e}") from None
         return
     label, overrides = resolve(study, screen_root)
     if label is None:

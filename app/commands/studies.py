@@ -49,6 +49,20 @@ def _read_json(f: Path):
         raise CommandError(f"cannot read {f}: {e}") from None
 
 
+def _read_summary(f: Path) -> dict:
+    """A study's summary.json, or a CommandError saying it is not one (rather than a
+    traceback from deep inside the table it feeds)."""
+    from engine.study_stats import comparison_markdown
+
+    summary = _read_json(f)
+    try:
+        comparison_markdown([summary])  # every field the table reads, of the types it needs
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
+        raise CommandError(f"{f} is not a study summary as ctrnn-lab experiment writes it "
+                           f"({type(e).__name__}: {e})") from None
+    return summary
+
+
 def _kinds(text: str | None) -> list[str] | None:
     from engine.network import NETWORK_KINDS
 
@@ -82,7 +96,7 @@ def run(args) -> int:
     studies = []
     for path in map(Path, args.paths):
         f = path / "summary.json" if path.is_dir() else path
-        studies.append((f.parent, _read_json(f)))
+        studies.append((f.parent, _read_summary(f)))
     names = _names(studies)
     if args.figures:  # every study's runs are read before anything is written
         from app.commands.experiment import write_outputs
@@ -114,14 +128,21 @@ def run(args) -> int:
         print()
         print(fractions_markdown(claims), end="")
     if args.tn_dimension:
-        from engine.study_dimension import dimension_markdown, study_tn_dimension
+        from engine.study_dimension import (
+            DimensionBusyError,
+            dimension_markdown,
+            study_tn_dimension,
+        )
 
         dims = {}
         for (folder, _), name in zip(studies, names):
-            dims[name] = study_tn_dimension(
-                folder, kinds=kinds, threads=args.threads, estimate=not args.cached,
-                progress=lambda name: print(f"tn-dimension: {name}", file=sys.stderr,
-                                            flush=True))
+            try:
+                dims[name] = study_tn_dimension(
+                    folder, kinds=kinds, threads=args.threads, estimate=not args.cached,
+                    progress=lambda name: print(f"tn-dimension: {name}", file=sys.stderr,
+                                                flush=True))
+            except DimensionBusyError as e:
+                raise CommandError(str(e)) from None
         print()
         print(dimension_markdown(dims), end="")
     return 0
