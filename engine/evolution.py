@@ -459,6 +459,25 @@ def list_runs(runs_dir: str | Path) -> list[RunInfo]:
     return sorted((r for r in found if r is not None), key=lambda r: r.modified, reverse=True)
 
 
+def exclusive_lock(path: str | Path):
+    """An open file holding an exclusive lock on ``path``; close it to release the lock.
+
+    The OS drops the lock when its holder dies, however it dies; ``BlockingIOError`` when
+    another process holds it. (Not on Linux/macOS: no lock, one process per folder then.)
+    """
+    f = open(path, "w")
+    try:
+        import fcntl
+    except ImportError:
+        return f
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise BlockingIOError(f"{path} is locked by another process") from None
+    return f
+
+
 class RunLock:
     """An exclusive lock on ``RUN/.lock`` while a process evolves the run: a second process is
     refused (``RunError``), and the OS drops the lock when its holder dies, however it dies."""
@@ -466,15 +485,9 @@ class RunLock:
     def __init__(self, run_dir: str | Path):
         run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        self._file = open(run_dir / ".lock", "w")
         try:
-            import fcntl
-        except ImportError:  # not on Linux/macOS: no lock, one process per runs folder then
-            return
-        try:
-            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self._file.close()
+            self._file = exclusive_lock(run_dir / ".lock")
+        except BlockingIOError:
             raise RunError(f"run {run_dir.name} is being evolved by another process") from None
 
     def release(self) -> None:

@@ -55,15 +55,11 @@ class _StudyLock:
     drops it when its holder dies, however it dies."""
 
     def __init__(self, folder: Path):
-        self._file = open(folder / LOCK_FILE, "w")
+        from .evolution import exclusive_lock
+
         try:
-            import fcntl
-        except ImportError:  # not on Linux/macOS: no lock
-            return
-        try:
-            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self._file.close()
+            self._file = exclusive_lock(folder / LOCK_FILE)
+        except BlockingIOError:
             raise DimensionBusyError(f"another process is estimating the TN dimensions of "
                                      f"{folder}; wait for it or stop it") from None
 
