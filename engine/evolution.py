@@ -463,7 +463,8 @@ def exclusive_lock(path: str | Path):
     """An open file holding an exclusive lock on ``path``; close it to release the lock.
 
     The OS drops the lock when its holder dies, however it dies; ``BlockingIOError`` when
-    another process holds it. (Not on Linux/macOS: no lock, one process per folder then.)
+    another process holds it. Where ``fcntl`` is missing (not Linux or macOS) the file is
+    returned unlocked: one process per folder is then the user's to keep.
     """
     f = open(path, "w")
     try:
