@@ -299,8 +299,13 @@ def test_a_lab_with_a_token_works_from_its_address_and_says_why_without(browser,
             page.page.reload()  # the tab keeps it
             wait_js(page.page, "document.getElementById('genome-info').textContent"
                                ".includes('network')")
-            events = [s for u, s in statuses if "/api/evolution/events" in u]
-            assert events and all(s == 200 for s in events), statuses
+            # The event stream opens beside the genome fetch, not before it: wait for its
+            # answer (whatever it is), then ask that every answer was a 200.
+            events = wait_until(
+                lambda: [s for u, s in statuses if "/api/evolution/events" in u],
+                what="the evolution event stream's response",
+                sleep=lambda s: page.page.wait_for_timeout(1000 * s))
+            assert all(s == 200 for s in events), statuses
             assert not [s for u, s in statuses if "/api/" in u and s == 403], statuses
         finally:
             page.close()
