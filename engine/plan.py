@@ -256,9 +256,13 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
             row["kinds_state"] = _runs_state(studies_root / label, study.kinds, study.runs)
             finished = sum(k["finished"] for k in row["kinds_state"].values())
             planned = sum(k["planned"] for k in row["kinds_state"].values())
+            row["under_way"] = sum(k["in_progress"] for k in row["kinds_state"].values())
+        if study.is_screen:
+            row["under_way"] = sum(k["in_progress"] for r in per.values() for k in r.values())
+        # a run with a checkpoint and no champion yet is under way: its study has started
         row.update(finished=finished, planned=planned,
                    state="done" if finished == planned else
-                   "not started" if finished == 0 else "in progress")
+                   "not started" if finished == 0 and not row["under_way"] else "in progress")
         rows.append(row)
     return rows
 
@@ -318,7 +322,8 @@ def plan_markdown(rows: list[dict]) -> str:
         size = (f"{r['runs']} champions per kind" if r.get("analysis")
                 else f"{r['runs']} x {r['generations']}")
         lines.append(f"| {i} | {r['key']} | {r['issue']} | {', '.join(r['kinds'])} | "
-                     f"{size} | {r['finished']}/{r['planned']} | "
+                     f"{size} | {r['finished']}/{r['planned']}"
+                     f"{f' ({u} under way)' if (u := r.get('under_way')) else ''} | "
                      f"{r['state']} | {_hours(r.get('left', {}))} | "
                      f"{r['folder'] or '(named by the screen)'} |")
     known = [r["left"]["cpu_seconds_left"] for r in rows

@@ -58,9 +58,20 @@ def test_status_counts_finished_and_checkpointed_runs(tmp_path):
     assert rows["screen"]["planned"] == len(READINGS) * 2 * 8
     assert rows["three levels"]["folder"] == str(studies / "depth=4")  # paired by seed
     table = plan.plan_markdown(list(rows.values()))
-    assert "| depth=4 | 9.5 | bottleneck, full | 20 x 200 | 2/40 | in progress |" in table
+    assert ("| depth=4 | 9.5 | bottleneck, full | 20 x 200 | 2/40 (1 under way) | in progress |"
+            in table)
     assert rows["depth=4"]["left"]["cpu_seconds_left"] is None  # no rate measured anywhere
     assert "| in progress | ? |" in table
+    # checkpoints and no champion yet: under way, not "not started"
+    (studies / "depth=4" / "full-01" / "champion.json").unlink()
+    (studies / "depth=4" / "bottleneck-01" / "champion.json").unlink()
+    (studies / "depth=4" / "bottleneck-01" / "checkpoint.json").write_text("{}")
+    row = {r["key"]: r for r in plan.plan_status(studies, screen)}["depth=4"]
+    assert row["finished"] == 0 and row["under_way"] == 3 and row["state"] == "in progress"
+    assert "| 0/40 (3 under way) | in progress |" in plan.plan_markdown([row])
+    (studies / "depth=4").rename(studies / "gone")
+    row = {r["key"]: r for r in plan.plan_status(studies, screen)}["depth=4"]
+    assert row["under_way"] == 0 and row["state"] == "not started"
 
 
 def _history(run_dir, seconds):
