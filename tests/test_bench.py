@@ -96,3 +96,32 @@ def test_bench_tn_needs_a_champion(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr("app.commands.bench._champion_path", lambda arg: None)
     assert main(["bench", "--quick", "--tn"]) == 2
     assert "--tn times the champion's TN map" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_bench_lab_measures_the_real_server_and_browser(root, tmp_path):
+    """``ctrnn-lab bench --lab-only``: the shipped genomes served, 60 API answers while a map
+    computes, three TN-map clicks in Chromium each followed by scene frames, the replay still
+    playing while frames are counted, and the server stopped cleanly. Figures, not bounds:
+    nothing here asserts how long anything took."""
+    out = tmp_path / "lab.json"
+    res = subprocess.run([sys.executable, "-m", "app.cli", "bench", "--lab-only", "--json",
+                          str(out)], cwd=root, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    lab = json.loads(out.read_text())["lab"]
+    assert "browser_skipped" not in lab, lab  # CI installs Playwright and Debian's chromium
+    assert lab["api_samples"] == 60 and lab["map_running_throughout"], lab
+    assert len(lab["click_to_frame_ms"]) == 3 and min(lab["click_to_frame_ms"]) > 0
+    assert lab["frames_counted"] > 0 and lab["replay_status_after"] == "playing", lab
+    assert lab["serve_exit_status"] == 0
+    assert "click on a TN cell -> first scene frame" in res.stdout
+    assert "target <= 300 ms" in res.stdout and "target <= 20 ms" in res.stdout
+
+
+def test_bench_lab_without_a_browser_says_why(monkeypatch):
+    from app.bench import bench_lab
+
+    assert "is missing" in bench_lab.browser_missing("/nowhere/chromium")
+    monkeypatch.setattr("importlib.util.find_spec", lambda name: None)
+    assert "Playwright is not installed" in bench_lab.browser_missing()

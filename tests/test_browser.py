@@ -4,12 +4,11 @@
 error and no request leaving 127.0.0.1; the viser scene must connect; clicking the maps must
 replay trials in the server (checked through the API, the lab's own record). No test here
 bounds a time: the speed figures (click-to-first-frame latency, scene frames per second at 1x,
-measured from the browser's side: the viser websocket frames Chromium receives) are a
-benchmark, ``CTRNN_LAB_BENCH=1 pytest tests/test_browser.py -k latency``. The README's
+measured from the browser's side: the viser websocket frames Chromium receives) are
+``ctrnn-lab bench --lab`` (app/bench/bench_lab.py; tests/test_bench.py runs it). The README's
 screenshots are taken by tests/test_lab_tour.py, from a lab on the shipped genomes only.
 """
 
-import os
 import shutil
 import time
 from urllib.parse import urlsplit
@@ -222,33 +221,6 @@ def test_a_tn_map_click_drives_the_robot_and_fills_the_trace(lab):
     assert lab.trial()["id"] == t1["id"]
     assert t1["status"] == "playing"  # the cell that drives furthest: it runs on for long
     lab.assert_clean()
-
-
-@pytest.mark.skipif(not os.environ.get("CTRNN_LAB_BENCH"),
-                    reason="a benchmark, not a test of the code: CTRNN_LAB_BENCH=1 runs it")
-def test_click_latency_and_scene_frame_rate(lab):
-    """The lab's speed figures from the browser's side: a click on a TN cell to the first
-    scene frame Chromium receives (median of three, at most 300 ms) and the frames per second
-    it receives during a 1x replay (at least 30)."""
-    lab.open()
-    m = lab.compute_map("tn", 11)
-    cells = _cells_that_drive_furthest(m)
-    latencies = []
-    for r, c in cells[1:3]:
-        latencies.append(_click_and_time(lab, m["x"][c], m["y"][r])[0])
-    r, c = cells[0]
-    latency, t_click, t = _click_and_time(lab, m["x"][c], m["y"][r])
-    latencies.append(latency)
-    lab.pump(2.2)
-    t1 = lab.trial()
-    frames = [f for f in lab.ws_frames if t_click + 0.2 <= f <= t_click + 2.2]
-    fps = len(frames) / 2.0
-    print("\nclick on a TN cell -> first scene frame: "
-          + ", ".join(f"{1000 * v:.0f}" for v in latencies) + " ms; "
-          f"scene frames/s received during a 1x replay: {fps:.0f} "
-          f"(server pushed {lab.state()['scene']['fps_last_second']} in the last second)")
-    assert sorted(latencies)[1] <= 0.300  # the median of three clicks
-    assert t1["status"] == "playing" and fps >= 30
 
 
 def test_quick_clicks_on_the_tn_map_replay_every_cell(lab):

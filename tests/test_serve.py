@@ -1,9 +1,7 @@
 """``ctrnn-lab serve`` as a user runs it: a subprocess on free ports, stopped by a signal."""
 
-import os
 import signal
 import socket
-import statistics
 import time
 
 import httpx
@@ -93,46 +91,17 @@ def test_bad_arguments_are_one_line_errors(genome_dir, tmp_path):
         assert words in r.stderr, (args, r.stderr)
 
 
-def _api_while_a_map_computes(genome_dir, tmp_path) -> tuple[list[float], dict]:
-    """60 GETs of the state, trial and scene while the worker computes a 101 x 101 map and
-    the replay loop runs: their durations and the map job's status after them."""
-    lab = LabServer(genome_dir, log=tmp_path / "serve.log").wait_ready()
-    try:
-        with httpx.Client(base_url=lab.url, timeout=10) as c:
-            c.post("/api/controls", json={"speed": 1})
-            c.post("/api/trial", json={"session": 1, "play": True})  # the replay loop runs too
-            job = c.post("/api/maps/tn", json={"grid": 101}).json()
-            t0 = time.monotonic()
-            while c.get(f"/api/jobs/{job['id']}").json()["status"] != "running":
-                assert time.monotonic() - t0 < 30
-                time.sleep(0.02)
-            times = []
-            for k in range(60):
-                path = ("/api/state", "/api/trial", "/api/scene")[k % 3]
-                t = time.perf_counter()
-                assert c.get(path).status_code == 200
-                times.append(time.perf_counter() - t)
-                time.sleep(0.01)
-            return times, c.get(f"/api/jobs/{job['id']}").json()
-    finally:
-        lab.stop()
-
-
 @pytest.mark.slow
 def test_the_api_answers_while_a_101_grid_map_computes(genome_dir, tmp_path):
-    """The server keeps answering while the worker computes (no timing asserted here)."""
-    times, status = _api_while_a_map_computes(genome_dir, tmp_path)
-    assert len(times) == 60
-    assert status["status"] == "running", status  # every answer came while the map ran
+    """The lab benchmark's API leg (``ctrnn-lab bench --lab``) on a real server: every answer
+    is a 200 and came while the worker computed (no time asserted: a figure, not a test)."""
+    from app.bench.bench_lab import api_latency
 
-
-@pytest.mark.skipif(os.environ.get("CTRNN_LAB_BENCH") != "1",
-                    reason="a speed figure, not a test: run with CTRNN_LAB_BENCH=1")
-def test_bench_api_median_latency_while_a_101_grid_map_computes(genome_dir, tmp_path):
-    """Issue figure: API median latency <= 20 ms while the worker computes a 101 x 101 map."""
-    times, status = _api_while_a_map_computes(genome_dir, tmp_path)
-    median = statistics.median(times)
-    print(f"API median latency while a 101x101 map computes: {1000 * median:.1f} ms "
-          f"(max {1000 * max(times):.1f} ms; map {status['done']}/{status['total']})")
-    assert status["status"] == "running", status
-    assert median <= 0.020
+    lab = LabServer(genome_dir, log=tmp_path / "serve.log").wait_ready()
+    try:
+        fig = api_latency(lab.url)
+    finally:
+        assert lab.stop() == 0
+    assert fig["api_samples"] == 60 and fig["map_grid"] == 101
+    assert fig["map_running_throughout"], fig  # every answer came while the map ran
+    assert 0 < fig["api_median_ms"] <= fig["api_max_ms"]

@@ -1,7 +1,9 @@
-"""``ctrnn-lab bench``: how fast the engine runs trials, against its two references.
+"""``ctrnn-lab bench``: how fast the engine runs trials, against its two references, and
+(``--lab``) how fast the lab answers a user.
 
-The measuring lives in ``app.bench.bench``; this command picks the workloads, prints the table
-and writes the JSON report. The pymunk reference needs pymunk, the ``bench`` extra.
+The measuring lives in ``app.bench.bench`` (and ``app.bench.bench_lab``); this command picks
+the workloads, prints the table and writes the JSON report. The pymunk reference needs pymunk,
+the ``bench`` extra; the lab's browser figures need Playwright and Debian's chromium.
 """
 
 from __future__ import annotations
@@ -52,6 +54,13 @@ def register(sub) -> None:
                         "uncertainty exponent (target <= 5 min on 2 cores) and a 1001 x 1001 "
                         "TN map (target <= 60 s); several minutes (--quick: a 201 x 201 map "
                         "and 20 000 points a level)")
+    p.add_argument("--lab", action="store_true",
+                   help="also time the lab as a user meets it: ctrnn-lab serve on the shipped "
+                        "genomes, API latency while a 101 x 101 map computes (target <= 20 ms) "
+                        "and, in Debian's Chromium, a TN-map click to the first scene frame "
+                        "(<= 300 ms) and the scene's frames/s at 1x (>= 30)")
+    p.add_argument("--lab-only", action="store_true",
+                   help="only the --lab figures (no engine benchmark; pymunk not needed)")
     p.set_defaults(func=run)
 
 
@@ -71,8 +80,17 @@ def run(args) -> int:
     import numba
 
     from app.bench.bench import format_table, run_benchmark
+    from app.bench.bench_lab import format_lab
     from engine.genome_file import GenomeFileError
 
+    out = Path(args.json_file) if args.json_file else None
+    if out is not None and not out.parent.exists():
+        raise CommandError(f"folder {out.parent} does not exist")
+    if args.lab_only:
+        report = {"lab": _lab(args)}
+        print("\n".join(format_lab(report["lab"])).lstrip("\n"))
+        _write(out, report)
+        return 0
     if importlib.util.find_spec("pymunk") is None:
         raise CommandError(PYMUNK_MISSING)
     for name in ("genomes", "repeats"):
@@ -81,9 +99,6 @@ def run(args) -> int:
             raise CommandError(f"--{name} must be at least 1")
     if args.threads is not None and not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
         raise CommandError(f"--threads must be 1-{numba.config.NUMBA_NUM_THREADS}")
-    out = Path(args.json_file) if args.json_file else None
-    if out is not None and not out.parent.exists():
-        raise CommandError(f"folder {out.parent} does not exist")
     champion = _champion_path(args.champion)
     if args.tn and champion is None:
         raise CommandError("--tn times the champion's TN map: give --champion GENOME.json")
@@ -95,8 +110,27 @@ def run(args) -> int:
             startup=not args.no_startup, tn=args.tn, progress=lambda m: print(m, file=sys.stderr))
     except GenomeFileError as e:
         raise CommandError(str(e)) from None
+    if args.lab:
+        report["lab"] = _lab(args)
     print(format_table(report))
+    if "lab" in report:
+        print("\n".join(format_lab(report["lab"])))
+    _write(out, report)
+    return 0
+
+
+def _lab(args) -> dict:
+    """The --lab figures, on the shipped genomes (a lab that cannot start: a one-line error)."""
+    from app.bench.bench_lab import LabBenchError, run_lab_bench
+    from app.resources import shipped_genomes_dir
+
+    try:
+        return run_lab_bench(shipped_genomes_dir(), say=lambda m: print(m, file=sys.stderr))
+    except LabBenchError as e:
+        raise CommandError(f"the lab benchmark failed: {e}") from None
+
+
+def _write(out: Path | None, report: dict) -> None:
     if out is not None:
         out.write_text(json.dumps(report, indent=1) + "\n")
         print(f"wrote {out}", file=sys.stderr)
-    return 0
