@@ -17,6 +17,7 @@ from engine.genome_file import Genome, load_genome, save_genome
 from engine.maze import build_maze
 from engine.network import topology
 from engine.trial import TrialResult
+from lab_wait import TIMEOUT_S
 
 CHAMPION = "genomes/bottleneck-best.json"
 BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -210,7 +211,7 @@ def test_report_opens_in_chromium_offline(report, tmp_path):
             page.wait_for_function(
                 "document.querySelectorAll('.js-plotly-plot').length >= 9 && "
                 "[...document.querySelectorAll('.js-plotly-plot')].every("
-                "d => d.querySelector('.main-svg'))", timeout=30_000)
+                "d => d.querySelector('.main-svg'))", timeout=1000 * TIMEOUT_S)
             n_plots = page.evaluate("document.querySelectorAll('.js-plotly-plot').length")
             heat = page.evaluate("document.querySelectorAll('.heatmaplayer image, "
                                  ".heatmaplayer .hm').length")
