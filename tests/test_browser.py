@@ -159,8 +159,9 @@ def test_page_loads_clean_and_the_scene_connects(lab):
     assert lab.state()["scene"]["clients"] >= 1
     frame = lab.page.frame_locator("#scene")
     lab.wait(lambda: frame.locator("canvas").count() > 0, what="the scene's canvas")
-    assert lab.page.locator("#genome option").count() >= 3
-    assert "network" in lab.page.text_content("#genome-info")
+    # the library and the genome panel fill from their own fetches, beside the scene's
+    lab.wait(lambda: lab.page.locator("#genome option").count() >= 3, what="the genome list")
+    wait_js(lab.page, "document.getElementById('genome-info').textContent.includes('network')")
     # every range of the page is the server's (/api/state's limits, the engine's tables)
     limits = lab.state()["limits"]
     got = lab.page.evaluate("""() => Object.fromEntries(
