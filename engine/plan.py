@@ -142,21 +142,36 @@ def _history(run_dir: Path) -> list[float]:
 
 #: A kind's rate in a folder counts once this many generations of it are measured there.
 MIN_MEASURED_GENERATIONS = 10
+#: A generation that took more than this many times its run's median was not all work: the
+#: process was stopped meanwhile (a paused study, a suspended machine); its wall time is left
+#: out of the run's rate.
+STOPPED_FACTOR = 10.0
+
+
+def _median(values: list[float]) -> float:
+    v = sorted(values)
+    m = len(v)
+    return v[m // 2] if m % 2 else 0.5 * (v[m // 2 - 1] + v[m // 2])
+
+
+def _run_rate(secs: list[float]) -> float:
+    """A run's mean seconds per generation, leaving out generations over ``STOPPED_FACTOR``
+    times its median (the wall time of a stopped process, not the work)."""
+    cap = STOPPED_FACTOR * _median(secs)
+    kept = [s for s in secs if s <= cap]
+    return sum(kept) / len(kept)
 
 
 def _rate(folder: Path, kind: str) -> float | None:
     """Median seconds per generation of ``kind``'s runs in ``folder`` (each run's own mean,
-    single-threaded; the median tempers runs that shared a core), None when too few."""
+    ``_run_rate``, single-threaded; the median tempers runs that shared a core), None when
+    too few."""
     per_run = []
     for run_dir in sorted(folder.glob(f"{kind}-[0-9]*")):
         secs = _history(run_dir)
         if len(secs) >= MIN_MEASURED_GENERATIONS:
-            per_run.append(sum(secs) / len(secs))
-    if not per_run:
-        return None
-    per_run.sort()
-    m = len(per_run)
-    return per_run[m // 2] if m % 2 else 0.5 * (per_run[m // 2 - 1] + per_run[m // 2])
+            per_run.append(_run_rate(secs))
+    return _median(per_run) if per_run else None
 
 
 def _left(folder: Path, kinds, runs: int, generations: int, reference: Path,
@@ -331,7 +346,8 @@ def plan_markdown(rows: list[dict]) -> str:
     lines += ["", f"CPU-hours left: about {sum(known) / 3600:.1f} "
               f"(one single-threaded run per core; {len(rows) - len(known)} "
               "studies without a rate to go by left out): at the seconds per generation measured "
-              "in each folder when its runs ran (the median over runs); + at the screen's, for a "
+              "in each folder when its runs ran (the median over runs, leaving out the wall time "
+              "of a generation during which the process was stopped); + at the screen's, for a "
               "study whose conditions the screen has run (the same seconds per generation); and "
               "* at the default study's, for work not yet measured (the 16-goal maze and "
               "network sub-steps run slower). An estimate: a machine's speed varies with the day "

@@ -104,6 +104,14 @@ def test_cpu_hours_left_come_from_the_rates_measured(tmp_path):
     table = plan.plan_markdown(list(rows.values()))
     assert f"| {left['cpu_seconds_left'] / 3600:.1f}* |" in table
     assert "CPU-hours left: about" in table
+    # a generation during which the process was stopped (a paused study) is not work: its
+    # wall time does not count, the rest of that run does
+    _history(studies / "depth=4" / "full-01", [4.0] * 49 + [1641.0])
+    paused = {r["key"]: r for r in plan.plan_status(studies, screen)}["depth=4"]["left"]
+    assert paused["cpu_seconds_left"] == pytest.approx(4000 * 2.0 + (150 + 3800) * 4.0)
+    _history(studies / "depth=4" / "full-01", [4.0] * 40 + [8.0] * 10)  # slower, still work
+    slower = {r["key"]: r for r in plan.plan_status(studies, screen)}["depth=4"]["left"]
+    assert slower["cpu_seconds_left"] == pytest.approx(4000 * 2.0 + (150 + 3800) * 4.8)
     # a torn history is no measurement
     (studies / "depth=4" / "full-01" / "history.jsonl").write_text("{torn")
     again = {r["key"]: r for r in plan.plan_status(studies, screen)}["depth=4"]["left"]
