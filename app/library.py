@@ -3,6 +3,10 @@
 Three sources share one namespace of names (a genome's name is its file name without .json):
 
 - ``shipped``: the project's ``genomes/`` folder (or ``serve --genome-dir``), never written;
+- ``study``: where that folder is a study's (``ctrnn-lab experiment`` wrote its
+  ``experiment.json``), each finished run's champion instead, named by its run folder
+  (``bottleneck-01``...): ``serve --genome-dir genomes/replication/default`` browses that
+  study's 20 + 20 champions; never written;
 - ``file``: genome files named on the command line (``serve --genome PATH``), never written;
 - ``saved``: a folder of the user's data (``serve --data-dir``, by default
   ``~/.local/share/ctrnn-lab/genomes``): uploads and champions saved from the evolution panel.
@@ -44,6 +48,18 @@ NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
 # run:RUN:GEN or run:RUN:champion; RUN follows the engine's one rule for run names
 RUN_GENOME_RE = re.compile(r"^run:([^:]+):(\d{1,6}|champion)$")
 STALE_TMP_S = 60.0
+STUDY_MARKER = "experiment.json"  # what ctrnn-lab experiment writes at a study's top
+
+
+def is_study_folder(folder: Path) -> bool:
+    """True where ``folder`` is a study's (its runs' champions are its genomes)."""
+    return (Path(folder) / STUDY_MARKER).is_file()
+
+
+def study_champions(folder: Path) -> dict[str, Path]:
+    """Run folder name -> champion file, for every finished run of the study ``folder``."""
+    return {p.parent.name: p for p in sorted(Path(folder).glob("*/champion.json"))
+            if p.is_file() and NAME_RE.match(p.parent.name)}
 
 
 def run_genome_name(run: str, which) -> str:
@@ -142,7 +158,9 @@ class GenomeLibrary:
         if self.saved is not None and self.saved.is_dir():
             found.update({p.stem: (p, "saved") for p in self.saved.glob("*.json")
                           if p.is_file() and not p.name.startswith(".")})
-        if self.folder.is_dir():
+        if is_study_folder(self.folder):
+            found.update({name: (p, "study") for name, p in study_champions(self.folder).items()})
+        elif self.folder.is_dir():
             found.update({p.stem: (p, "shipped") for p in self.folder.glob("*.json")
                           if p.is_file()})
         found.update({name: (p, "file") for name, p in self.extra.items()})

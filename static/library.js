@@ -79,7 +79,9 @@ function renderLibrary() {
   const d = library;
   if (!d) return;
   const now = currentName();
-  $("lib-folder").textContent = `shipped: ${d.shipped_folder} (read-only); saved: ` +
+  // a study's folder offers its runs' champions (bottleneck-01, ...), read-only as well
+  $("lib-folder").textContent = `${d.shipped_is_study ? "study" : "shipped"}: ` +
+    `${d.shipped_folder} (read-only); saved: ` +
     shortPath(d.saved_folder);
   $("lib-folder").title = `saved genomes: ${d.saved_folder}`;
   const body = $("lib-table").tBodies[0];

@@ -112,6 +112,8 @@ def test_evolve_under_other_conditions_from_the_page(page, server):
 
 def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     pg = page.page
+    # the project's folder of genome files is "shipped" (a study's folder would say "study")
+    wait_js(pg, "document.getElementById('lib-folder').textContent.startsWith('shipped: ')")
     good = tmp_path / "uploaded-good.json"
     g = Genome("full", random_population("full", 1, np.random.default_rng(4))[0],
                origin={"source": "test", "seed": 12, "generation": 3})

@@ -287,3 +287,46 @@ def test_a_writer_killed_at_any_moment_leaves_the_library_readable(tmp_path, gen
     os.utime(stale, (old, old))
     GenomeLibrary(genome_dir, saved=saved)
     assert not stale.exists()
+
+
+def test_a_study_folder_offers_its_runs_champions_each_under_its_own_conditions(tmp_path):
+    """``serve --genome-dir genomes/replication/STUDY``: every finished run's champion, named
+    by its run folder, read-only; the study's own JSON files and unfinished runs are not
+    genomes and are not listed; each champion loads under the conditions it evolved in."""
+    from app.library import is_study_folder
+    from engine.conditions import Conditions
+    from engine.genome_file import save_genome
+
+    study = tmp_path / "dt_ms=64"
+    rng = np.random.default_rng(5)
+    cond = Conditions(dt_ms=64)
+    for name, kind in (("bottleneck-01", "bottleneck"), ("full-01", "full")):
+        (study / name).mkdir(parents=True)
+        save_genome(Genome(kind, random_population(kind, 1, rng)[0], cond,
+                           origin={"seed": 1}), study / name / "champion.json")
+        (study / name / "config.json").write_text("{}")
+    (study / "bottleneck-02").mkdir()
+    (study / "bottleneck-02" / "checkpoint.json").write_text("{}")  # still running
+    for f in ("experiment.json", "summary.json", "runs.json"):
+        (study / f).write_text("{}")
+    assert is_study_folder(study) and not is_study_folder(tmp_path)
+    app = create_app(LabConfig(genome_dir=study, genome=None, viser_port=0, worker=False,
+                               data_dir=tmp_path / "data"))
+    with TestClient(app, base_url="http://127.0.0.1") as c:
+        d = c.get("/api/library").json()
+        assert d["shipped_is_study"] is True
+        by_name = {g["name"]: g for g in d["genomes"]}
+        assert set(by_name) == {"bottleneck-01", "full-01"}
+        assert all(g["source"] == "study" and g["read_only"] and g["usable"]
+                   for g in by_name.values())
+        assert by_name["full-01"]["network"] == "full"
+        assert by_name["bottleneck-01"]["conditions"] == cond.label()
+        assert c.post("/api/genome", json={"name": "full-01"}).status_code == 200
+        state = c.get("/api/state").json()
+        assert state["genome"]["name"] == "full-01"
+        assert c.delete("/api/library/full-01").status_code == 403
+        assert (study / "full-01" / "champion.json").exists()
+        assert c.get("/api/library/full-01/file").content == (
+            study / "full-01" / "champion.json").read_bytes()
+    # the project's genomes/ folder is not a study's: its files are the genomes
+    assert not is_study_folder(ROOT / "genomes")

@@ -40,7 +40,9 @@ def register(sub) -> None:
                    help="genome to open with: a genome file, or a name in the genome folder "
                         "(default: bottleneck-best, else the folder's first usable genome)")
     p.add_argument("--genome-dir", metavar="DIR",
-                   help="folder of selectable genomes (default: the project's genomes/)")
+                   help="folder of selectable genomes (default: the project's genomes/); "
+                        "a study's folder (ctrnn-lab experiment's) offers its runs' "
+                        "champions, named by run (bottleneck-01, ...)")
     p.add_argument("--data-dir", metavar="DIR",
                    help="the user's data: saved genomes in DIR/genomes, evolution runs in "
                         "DIR/runs (default: $XDG_DATA_HOME/ctrnn-lab or "
@@ -90,8 +92,10 @@ def run_serve(args) -> int:
                 raise CommandError(str(e)) from None
             genome, extra = path.stem, (path.resolve(),)
         else:
+            from app.library import GenomeLibrary
+
             genome = args.genome
-            if not (genome_dir / f"{genome}.json").is_file():
+            if genome not in GenomeLibrary(genome_dir).names():
                 raise CommandError(f"no genome {genome!r} in {genome_dir} (give a file path or "
                                    "a name from that folder)")
     data_dir = Path(args.data_dir) if args.data_dir else default_data_dir()

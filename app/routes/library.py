@@ -8,7 +8,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 
 from app.errors import TooLarge
-from app.library import MAX_UPLOAD_BYTES, check_file_name
+from app.library import MAX_UPLOAD_BYTES, check_file_name, is_study_folder
 from app.routes.deps import LabDep, LibraryDep
 
 router = APIRouter(prefix="/api/library", tags=["library"])
@@ -19,6 +19,7 @@ router = APIRouter(prefix="/api/library", tags=["library"])
 def library(lab: LabDep, lib: LibraryDep):
     """Folders, the upload limit, the loaded genome and every genome's metadata."""
     return {"shipped_folder": str(lib.folder), "saved_folder": str(lib.saved),
+            "shipped_is_study": is_study_folder(lib.folder),
             "max_upload_bytes": MAX_UPLOAD_BYTES, "current": lab.genome_name,
             "genomes": lib.listing()}
 
