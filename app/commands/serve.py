@@ -82,7 +82,10 @@ def run_serve(args) -> int:
     genome_dir = Path(args.genome_dir) if args.genome_dir else DEFAULT_GENOME_DIR
     if args.genome_dir and not genome_dir.is_dir():
         raise CommandError(f"--genome-dir {genome_dir} is not a folder")
-    genome, extra = DEFAULT_GENOME, ()
+    from app.library import GenomeLibrary, is_study_folder
+
+    # a study's folder has no bottleneck-best: it opens on its first champion, unremarked
+    genome, extra = (None if is_study_folder(genome_dir) else DEFAULT_GENOME), ()
     if args.genome:
         path = Path(args.genome)
         if path.suffix == ".json" or path.exists():
@@ -92,8 +95,6 @@ def run_serve(args) -> int:
                 raise CommandError(str(e)) from None
             genome, extra = path.stem, (path.resolve(),)
         else:
-            from app.library import GenomeLibrary
-
             genome = args.genome
             if genome not in GenomeLibrary(genome_dir).names():
                 raise CommandError(f"no genome {genome!r} in {genome_dir} (give a file path or "
