@@ -18,6 +18,7 @@ the study it extends, so every comparison is paired by seed.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -328,9 +329,10 @@ def _hours(left: dict) -> str:
     return f"{secs / 3600:.1f}{mark}"
 
 
-def plan_markdown(rows: list[dict]) -> str:
+def plan_markdown(rows: list[dict], cores: int | None = None) -> str:
     """The plan as one markdown table: study, issue, kinds, runs finished, state, and the
-    CPU-hours left at the measured rates, with their total."""
+    CPU-hours left at the measured rates, with their total and its wall time on ``cores``
+    (default: this machine's)."""
     lines = ["| # | study | issue | kinds | runs x gens | finished | state | CPU-h left | "
              "folder |", "|---|---|---|---|---|---|---|---|---|"]
     for i, r in enumerate(rows, 1):
@@ -343,7 +345,9 @@ def plan_markdown(rows: list[dict]) -> str:
                      f"{r['folder'] or '(named by the screen)'} |")
     known = [r["left"]["cpu_seconds_left"] for r in rows
              if r.get("left", {}).get("cpu_seconds_left") is not None]
-    lines += ["", f"CPU-hours left: about {sum(known) / 3600:.1f} "
+    cores = cores or os.cpu_count() or 1
+    lines += ["", f"CPU-hours left: about {sum(known) / 3600:.1f}, or about "
+              f"{sum(known) / 3600 / cores:.1f} hours on this machine's {cores} cores "
               f"(one single-threaded run per core; {len(rows) - len(known)} "
               "studies without a rate to go by left out): at the seconds per generation measured "
               "in each folder when its runs ran (the median over runs, leaving out the wall time "

@@ -104,6 +104,10 @@ def test_cpu_hours_left_come_from_the_rates_measured(tmp_path):
     table = plan.plan_markdown(list(rows.values()))
     assert f"| {left['cpu_seconds_left'] / 3600:.1f}* |" in table
     assert "CPU-hours left: about" in table
+    hours = sum(r["left"]["cpu_seconds_left"] for r in rows.values()
+                if r.get("left", {}).get("cpu_seconds_left") is not None) / 3600
+    assert f"or about {hours / 4:.1f} hours on this machine's 4 cores" in plan.plan_markdown(
+        list(rows.values()), cores=4)
     # a generation during which the process was stopped (a paused study) is not work: its
     # wall time does not count, the rest of that run does
     _history(studies / "depth=4" / "full-01", [4.0] * 49 + [1641.0])
