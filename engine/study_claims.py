@@ -300,3 +300,25 @@ def fractions_markdown(claims_by_study: dict[str, dict]) -> str:
                          f"{x['measured']}")
         lines.append(f"| {key} | {paper_figure(key)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def holders_markdown(claims_by_study: dict[str, dict]) -> str:
+    """Per study, kind and per-genome claim, the champions it holds for, by run name (the
+    names ``serve --genome-dir STUDY`` lists them by), and how many were testable."""
+    lines = ["| study | network | claim | holds for | held / testable |",
+             "|---|---|---|---|---|"]
+    for study, c in claims_by_study.items():
+        for kind, rows in c["per_genome"].items():
+            keys: list[str] = []
+            for r in rows.values():
+                keys += [k for k in r if k not in keys]
+            for key in keys:
+                held = [n for n, r in sorted(rows.items()) if (r.get(key) or {}).get("holds")]
+                testable = sum((r.get(key) or {}).get("holds") is not None
+                               for r in rows.values())
+                if not testable:
+                    continue
+                lines.append(f"| {study} | {kind} | {key} | {', '.join(held) or 'none'} | "
+                             f"{len(held)}/{testable} |")
+    return "\n".join(lines) + "\n"
+

@@ -61,3 +61,26 @@ def test_study_claims_count_champions_and_cache(tmp_path, monkeypatch):
     run_experiment(out, runs=4, generations=1)
     assert "claims" not in json.loads((out / "summary.json").read_text())
     assert "How common is each finding" not in (out / "summary.md").read_text()
+
+
+def test_holders_list_the_champions_each_claim_holds_for_by_run_name():
+    from engine.study_claims import holders_markdown
+
+    claims = {"default": {"per_genome": {
+        "bottleneck": {
+            "bottleneck-02": {"bn_regions": {"holds": True}, "motor_fast": {"holds": False}},
+            "bottleneck-01": {"bn_regions": {"holds": True}, "motor_fast": {"holds": None}},
+            "bottleneck-03": {"bn_regions": {"holds": False}, "motor_fast": {"holds": False}}},
+        "full": {"full-01": {"bn_regions": {"holds": None}, "motor_fast": {"holds": True}}}}}}
+    table = holders_markdown(claims)
+    assert "| default | bottleneck | bn_regions | bottleneck-01, bottleneck-02 | 2/3 |" in table
+    assert "| default | bottleneck | motor_fast | none | 0/2 |" in table  # one not testable
+    assert "| default | full | motor_fast | full-01 | 1/1 |" in table
+    assert "| full | bn_regions |" not in table  # testable for no champion: no row
+
+
+def test_per_champion_goes_with_claims(capsys):
+    from app.cli import main
+
+    assert main(["studies", "genomes/replication/default", "--per-champion"]) == 2
+    assert "--per-champion goes with --claims" in capsys.readouterr().err

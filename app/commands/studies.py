@@ -27,6 +27,9 @@ def register(sub) -> None:
                    help="also judge every claim on every champion (noise off; cached in each "
                         "study's claims.json) and print, per study and network, how many "
                         "champions each claim holds for")
+    p.add_argument("--per-champion", action="store_true",
+                   help="with --claims: also list, per claim, the champions it holds for, by "
+                        "run name (open them in the lab: ctrnn-lab serve --genome-dir STUDY)")
     p.add_argument("--tn-dimension", action="store_true",
                    help="also estimate every champion's TN-map boundary dimension (the "
                         "settings of ctrnn-lab tn-dimension; minutes per champion, cached "
@@ -93,6 +96,8 @@ def run(args) -> int:
     kinds = _kinds(args.kinds)
     if args.cached and not args.tn_dimension:
         raise CommandError("--cached goes with --tn-dimension")
+    if args.per_champion and not args.claims:
+        raise CommandError("--per-champion goes with --claims")
     studies = []
     for path in map(Path, args.paths):
         f = path / "summary.json" if path.is_dir() else path
@@ -127,6 +132,11 @@ def run(args) -> int:
                 progress=lambda name: print(f"claims: {name}", file=sys.stderr, flush=True))
         print()
         print(fractions_markdown(claims), end="")
+        if args.per_champion:
+            from engine.study_claims import holders_markdown
+
+            print()
+            print(holders_markdown(claims), end="")
     if args.tn_dimension:
         from engine.study_dimension import (
             DimensionBusyError,
