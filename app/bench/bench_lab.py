@@ -163,10 +163,14 @@ class _ScenePage:
         self.page = browser.new_page(viewport={"width": 1400, "height": 1000})
         self.frames: list[float] = []
         self.errors: list[str] = []
+        self.viser_port = viser_port
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
-        self.page.on("websocket", lambda ws: f":{viser_port}" in ws.url and ws.on(
-            "framereceived", lambda _payload: self.frames.append(time.perf_counter())))
+        self.page.on("websocket", self._websocket)
         self.page.goto(url + "/")
+
+    def _websocket(self, ws) -> None:
+        if f":{self.viser_port}" in ws.url:  # the scene's socket, not the page's own
+            ws.on("framereceived", lambda _payload: self.frames.append(time.perf_counter()))
 
     def pump(self, seconds: float) -> None:
         """Let time pass while Playwright delivers the page's events (a plain sleep would hold
