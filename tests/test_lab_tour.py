@@ -428,6 +428,9 @@ def test_jobs_limits_errors_disabled_controls_and_deleting_the_loaded_genome(use
     for kind in ("tn", "bn"):
         assert drawn_map(user, kind)["job"] == kept[kind]
     pg.select_option("#genome", "full-best")
+    # the switch first: until it lands, the lab still shows the champion's map (the full
+    # suite met that race once)
+    user.wait(lambda: user.state()["genome"]["name"] == "full-best", what="full-best again")
     assert drawn_map(user, "tn")["job"] == full_tn["job"]
     # deleting the loaded genome asks first, then moves the lab and the URL to the default
     data = (GENOMES / "full-best.json").read_bytes()
