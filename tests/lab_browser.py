@@ -9,11 +9,9 @@ from urllib.parse import urlsplit
 import httpx
 import pytest
 
+# Debian's Chromium and its headless flags: the lab benchmark's, one definition for both
+from app.bench.bench_lab import CHROMIUM, CHROMIUM_ARGS  # noqa: F401
 from lab_wait import wait_js, wait_until
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 
 def launch(playwright):

@@ -16,17 +16,14 @@ from urllib.parse import urlsplit
 import httpx
 import pytest
 
+from app.bench.bench_lab import SETTLED_JS  # the page answers timers on time
 from lab_server import ROOT, make_genomes, serving
 from lab_wait import wait_js, wait_until
 
 pytestmark = pytest.mark.browser
 
 SHIPPED = ROOT / "genomes" / "bottleneck-best.json"
-# the longest gap between 20 timer ticks of 25 ms (ms)
-SETTLED_JS = """() => new Promise(done => { let last = performance.now(), worst = 0, n = 0;
-  const tick = () => { const now = performance.now(); worst = Math.max(worst, now - last);
-    last = now; if (++n < 20) setTimeout(tick, 25); else done(worst); };
-  setTimeout(tick, 25); })"""
+
 
 
 @pytest.fixture(scope="module")
