@@ -283,6 +283,20 @@ def plan_status(studies_root: str | Path, screen_root: str | Path) -> list[dict]
     return rows
 
 
+def _estimate_cpu_seconds(per_genome: dict) -> list[float]:
+    """The CPU seconds of the estimates made so far, sorted: their own ``cpu_seconds`` where
+    they kept it. Only where none did, an estimate's wall seconds times the threads it ran on
+    (1 for estimates cached before the threads were kept): an upper bound, for wall time
+    grows with whatever else shares the cores (a low-priority estimate beside two studies
+    took 4-8x its CPU time)."""
+    done = [x for rows in per_genome.values() for x in rows.values() if isinstance(x, dict)]
+    cpu = sorted(float(x["cpu_seconds"]) for x in done if x.get("cpu_seconds") is not None)
+    if cpu:
+        return cpu
+    return sorted(float(x["seconds"]) * int(x.get("threads", 1)) for x in done
+                  if "seconds" in x)
+
+
 def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
     """The status of a planned analysis: champions estimated of those planned, and the time
     left at the median CPU seconds of the estimates so far (each one's wall time times the
@@ -300,11 +314,7 @@ def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
                    state=f"a champion is unreadable: {e}")
         return row
     estimated = sum(k["estimated"] for k in r["kinds"].values())
-    # CPU seconds: an estimate's wall seconds times the threads it ran on (1 for estimates
-    # cached before the threads were recorded: those ran on one)
-    seconds = sorted(float(x["seconds"]) * int(x.get("threads", 1))
-                     for rows in r["per_genome"].values()
-                     for x in rows.values() if isinstance(x, dict) and "seconds" in x)
+    seconds = _estimate_cpu_seconds(r["per_genome"])
     left = None
     if seconds:
         left = round((planned - estimated) * seconds[len(seconds) // 2], 1)
@@ -354,7 +364,10 @@ def plan_markdown(rows: list[dict], cores: int | None = None) -> str:
               "of a generation during which the process was stopped); + at the screen's, for a "
               "study whose conditions the screen has run (the same seconds per generation); and "
               "* at the default study's, for work not yet measured (the 16-goal maze and "
-              "network sub-steps run slower). An estimate: a machine's speed varies with the day "
+              "network sub-steps run slower); an analysis at the median CPU seconds of its "
+              "estimates so far (their wall time times their threads where none kept its CPU "
+              "time: an upper bound when other work shared the cores). An estimate: a "
+              "machine's speed varies with the day "
               "and its load (this one ran the defaults at 0.66 s per generation in one study "
               "and 9.5 s in the screen)."]
     return "\n".join(lines) + "\n"

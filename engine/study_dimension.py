@@ -70,7 +70,7 @@ DIMENSION_VERSION = 1
 #: What is kept of one estimate (the fitted line's points stay with it, for the figure).
 KEPT = ("alpha", "alpha_se", "boundary_dimension", "n_fitted", "eps_relative", "n_points",
         "n_uncertain", "fraction_uncertain", "log10_fraction_se", "fitted", "trials", "steps",
-        "seconds")
+        "seconds", "cpu_seconds")
 
 
 def _champions(folder: Path, kinds=None) -> dict[str, list]:
@@ -168,6 +168,7 @@ def _estimate(folder, champions, wanted, rows, keys, write, max_points, seed, th
                              threads=threads, journal=journal).to_dict()
             rows[kind][name] = {k: d[k] for k in KEPT}
             # the threads it ran on: its seconds are wall time, and the plan counts CPU time
+            # (cpu_seconds where it is known; wall time x threads for an older estimate)
             rows[kind][name]["threads"] = _threads_used(threads)
             keys[kind][name] = gk
             write()  # after every champion: an interrupted study resumes here

@@ -397,7 +397,8 @@ class OutcomeJournal:
 
     The estimator is deterministic: the same genome, settings and seed ask for the same
     points in the same order. So the journal keeps, chunk by chunk in the order they were
-    run, each chunk's outcomes, its steps and seconds, and a digest of its points; a resumed
+    run, each chunk's outcomes, its steps, seconds and CPU seconds (the process's, all threads;
+    absent in journals written before they were kept), and a digest of its points; a resumed
     estimate is answered from the journal while its chunks' points match, and runs trials
     from the first chunk that does not (or is not there). Its result is the uninterrupted
     estimate's, bit for bit (a trial's outcome does not depend on the chunk it runs in).
@@ -412,7 +413,7 @@ class OutcomeJournal:
         self.path = Path(path)
         self.key = str(key)
         self.save_every_s = float(save_every_s)
-        self.chunks: list[dict] = []  # {"n", "digest", "steps", "seconds"}, in run order
+        self.chunks: list[dict] = []  # {"n", "digest", "steps", "seconds", "cpu"}, in run order
         self.outcomes: list[np.ndarray] = []
         self.note: str | None = None
         self.replayed = 0  # chunks answered from the journal in this session
@@ -448,11 +449,15 @@ class OutcomeJournal:
                 if not isinstance(c["digest"], str):
                     raise ValueError("a chunk has no digest")
                 int(c["steps"]), float(c["seconds"])
+                if c.get("cpu") is not None:
+                    float(c["cpu"])
         except (OSError, ValueError, KeyError, TypeError, zlib.error) as e:
             self.note = f"the partial estimate {self.path} was discarded ({e}); starting over"
             return
         self.chunks = [{"n": int(c["n"]), "digest": c["digest"], "steps": int(c["steps"]),
-                        "seconds": float(c["seconds"])} for c in chunks]
+                        "seconds": float(c["seconds"]),
+                        "cpu": None if c.get("cpu") is None else float(c["cpu"])}
+                       for c in chunks]
         self.outcomes = outs
 
     @property
@@ -461,8 +466,9 @@ class OutcomeJournal:
         return sum(c["n"] for c in self.chunks)
 
     def replay(self, index: int, points: np.ndarray):
-        """(outcomes, steps, seconds) of chunk ``index`` if the journal holds it for exactly
-        these points, else None; a chunk that does not match drops it and all after it."""
+        """(outcomes, steps, seconds, cpu seconds or None) of chunk ``index`` if the journal
+        holds it for exactly these points, else None; a chunk that does not match drops it and
+        all after it."""
         if index >= len(self.chunks):
             return None
         c = self.chunks[index]
@@ -471,10 +477,10 @@ class OutcomeJournal:
             self._dirty = True
             return None
         self.replayed += 1
-        return self.outcomes[index], c["steps"], c["seconds"]
+        return self.outcomes[index], c["steps"], c["seconds"], c["cpu"]
 
     def record(self, index: int, points: np.ndarray, outcomes: np.ndarray, steps: int,
-               seconds: float) -> None:
+               seconds: float, cpu: float | None = None) -> None:
         """Keep chunk ``index``'s outcomes (the chunk after the last one kept)."""
         if index != len(self.chunks):
             raise ValueError(f"chunk {index} recorded after {len(self.chunks)} chunks")
@@ -482,7 +488,8 @@ class OutcomeJournal:
         if out.size and (out.min() < np.iinfo(np.int16).min or out.max() > np.iinfo(np.int16).max):
             raise ValueError("outcome codes out of the journal's range")
         self.chunks.append({"n": int(points.shape[0]), "digest": self.digest(points),
-                            "steps": int(steps), "seconds": float(seconds)})
+                            "steps": int(steps), "seconds": float(seconds),
+                            "cpu": None if cpu is None else float(cpu)})
         self.outcomes.append(out.copy())
         self._dirty = True
         if time.monotonic() - self._last_save >= self.save_every_s:
@@ -537,6 +544,9 @@ class TnOutcome:
         self.trials = 0
         self.steps = 0
         self.replayed_seconds = 0.0  # the seconds of the chunks the journal answered
+        # CPU seconds of every chunk (the process's, over all its threads); None once a chunk
+        # the journal answered has none on record
+        self.cpu_seconds: float | None = 0.0
         self._chunk = 0  # chunks asked for so far, over every call
         self._task = list(params.topology.task)
 
@@ -556,10 +566,12 @@ class TnOutcome:
             self._chunk += 1
             kept = self.journal.replay(index, chunk) if self.journal is not None else None
             if kept is not None:
-                out[lo:hi], steps, seconds = kept
+                out[lo:hi], steps, seconds, cpu = kept
                 self.replayed_seconds += seconds
+                self._add_cpu(cpu)
             else:
                 t0 = time.perf_counter()
+                c0 = time.process_time()
                 g0 = np.zeros((hi - lo, p.topology.n_neurons))
                 g0[:, self._task] = chunk
                 res = run_trials(p.tau, p.theta, p.w, p.ws, np.zeros(hi - lo, np.int64), g0,
@@ -568,14 +580,20 @@ class TnOutcome:
                                  max_steps=self.max_steps, threads=self.threads)
                 out[lo:hi] = res.outcome
                 steps = int(res.steps.sum())
+                cpu = time.process_time() - c0
+                self._add_cpu(cpu)
                 if self.journal is not None:
                     self.journal.record(index, chunk, res.outcome, steps,
-                                        time.perf_counter() - t0)
+                                        time.perf_counter() - t0, cpu)
             self.trials += hi - lo
             self.steps += steps
             if self.progress:
                 self.progress(hi, k)
         return out
+
+    def _add_cpu(self, cpu: float | None) -> None:
+        self.cpu_seconds = None if cpu is None or self.cpu_seconds is None else \
+            self.cpu_seconds + cpu
 
 
 @dataclass(frozen=True)
@@ -587,6 +605,10 @@ class TnDimension:
     steps: int
     seconds: float
     threads: int | None
+    #: CPU seconds of the trials (the process's, over all threads), every session's counted;
+    #: None when part of it came from a journal written before CPU time was kept. Unlike
+    #: ``seconds`` it does not grow when other work shares the cores.
+    cpu_seconds: float | None = None
 
     @property
     def mean_steps(self) -> float:
@@ -597,7 +619,7 @@ class TnDimension:
         """The exponent's keys (``alpha``, ``boundary_dimension``, ``eps``, ...) and the cost."""
         return {**self.exponent.to_dict(), "trials": self.trials, "steps": self.steps,
                 "mean_steps": _jsonable(self.mean_steps), "seconds": self.seconds,
-                "threads": self.threads}
+                "cpu_seconds": self.cpu_seconds, "threads": self.threads}
 
 
 def tn_dimension(params: NetworkParams, conditions: Conditions | None = None,
@@ -624,4 +646,4 @@ def tn_dimension(params: NetworkParams, conditions: Conditions | None = None,
         if journal is not None:
             journal.flush()  # stopped or finished: what has run is kept
     return TnDimension(ex, f.trials, f.steps, time.perf_counter() - t0 + f.replayed_seconds,
-                       threads)
+                       threads, f.cpu_seconds)

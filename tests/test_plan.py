@@ -215,7 +215,7 @@ def test_an_analysis_waits_for_its_study_then_runs_and_reports(tmp_path, monkeyp
     def fake(params, conditions, **kw):
         calls.append(kw)
         return SimpleNamespace(to_dict=lambda: {**line, "trials": 1, "steps": 1,
-                                                "seconds": 30.0})
+                                                "seconds": 30.0, "cpu_seconds": 25.0})
 
     monkeypatch.setattr(sd, "tn_dimension", fake)
     assert main(["plan", "--run", "--studies", str(studies), "--screen", str(screen),
@@ -228,3 +228,18 @@ def test_an_analysis_waits_for_its_study_then_runs_and_reports(tmp_path, monkeyp
     (folder / "bottleneck-02" / "champion.json").write_text("{}")
     row = plan.plan_status(studies, screen)[0]
     assert row["state"].startswith("a champion is unreadable") and "bottleneck-02" in row["state"]
+
+
+def test_an_analysis_is_estimated_at_the_cpu_time_its_estimates_kept():
+    """Wall time x threads is only an upper bound (a low-priority estimate beside two studies
+    took several times its CPU time): where any estimate kept its CPU seconds, those set the
+    rate; only where none did, the wall time stands in."""
+    old = {"seconds": 3000.0, "threads": 1}
+    new = {"seconds": 900.0, "threads": 2, "cpu_seconds": 400.0}
+    assert plan._estimate_cpu_seconds({"bottleneck": {"b1": old, "b2": dict(old)}}) == \
+        [3000.0, 3000.0]
+    assert plan._estimate_cpu_seconds({"bottleneck": {"b1": old, "b2": new},
+                                       "full": {"f1": {**new, "cpu_seconds": 500.0}}}) == \
+        [400.0, 500.0]
+    assert plan._estimate_cpu_seconds({"bottleneck": {"b1": {**old, "cpu_seconds": None}}}) \
+        == [3000.0]

@@ -321,8 +321,37 @@ def test_a_stopped_estimate_resumes_from_its_journal_with_the_same_result(
     assert again.exponent.to_dict() == whole.exponent.to_dict()
     assert (again.trials, again.steps) == (whole.trials, whole.steps)  # as if in one session
     assert sum(ran) == whole.trials - before and j.replayed > 0  # only what had not run
+    # CPU time counts every session's trials too: the journal's chunks and this session's
+    kept_cpu = sum(c["cpu"] for c in j.chunks[:j.replayed])
+    assert whole.cpu_seconds > 0 and kept_cpu > 0
+    assert again.cpu_seconds == pytest.approx(sum(c["cpu"] for c in j.chunks))
     j.discard()
     assert not path.exists() and not path.parent.exists()
+
+
+def test_a_journal_kept_before_cpu_time_was_kept_resumes_without_a_cpu_figure(
+        champion, tmp_path):
+    """A journal written by an earlier version has no CPU seconds per chunk: it still resumes
+    to the same result, and the estimate says its CPU time is unknown (None), not a part."""
+    import json
+
+    from engine.tn_dimension import OutcomeJournal
+
+    kw = dict(max_points=60, seed=3, threads=1)
+    path = tmp_path / "b.json"
+    with pytest.raises(_Stop):
+        tn_dimension(champion.params, champion.conditions, progress=_stopped_after(3),
+                     journal=OutcomeJournal(path, "k", save_every_s=1e9), **kw)
+    d = json.loads(path.read_text())
+    for c in d["chunks"]:
+        del c["cpu"]
+    path.write_text(json.dumps(d))
+    j = OutcomeJournal(path, "k")
+    assert j.note is None and j.trials > 0
+    again = tn_dimension(champion.params, champion.conditions, journal=j, **kw)
+    whole = tn_dimension(champion.params, champion.conditions, **kw)
+    assert again.exponent.to_dict() == whole.exponent.to_dict()
+    assert again.cpu_seconds is None and again.to_dict()["cpu_seconds"] is None
 
 
 def test_a_journal_of_other_points_or_another_key_or_torn_is_not_trusted(
