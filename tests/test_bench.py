@@ -34,6 +34,27 @@ def test_bench_quick_writes_every_figure(root, tmp_path):
     if (root / "genomes" / "bottleneck-best.json").exists():
         assert report["workloads"]["champion"]["steps_per_s_1_thread"] > 0
         assert report["tn_map"]["tn_map_21_s"] > 0 and report["tn_map"]["tn_map_51_s"] > 0
+        sc = report["step_components"]
+        assert sc["replay_identical"] is True and sc["trials"] == 50
+        assert set(sc["ns"]) == {"sense", "network", "motion", "commands", "rest"}
+        assert "network step" in res.stdout and "of which 11 sigmoids" in res.stdout
+
+
+def test_step_components_time_the_recorded_states_of_real_trials(root):
+    """The drivers run the states the trials passed through: each network step from its
+    recorded start gives the next recorded state, the motion replay ends every trial as it
+    ended, and the parts are measured over as many steps as the trials ran."""
+    from app.bench.bench_step import _record, step_components
+    from engine.analysis import tn_points
+    from engine.genome_file import load_genome
+
+    g = load_genome(root / "genomes" / "bottleneck-best.json")
+    rec, g0s, _ = _record(g, 9, 2000)
+    ref = tn_points(g.params, g0s[:, list(g.params.topology.task)], g.conditions, threads=1)
+    assert np.array_equal(rec["len"], ref.steps)  # the recorded trials are the map's own
+    assert rec["gamma"].shape == (int(ref.steps.sum()), 11)
+    sc = step_components(g, cells=9, rounds=1)
+    assert sc["replay_identical"] is True and sc["steps"] == int(ref.steps.sum())
 
 
 def test_reference_timing_is_best_of_rounds_over_the_same_trials():

@@ -439,6 +439,13 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
         report["workloads"]["random" if w.name == "random" else "champion"] = {
             "name": w.name, **fig}
     if champion and Path(champion).exists():
+        from app.bench.bench_step import step_components
+        from engine.genome_file import load_genome
+
+        say(f"where a step's time goes: each part alone over {Path(champion).name}'s map "
+            "trials, 1 thread")
+        report["step_components"] = step_components(load_genome(champion),
+                                                    cells=50 if quick else 200)
         report["tn_map"] = measure_tn_maps(champion, quick, threads, say)
         if tn:
             from app.bench.bench_tn import bench_tn_dimension
@@ -518,6 +525,10 @@ def format_table(report: dict) -> str:
                 n = key.split("_")[2]
                 lines.append(f"TN map {n} x {n} of {report['tn_map']['genome']} (s)".ljust(width)
                              + f"{value:.2f}")
+    if "step_components" in report:
+        from app.bench.bench_step import format_components
+
+        lines.extend(["", *format_components(report["step_components"], width)])
     if "tn_questions" in report:
         lines.extend(["", *format_tn_questions(report["tn_questions"], width)])
     m = report["machine"]
