@@ -83,10 +83,14 @@ def _cos_sin(poses):
 
 
 @_jit
-def _network(gams, acts, inputs, tau_inv, theta, w, ws, cm, cval):
+def _network(gams, acts, inputs, tau_inv, theta, w, ws, cm, cval, out):
+    """One network step from every recorded state; with ``out`` of one row per state, each
+    step's new state is kept there: the check that the recorded states line up (each step
+    from its recorded start gives the next recorded state, bit for bit)."""
     n = gams.shape[1]
     gamma = np.empty(n)
     act = np.empty(n)
+    keep = out.shape[0] > 0
     acc = 0.0
     for i in range(gams.shape[0]):
         for j in range(n):
@@ -94,23 +98,10 @@ def _network(gams, acts, inputs, tau_inv, theta, w, ws, cm, cval):
             act[j] = acts[i, j]
         K.network_step(gamma, act, tau_inv, theta, w, ws, inputs[i], cm, cval)
         acc += act[0]
+        if keep:
+            for j in range(n):
+                out[i, j] = gamma[j]
     return acc
-
-
-@_jit
-def _network_into(gams, acts, inputs, tau_inv, theta, w, ws, cm, cval, out):
-    """As ``_network``, keeping each step's new state: the check that the recorded states
-    line up (each step from its recorded start gives the next recorded state, bit for bit)."""
-    n = gams.shape[1]
-    gamma = np.empty(n)
-    act = np.empty(n)
-    for i in range(gams.shape[0]):
-        for j in range(n):
-            gamma[j] = gams[i, j]
-            act[j] = acts[i, j]
-        K.network_step(gamma, act, tau_inv, theta, w, ws, inputs[i], cm, cval)
-        for j in range(n):
-            out[i, j] = gamma[j]
 
 
 @_jit
@@ -242,7 +233,7 @@ def step_components(g: Genome, *, cells: int = 200, rounds: int = 5,
                                 cell_walls, out_buf),
         "cos_sin": lambda: _cos_sin(rec["pose"]),
         "network": lambda: _network(rec["gamma"], rec["act"], rec["inputs"], tau_inv, p.theta,
-                                    p.w, p.ws, cm, cval),
+                                    p.w, p.ws, cm, cval, np.empty((0, p.w.shape[0]))),
         "copies": lambda: _copies(rec["gamma"], rec["act"]),
         "sigmoids": lambda: _sigmoids(rec["gamma"], p.theta),
         "motion": lambda: _motion(rec["cmd"], rec["len"], walls, grid, cell_start, cell_walls,
@@ -252,8 +243,7 @@ def step_components(g: Genome, *, cells: int = 200, rounds: int = 5,
     # the drivers run the recorded states: each network step from its recorded start gives
     # the next recorded state, and the motion replay ends every trial as it ended
     nxt = np.empty_like(rec["next"])
-    _network_into(rec["gamma"], rec["act"], rec["inputs"], tau_inv, p.theta, p.w, p.ws, cm,
-                  cval, nxt)
+    _network(rec["gamma"], rec["act"], rec["inputs"], tau_inv, p.theta, p.w, p.ws, cm, cval, nxt)
     replay_identical = bool(np.array_equal(nxt, rec["next"])) and int(
         jobs["motion"]()) == int(rec["outcome"].sum())
     prev = numba.get_num_threads()
