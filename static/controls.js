@@ -57,7 +57,8 @@ export function applyLimits(lim) {
 }
 
 // A number field's value if it is a number within [lo, hi] (an integer where asked), else
-// null, with the reason next to the field (``errId``).
+// null, with the reason next to the field (``errId``). The reason stays until the field is
+// edited again: then it goes, with the field's mark (another field's reason stays).
 export function readField(id, [lo, hi], what, errId, integer = false) {
   const el = $(id);
   const text = el.value.trim();
@@ -68,6 +69,13 @@ export function readField(id, [lo, hi], what, errId, integer = false) {
   else if (v < lo || v > hi) why = `${what} must be within [${lo}, ${hi}], not ${text}`;
   el.classList.toggle("invalid", !!why);
   fieldError(errId, why);
+  if (why) {
+    el.addEventListener("input", () => {
+      el.classList.remove("invalid");
+      const err = $(errId);
+      if (err && err.textContent === why) fieldError(errId, "");
+    }, {once: true});
+  }
   return why ? null : v;
 }
 

@@ -395,6 +395,15 @@ def test_jobs_limits_errors_disabled_controls_and_deleting_the_loaded_genome(use
     pg.click("#run-tn")
     wait_js(pg, "document.getElementById('tnpair-error').textContent.includes('TN1')")
     assert len(user.state()["worker"]["jobs"]) == n_jobs
+    # a reason stays until its field is edited: then it goes, and only its own
+    assert "invalid" in pg.get_attribute("#repeat-n", "class")
+    pg.fill("#repeat-n", "20")
+    wait_js(pg, "document.getElementById('noise-error').textContent === ''")
+    assert "invalid" not in pg.get_attribute("#repeat-n", "class")
+    assert "TN1" in pg.text_content("#tnpair-error")
+    assert "within [2, 201]" in pg.text_content("#tn-error")
+    pg.fill("#tn1-num", "-6.129032258")
+    wait_js(pg, "document.getElementById('tnpair-error').textContent === ''")
     # a long job in the queue, with its progress, cancelled from the queue
     pg.fill("#tn-grid", "201")
     pg.click("#tn-compute")
@@ -548,8 +557,11 @@ def test_words_speeds_and_the_readme_screenshots(user, screenshot_dir):
     wait_js(pg, "document.getElementById('evo-status').textContent.includes('done')")
     # the tour: the champion's last session played to its end, the maps and its trace
     api_post(user, "/api/controls", {"speed": 8})
+    before = trial(user)["id"]
     pg.select_option("#session", str(s["genome"]["sessions"][-1]["session"]))
-    user.wait(lambda: trial(user)["status"] == "done", what="the replay to finish")
+    # the session's own trial (a new one), played to its end: not the one before it
+    user.wait(lambda: (t := trial(user))["id"] != before and t["status"] == "done",
+              what="the session's replay to finish")
     user.page.wait_for_timeout(1000)  # the trace panel catches up
     frame = pg.frame_locator("#scene")
     frame.locator("body").evaluate(
