@@ -44,9 +44,9 @@ def test_step_components_time_the_recorded_states_of_real_trials(root):
     """The drivers run the states the trials passed through: each network step from its
     recorded start gives the next recorded state, the motion replay ends every trial as it
     ended, and the parts are measured over as many steps as the trials ran."""
-    from app.bench.bench_step import _record, step_components
     from engine.analysis import tn_points
     from engine.genome_file import load_genome
+    from engine.step_costs import _record, step_components
 
     g = load_genome(root / "genomes" / "bottleneck-best.json")
     rec, g0s, _ = _record(g, 9, 2000)

@@ -439,8 +439,8 @@ def run_benchmark(*, quick: bool = False, size: int | None = None, repeats: int 
         report["workloads"]["random" if w.name == "random" else "champion"] = {
             "name": w.name, **fig}
     if champion and Path(champion).exists():
-        from app.bench.bench_step import step_components
         from engine.genome_file import load_genome
+        from engine.step_costs import step_components
 
         say(f"where a step's time goes: each part alone over {Path(champion).name}'s map "
             "trials, 1 thread")
@@ -526,8 +526,6 @@ def format_table(report: dict) -> str:
                 lines.append(f"TN map {n} x {n} of {report['tn_map']['genome']} (s)".ljust(width)
                              + f"{value:.2f}")
     if "step_components" in report:
-        from app.bench.bench_step import format_components
-
         lines.extend(["", *format_components(report["step_components"], width)])
     if "tn_questions" in report:
         lines.extend(["", *format_tn_questions(report["tn_questions"], width)])
@@ -539,6 +537,21 @@ def format_table(report: dict) -> str:
                  f"{m['load_avg_start'][0]:.2f} at start, {m['load_avg_end'][0]:.2f} at end")
     lines.append("targets: " + "; ".join(f"{k} {v}" for k, v in TARGETS.items()))
     return "\n".join(lines)
+
+
+def format_components(sc: dict, width: int = 44) -> list[str]:
+    """Lines of ``step_components``' report: ns per step and share of the whole, per part."""
+    lines = [f"a step of {sc['genome']}, 1 thread (ns)".ljust(width)
+             + f"{sc['ns_per_step']:.0f}  ({sc['trials']} map trials, {sc['steps']:,} steps)"]
+    label = {"sense": "8 IR rays", "network": "network step",
+             "motion": "motion, collision, goals, exits", "commands": "wheel commands, F_OA",
+             "rest": "the rest (loop, state, calls)"}
+    for key, v in sc["ns"].items():
+        lines.append(f"  {label[key]}".ljust(width) + f"{v:.0f}  ({sc['share'][key]:.0%})")
+        if key == "network":
+            lines.append(f"    of which {sc['neurons']} sigmoids (libm exp)".ljust(width)
+                         + f"{sc['sigmoids_ns']:.0f}")
+    return lines
 
 
 def format_tn_questions(tq: dict, width: int = 44) -> list[str]:

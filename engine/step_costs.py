@@ -15,10 +15,12 @@ recorded states, one thread, best of several rounds, in ns per step:
 - ``commands``: the two wheel commands and the step's obstacle-avoidance term;
 - ``rest``: what the parts leave of the whole (the loop, the state bookkeeping, the calls).
 
-The drivers are compiled here without numba's cache (they call the engine's kernels, and a
-cached caller could outlive an edit of the kernels' file); compiling them takes a few
-seconds, outside the timings. Each figure is a time per step of the same recorded states, so
-the parts compare within one run; across machines and days only their shares do.
+The drivers are compiled here without numba's cache (they call ``engine.kernels``, and a
+cached caller in another file could outlive an edit of the kernels' file, see
+``engine.kernels``); compiling them takes a few seconds, outside the timings. ``ctrnn-lab
+bench`` reports the result (``app.bench.bench``). Each figure is a time per step of the same
+recorded states, so the parts compare within one run; across machines and days only their
+shares do.
 """
 
 from __future__ import annotations
@@ -29,11 +31,11 @@ import time
 import numba
 import numpy as np
 
-import engine.kernels as K
-from engine.analysis import DEFAULT_WINDOW, grid_axes
-from engine.genome_file import Genome
-from engine.maze import maze_arrays
-from engine.trial import MAX_STEPS, SENSORS, condition_vector, flag_vector, kernel_maze
+from . import kernels as K
+from .analysis import DEFAULT_WINDOW, grid_axes
+from .genome_file import Genome
+from .maze import maze_arrays
+from .trial import MAX_STEPS, SENSORS, condition_vector, flag_vector, kernel_maze
 
 _jit = numba.njit(cache=False, nogil=True, error_model="numpy")
 
@@ -272,18 +274,3 @@ def step_components(g: Genome, *, cells: int = 200, rounds: int = 5,
             "sigmoids_ns": round(ns["sigmoids"], 1),
             "neurons": int(p.topology.n_neurons),
             "share": {k: round(v / ns["step"], 3) for k, v in parts.items()}}
-
-
-def format_components(sc: dict, width: int = 44) -> list[str]:
-    """Lines of ``step_components``' report: ns per step and share of the whole, per part."""
-    lines = [f"a step of {sc['genome']}, 1 thread (ns)".ljust(width)
-             + f"{sc['ns_per_step']:.0f}  ({sc['trials']} map trials, {sc['steps']:,} steps)"]
-    label = {"sense": "8 IR rays", "network": "network step",
-             "motion": "motion, collision, goals, exits", "commands": "wheel commands, F_OA",
-             "rest": "the rest (loop, state, calls)"}
-    for key, v in sc["ns"].items():
-        lines.append(f"  {label[key]}".ljust(width) + f"{v:.0f}  ({sc['share'][key]:.0%})")
-        if key == "network":
-            lines.append(f"    of which {sc['neurons']} sigmoids (libm exp)".ljust(width)
-                         + f"{sc['sigmoids_ns']:.0f}")
-    return lines
