@@ -168,6 +168,32 @@ def _jsonable(v):
 
 # --- the estimator -----------------------------------------------------------------------------
 
+def _libm(fn, values: np.ndarray) -> np.ndarray:
+    """``fn`` (a function of ``math``) of every value, as a float64 array.
+
+    What decides an estimate's trials is computed with the C library's functions one value at
+    a time, never numpy's vector ones: numpy picks its float64 sin, cos, log10 and power at run
+    time by the CPU (on AVX-512 machines its own vector code, which differs from libm in the
+    last bit of some values), so the same seed gave other points, and a partial estimate's
+    journal no longer matched, on another machine. With libm's, the points are the same
+    wherever the C library is (and equal numpy's on machines without AVX-512).
+    """
+    return np.fromiter((fn(float(v)) for v in values), dtype=np.float64, count=len(values))
+
+
+def geometric_levels(big: float, small: float, n: int) -> np.ndarray:
+    """``n`` values from ``big`` down to ``small``, evenly spaced in log: ``np.geomspace``'s
+    arithmetic (log10 of the ends, a linspace, 10 to those powers, the ends kept exact) with
+    libm's log10 and pow (``_libm``)."""
+    y = np.linspace(math.log10(big), math.log10(small), n)
+    out = _libm(lambda v: 10.0 ** v, y)
+    if n > 0:
+        out[0] = big
+        if n > 1:
+            out[-1] = small
+    return out
+
+
 class _PointStream:
     """The points x and directions e of one estimate, drawn block by block, with F(x) cached."""
 
@@ -189,7 +215,7 @@ class _PointStream:
             blocks_p.append(np.column_stack([self.x0 + (self.x1 - self.x0) * u[:, 0],
                                              self.y0 + (self.y1 - self.y0) * u[:, 1]]))
             phi = 2.0 * math.pi * u[:, 2]
-            blocks_d.append(np.column_stack([np.cos(phi), np.sin(phi)]))
+            blocks_d.append(np.column_stack([_libm(math.cos, phi), _libm(math.sin, phi)]))
             have += BLOCK_POINTS
         if len(blocks_p) > 1:
             self.points = np.concatenate(blocks_p)
@@ -283,7 +309,7 @@ def uncertainty_exponent(outcome: Outcome, window=DEFAULT_WINDOW, *,
     if not 0.0 < small < big <= 1.0:
         raise DimensionError(f"eps_range must satisfy 0 < smallest < largest <= 1 (fractions of "
                              f"the window's width), got {eps_range!r}")
-    rel = np.geomspace(big, small, n_levels)
+    rel = geometric_levels(big, small, n_levels)
     eps = rel * (x1 - x0)
     stream = _PointStream(window, seed)
     f = _Counter(outcome)

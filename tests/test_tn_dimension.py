@@ -202,6 +202,30 @@ def test_same_seed_same_result_other_seed_other_points():
     assert a.n_uncertain != c.n_uncertain or a.n_points != c.n_points
 
 
+def test_the_points_do_not_depend_on_numpys_vector_functions(monkeypatch):
+    """numpy picks its float64 sin, cos, log10 and power by the CPU (its own AVX-512 code
+    differs from libm in the last bit of some values): the points an estimate asks for are
+    computed without them, so a seed gives the same trials on any machine. Nudging numpy's
+    versions by one ulp here must not move a single point."""
+    def asked(**kw):
+        seen = []
+
+        def f(p):
+            seen.append(np.array(p, copy=True))
+            return straight(p)
+        uncertainty_exponent(f, (-2, 2, -1, 1), max_points=5_000, seed=4, **kw)
+        return np.concatenate(seen)
+
+    plain = asked()
+    for name in ("sin", "cos", "log10", "power", "geomspace", "logspace"):
+        real = getattr(np, name)
+        monkeypatch.setattr(np, name, lambda *a, _r=real, **k: np.nextafter(_r(*a, **k), np.inf))
+    nudged = asked()
+    assert plain.shape == nudged.shape and np.array_equal(plain, nudged)
+    monkeypatch.undo()
+    assert np.array_equal(asked(), plain)
+
+
 def test_cap_keeps_the_same_points():
     # a level uses a prefix of one stream of points: a smaller cap sees the same first points
     seen = {}
