@@ -338,3 +338,21 @@ def test_refresh_best_ships_a_kind_only_once_a_study_of_it_is_complete(tmp_path)
     three = load_genome(shipped / "three-level-best.json")
     assert three.origin["shipped_from"] == "replication/depth=4/three-level-01"
     assert three.conditions.depth == 4
+    # a study half done on the paper's maze, whose first champion beats every finished one:
+    # it does not ship until its study is complete
+    half = studies / "slip=0.1"
+    (half / "bottleneck-01").mkdir(parents=True)
+    save_genome(Genome("bottleneck", random_population("bottleneck", 1, rng)[0],
+                       Conditions(slip=0.1), result={"goals_reevaluated_mean": 8.0}),
+                half / "bottleneck-01" / "champion.json")
+    (half / "experiment.json").write_text(json.dumps({"runs": 2}))
+    refresh_best(studies, shipped)
+    assert load_genome(shipped / "bottleneck-best.json").origin["shipped_from"] == \
+        "replication/default/bottleneck-02"
+    (half / "bottleneck-02").mkdir()
+    save_genome(Genome("bottleneck", random_population("bottleneck", 1, rng)[0],
+                       Conditions(slip=0.1), result={"goals_reevaluated_mean": 1.0}),
+                half / "bottleneck-02" / "champion.json")
+    refresh_best(studies, shipped)  # now complete: its best is the best
+    assert load_genome(shipped / "bottleneck-best.json").origin["shipped_from"] == \
+        "replication/slip=0.1/bottleneck-01"

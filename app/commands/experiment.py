@@ -69,35 +69,37 @@ def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
     return written + refresh_best(dest.parent, genomes_dir or dest.parent.parent)
 
 
-def _finished_somewhere(studies: Path, kind: str) -> bool:
-    """True when some study in ``studies`` has every planned run of ``kind`` finished."""
-    for exp in studies.glob("*/experiment.json"):
+def _finished_studies(studies: Path, kind: str) -> list[Path]:
+    """The study folders in ``studies`` that have every planned run of ``kind`` finished."""
+    done = []
+    for exp in sorted(studies.glob("*/experiment.json")):
         try:
             runs = int(json.loads(exp.read_text()).get("runs", 0))
         except (OSError, ValueError, AttributeError):
             continue
         if runs and all((exp.parent / f"{kind}-{s:02d}" / "champion.json").exists()
                         for s in range(1, runs + 1)):
-            return True
-    return False
+            done.append(exp.parent)
+    return done
 
 
 def refresh_best(studies: Path, genomes_dir: Path) -> list[Path]:
     """Ship, per kind with a finished study, the champion with the most goals on
-    re-evaluation over every study in ``studies`` on the paper's maze (ties: the study whose
-    conditions differ least from the defaults); a kind studied only on other mazes (the
-    three-level networks on the 16-goal one) ships its best there. Goals on another maze do
-    not compete: 9 of 16 goals is not more than 7 of 8. A kind ships once a study of it has
-    all its planned runs: a champion of a study half done is not yet the best that study
-    will give."""
+    re-evaluation over every finished study of it in ``studies`` on the paper's maze (ties: the
+    study whose conditions differ least from the defaults); a kind studied only on other mazes
+    (the three-level networks on the 16-goal one) ships its best there. Goals on another maze
+    do not compete: 9 of 16 goals is not more than 7 of 8. Only studies with all their planned
+    runs of the kind take part: a champion of a study half done is not yet the best that
+    study will give, and does not ship before it is."""
     from engine.genome_file import load_genome, save_genome
     from engine.maze import on_paper_maze
     from engine.network import NETWORK_KINDS
 
     written = []
-    for kind in [k for k in NETWORK_KINDS if _finished_somewhere(studies, k)]:
+    for kind in NETWORK_KINDS:
         best = None
-        for f in sorted(studies.glob(f"*/{kind}-*/champion.json")):
+        for f in [f for d in _finished_studies(studies, kind)
+                  for f in sorted(d.glob(f"{kind}-*/champion.json"))]:
             g = load_genome(f, kind)
             # the paper's maze first; then most goals on re-evaluation; ties to the study
             # closest to the defaults
