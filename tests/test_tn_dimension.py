@@ -203,7 +203,7 @@ def test_same_seed_same_result_other_seed_other_points():
 
 
 def test_the_points_do_not_depend_on_numpys_vector_functions(monkeypatch):
-    """numpy picks its float64 sin, cos, log10 and power by the CPU (its own AVX-512 code
+    """Numpy picks its float64 sin, cos, log10 and power by the CPU (its own AVX-512 code
     differs from libm in the last bit of some values): the points an estimate asks for are
     computed without them, so a seed gives the same trials on any machine. Nudging numpy's
     versions by one ulp here must not move a single point."""
