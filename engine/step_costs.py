@@ -202,7 +202,11 @@ def _record(g: Genome, cells: int, max_steps: int):
         s = int(ist[K.I_STEP])
         # the state each step starts from: the initial one, then the recorded ones
         g_in = np.vstack([g0[None, :], tr[0][:s - 1]])
-        a_in = np.vstack([1.0 / (1.0 + np.exp(-(g0 - p.theta)))[None, :], tr[1][:s - 1]])
+        # the initial activities as trial_init computes them (libm's exp, not numpy's, whose
+        # vector code on some CPUs differs in the last bit: the replay check would then fail)
+        a0 = np.array([1.0 / (1.0 + math.exp(-(float(g) - float(t))))
+                       for g, t in zip(g0, p.theta)])
+        a_in = np.vstack([a0[None, :], tr[1][:s - 1]])
         pose_in = np.vstack([home[None, :], tr[4][:s - 1]])
         for key, arr in zip(("gamma", "act", "inputs", "cmd", "pose", "next"),
                             (g_in, a_in, tr[2][:s], tr[3][:s], pose_in, tr[0][:s])):
