@@ -299,8 +299,7 @@ def _estimate_cpu_seconds(per_genome: dict) -> list[float]:
 
 def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
     """The status of a planned analysis: champions estimated of those planned, and the time
-    left at the median CPU seconds of the estimates so far (each one's wall time times the
-    threads it ran on)."""
+    left at the median CPU seconds of the estimates so far (``_estimate_cpu_seconds``)."""
     from .genome_file import GenomeFileError
     from .study_dimension import study_tn_dimension
 

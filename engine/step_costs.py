@@ -252,20 +252,15 @@ def step_components(g: Genome, *, cells: int = 200, rounds: int = 5,
     _network(rec["gamma"], rec["act"], rec["inputs"], tau_inv, p.theta, p.w, p.ws, cm, cval, nxt)
     replay_identical = bool(np.array_equal(nxt, rec["next"])) and int(
         jobs["motion"]()) == int(rec["outcome"].sum())
-    prev = numba.get_num_threads()
-    ns = {}
-    try:
-        numba.set_num_threads(1)
-        for name, job in jobs.items():
-            job()  # compile, and warm the caches
-            best = math.inf
-            for _ in range(max(1, rounds)):
-                t0 = time.perf_counter()
-                job()
-                best = min(best, time.perf_counter() - t0)
-            ns[name] = best / steps * 1e9
-    finally:
-        numba.set_num_threads(prev)
+    ns = {}  # the drivers are serial kernels: each runs on the calling thread alone
+    for name, job in jobs.items():
+        job()  # compile, and warm the caches
+        best = math.inf
+        for _ in range(max(1, rounds)):
+            t0 = time.perf_counter()
+            job()
+            best = min(best, time.perf_counter() - t0)
+        ns[name] = best / steps * 1e9
     # the sense driver computes cos and sin of the heading, which the kernel's sense gets
     # from the state; the network driver copies the state in, which the kernel does not
     parts = {"sense": ns["sense"] - ns["cos_sin"], "network": ns["network"] - ns["copies"],
