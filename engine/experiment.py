@@ -232,10 +232,11 @@ def _write_summary(out: Path, done: list[dict], config: dict, summary: dict) -> 
     summary["runs_finished"] = {k: sum(1 for r in done if r["kind"] == k) for k in kinds}
     from .study_claims import cached_claims, summary_claims
 
+    # the runs first: the claims' cache is judged against the runs this summary covers
+    atomic_write_text(out / "runs.json", json.dumps(done) + "\n")
     claims = cached_claims(out)  # the claim fractions, where they are judged for these runs
     if claims is not None:
         summary["claims"] = summary_claims(claims)
-    atomic_write_text(out / "runs.json", json.dumps(done) + "\n")
     write_summary_files(out, summary)
     return summary
 

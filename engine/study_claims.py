@@ -64,10 +64,26 @@ def paper_figure(key: str) -> str:
                 "")
 
 
+def _summarised_runs(folder: Path) -> set[str] | None:
+    """The run folders the study's last summary covers (``runs.json``), or None without one."""
+    from .experiment import run_name
+
+    try:
+        runs = json.loads((folder / "runs.json").read_text())
+        return {run_name(r["kind"], int(r["seed"])) for r in runs}
+    except (OSError, ValueError, TypeError, KeyError):
+        return None
+
+
 def _champions(folder: Path) -> dict[str, list]:
+    """The champions of the study's summarised runs, per kind: a run that finished after the
+    last summary (a kind being added to the study, run by run) is judged once the study is
+    summarised again, so that its claims are never reported apart from its goals."""
+    covered = _summarised_runs(folder)
     out: dict[str, list] = {}
     for kind in NETWORK_KINDS:
-        runs = sorted(folder.glob(f"{kind}-[0-9]*/champion.json"))
+        runs = [f for f in sorted(folder.glob(f"{kind}-[0-9]*/champion.json"))
+                if covered is None or f.parent.name in covered]
         if runs:
             out[kind] = [(f.parent.name, load_genome(f, kind)) for f in runs]
     return out

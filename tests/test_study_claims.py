@@ -84,3 +84,25 @@ def test_per_champion_goes_with_claims(capsys):
 
     assert main(["studies", "genomes/replication/default", "--per-champion"]) == 2
     assert "--per-champion goes with --claims" in capsys.readouterr().err
+
+
+def test_claims_judge_only_the_runs_the_last_summary_covers(tmp_path):
+    """A kind being added to a study run by run (masked on the default study) is not judged
+    until the study is summarised again: its claims never appear apart from its goals."""
+    import shutil
+
+    from engine.study_claims import _champions
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1] / "genomes"
+    for name, src in (("bottleneck-01", "bottleneck-best.json"),
+                      ("bottleneck-02", "bottleneck-best.json"),
+                      ("full-01", "full-best.json")):
+        (tmp_path / name).mkdir()
+        shutil.copy(root / src, tmp_path / name / "champion.json")
+    # no summary yet: every champion counts (a folder of champions, or a study cut short)
+    assert {k: [n for n, _ in v] for k, v in _champions(tmp_path).items()} == {
+        "bottleneck": ["bottleneck-01", "bottleneck-02"], "full": ["full-01"]}
+    (tmp_path / "runs.json").write_text(json.dumps(
+        [{"kind": "bottleneck", "seed": 1}, {"kind": "full", "seed": 1}]))
+    assert {k: [n for n, _ in v] for k, v in _champions(tmp_path).items()} == {
+        "bottleneck": ["bottleneck-01"], "full": ["full-01"]}
