@@ -13,7 +13,8 @@ from engine.study_claims import fractions_markdown, study_claims
 from engine.study_stats import comparison_markdown, with_pairs
 
 ROOT = Path(__file__).resolve().parents[1]
-STUDIES = ["default", "dt_ms=64", "slip=0.1", "sensor_noise=0.1", "dt_ms=64,slip=0.1", "depth=4"]
+STUDIES = ["default", "dt_ms=64", "slip=0.1", "sensor_noise=0.1", "dt_ms=64,slip=0.1",
+           "sensor_noise=0.3", "depth=4"]
 
 
 def _block(name: str) -> str:
