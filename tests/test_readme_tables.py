@@ -24,14 +24,31 @@ def _block(name: str) -> str:
     return m.group(1)
 
 
-def studies_table() -> str:
-    """What ``ctrnn-lab studies`` prints for the shipped studies."""
+def _summaries() -> list[dict]:
+    """The shipped studies' summaries, as ``ctrnn-lab studies`` reads them."""
     summaries = []
     for s in STUDIES:
         folder = ROOT / "genomes" / "replication" / s
         summary = json.loads((folder / "summary.json").read_text())
         summaries.append(with_pairs(summary, json.loads((folder / "runs.json").read_text())))
-    return comparison_markdown(summaries)
+    return summaries
+
+
+def studies_table() -> str:
+    """What ``ctrnn-lab studies`` prints for the shipped studies."""
+    return comparison_markdown(_summaries())
+
+
+def beyond_table() -> str:
+    """What ``ctrnn-lab studies`` prints after that table for them: the evolved graphs of
+    masked networks and the adaptation speed under varying goals (MODEL.md section 10)."""
+    from engine.study_measures import beyond_markdown
+
+    return beyond_markdown(_summaries())
+
+
+def test_beyond_table_is_the_studies_output():
+    assert _block("beyond-table") == beyond_table()
 
 
 def claims_table() -> str:
@@ -89,7 +106,8 @@ def write() -> None:
     """Rewrite the README's tables from the shipped studies."""
     path = ROOT / "README.md"
     text = path.read_text()
-    for name, table in (("studies-table", studies_table()), ("claims-table", claims_table()),
+    for name, table in (("studies-table", studies_table()), ("beyond-table", beyond_table()),
+                        ("claims-table", claims_table()),
                         ("tn-dimension-table", tn_dimension_table()),
                         ("screen-table", screen_table())):
         text, n = re.subn(rf"<!-- {name} -->\n.*?<!-- /{name} -->",
