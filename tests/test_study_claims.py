@@ -90,10 +90,11 @@ def test_claims_judge_only_the_runs_the_last_summary_covers(tmp_path):
     """A kind being added to a study run by run (masked on the default study) is not judged
     until the study is summarised again: its claims never appear apart from its goals."""
     import shutil
+    from pathlib import Path
 
     from engine.study_claims import _champions
 
-    root = __import__("pathlib").Path(__file__).resolve().parents[1] / "genomes"
+    root = Path(__file__).resolve().parents[1] / "genomes"
     for name, src in (("bottleneck-01", "bottleneck-best.json"),
                       ("bottleneck-02", "bottleneck-best.json"),
                       ("full-01", "full-best.json")):

@@ -71,14 +71,15 @@ def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
 
 def _finished_studies(studies: Path, kind: str) -> list[Path]:
     """The study folders in ``studies`` that have every planned run of ``kind`` finished."""
+    from engine.plan import runs_finished
+
     done = []
     for exp in sorted(studies.glob("*/experiment.json")):
         try:
             runs = int(json.loads(exp.read_text()).get("runs", 0))
         except (OSError, ValueError, AttributeError):
             continue
-        if runs and all((exp.parent / f"{kind}-{s:02d}" / "champion.json").exists()
-                        for s in range(1, runs + 1)):
+        if runs and runs_finished(exp.parent, [kind], runs):
             done.append(exp.parent)
     return done
 
