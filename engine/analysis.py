@@ -20,9 +20,10 @@ window's centre. At most ``MAX_GRID`` per side.
 
 Maps run in parallel over numba threads (``engine.trial.run_trials``), in chunks of
 ``CHUNK_TRIALS`` cells, calling ``progress(done, total)`` after each chunk: a plain callback is
-the engine's only way of reporting back (STYLE.md, layering). Noise is off unless asked for;
-with noise, cell k's trial is seeded with ``derive_seeds(TAG_MAP, seed, k)`` (k = r * N + c for a
-map, the point's index for ``tn_points``), so a map does not depend on the thread count.
+the engine's only way of reporting back (the layering rule, tests/test_layering.py). Noise is
+off unless asked for; with noise, cell k's trial is seeded with
+``derive_seeds(TAG_MAP, seed, k)`` (k = r * N + c for a map, the point's index for
+``tn_points``), so a map does not depend on the thread count.
 """
 
 from __future__ import annotations

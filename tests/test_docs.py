@@ -34,11 +34,24 @@ DOCSTRING_PACKAGES = ("engine", "app")
 
 # --- checkers --------------------------------------------------------------------------------
 
-def outside_references(text: str) -> list[str]:
-    """The lines of ``text`` that point at the model spec outside the repository."""
+_DOC_NAME = re.compile(r"(?<![\w/.-])[\w-]+\.md\b", re.IGNORECASE)
+
+
+def _repository_documents() -> set[str]:
+    """The names (lower case) of the Markdown files the repository tracks, anywhere in it."""
+    out = subprocess.run(["git", "ls-files", "*.md"], cwd=ROOT, capture_output=True, text=True,
+                         check=True).stdout
+    return {Path(line).name.lower() for line in out.splitlines()}
+
+
+def outside_references(text: str, documents: set[str] | None = None) -> list[str]:
+    """The lines of ``text`` that point at the model spec outside the repository, or name a
+    Markdown document the repository does not have (``documents``: its tracked ones)."""
     needles = [n.lower() for n in OUTSIDE_REFERENCES]
+    documents = _repository_documents() if documents is None else documents
     return [line.strip() for line in text.splitlines()
-            if any(n in line.lower() for n in needles)]
+            if any(n in line.lower() for n in needles)
+            or any(m.lower() not in documents for m in _DOC_NAME.findall(line))]
 
 
 _HEADING = re.compile(r"^#{2,3}[ \t]+(\d+(?:\.\d+)*)\.?[ \t]+\S", re.MULTILINE)
@@ -147,6 +160,9 @@ def test_outside_references_are_caught():
         "see " + OUTSIDE_REFERENCES[0] + "/" + SPEC + ".md", "(" + SPEC + " section 4)",
         "lower case: spec" + ".md"]
     assert outside_references("MODEL.md section 4; class MazeSpec; spec-1") == []
+    # any Markdown document the repository does not have is outside it
+    other = "(house " + "STYLE" + ".md: layering)"
+    assert outside_references("\n".join([other, "summary.md, docs/MODEL.md"])) == [other]
 
 
 def test_citations_are_parsed_and_bad_ones_caught():
@@ -237,8 +253,9 @@ def tracked_text_files() -> list[Path]:
 def test_nothing_points_outside_the_repository():
     files = tracked_text_files()
     assert any(p.name == "README.md" for p in files) and len(files) > 20
+    documents = _repository_documents()
     bad = {str(p.relative_to(ROOT)): lines for p in files
-           if (lines := outside_references(p.read_text(encoding="utf-8")))}
+           if (lines := outside_references(p.read_text(encoding="utf-8"), documents))}
     assert not bad, f"cite docs/MODEL.md instead: {bad}"
 
 

@@ -1,4 +1,4 @@
-"""The engine is the model and nothing else (STYLE.md: layering).
+"""The engine is the model and nothing else (layering).
 
 It never loads the web stack, pymunk (the benchmark's reference, in ``app.bench``) or an
 executor, and starts no process: the command line picks executors and passes them in. Two ways
