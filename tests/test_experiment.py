@@ -356,3 +356,33 @@ def test_refresh_best_ships_a_kind_only_once_a_study_of_it_is_complete(tmp_path)
     refresh_best(studies, shipped)  # now complete: its best is the best
     assert load_genome(shipped / "bottleneck-best.json").origin["shipped_from"] == \
         "replication/slip=0.1/bottleneck-01"
+
+
+def test_refresh_best_leaves_a_shipped_file_alone_when_its_champion_is_the_same(tmp_path):
+    """Shipping the same champion again does not rewrite its file (a file spelled by an older
+    release stays byte for byte), and a new best replaces it."""
+    from app.commands.experiment import refresh_best
+    from engine.genome import random_population
+    from engine.genome_file import Genome, load_genome, save_genome
+
+    studies, shipped = tmp_path / "replication", tmp_path
+    study = studies / "default"
+    rng = np.random.default_rng(5)
+    for kind in ("bottleneck", "full"):
+        (study / f"{kind}-01").mkdir(parents=True)
+        save_genome(Genome(kind, random_population(kind, 1, rng)[0], Conditions(),
+                           result={"goals_reevaluated_mean": 4.0}),
+                    study / f"{kind}-01" / "champion.json")
+    (study / "experiment.json").write_text(json.dumps({"runs": 1}))
+    assert len(refresh_best(studies, shipped)) == 2
+    best = shipped / "bottleneck-best.json"
+    respelled = json.dumps(json.loads(best.read_text()), indent=3) + "\n"
+    best.write_text(respelled)
+    assert refresh_best(studies, shipped) == []
+    assert best.read_text() == respelled
+    # a better champion in the same study replaces it
+    save_genome(Genome("bottleneck", random_population("bottleneck", 1, rng)[0], Conditions(),
+                       result={"goals_reevaluated_mean": 5.0}),
+                study / "bottleneck-01" / "champion.json")
+    assert refresh_best(studies, shipped) == [best]
+    assert load_genome(best).result["goals_reevaluated_mean"] == 5.0

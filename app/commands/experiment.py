@@ -111,9 +111,29 @@ def refresh_best(studies: Path, genomes_dir: Path) -> list[Path]:
         if best is not None:
             g = best[2]
             g.origin = dict(g.origin, shipped_from=str(best[1].parent.relative_to(genomes_dir)))
-            save_genome(g, genomes_dir / f"{kind}-best.json")
-            written.append(genomes_dir / f"{kind}-best.json")
+            dest = genomes_dir / f"{kind}-best.json"
+            if not _same_genome(dest, g):
+                save_genome(g, dest)
+                written.append(dest)
     return written
+
+
+def _same_genome(path: Path, g) -> bool:
+    """Whether ``path`` already holds ``g`` (kind, bits, conditions, origin and result), so
+    that shipping it again would only re-spell the file (a newer release's default conditions,
+    say) and is left undone."""
+    import numpy as np
+
+    from engine.genome_file import GenomeFileError, load_genome
+
+    if not path.exists():
+        return False
+    try:
+        old = load_genome(path, g.network)
+    except (GenomeFileError, OSError):
+        return False
+    return (old.conditions == g.conditions and old.origin == g.origin
+            and old.result == g.result and np.array_equal(old.bits, g.bits))
 
 
 def run(args) -> int:
