@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .conditions import Conditions
+from .experiment import run_name
 from .screen import (
     ALWAYS_CONFIRMED,
     N_CONFIRM_BY_DIFFERENCE,
@@ -186,7 +187,7 @@ def _left(folder: Path, kinds, runs: int, generations: int, reference: Path,
     for kind in kinds:
         left = 0
         for s in range(1, runs + 1):
-            run_dir = folder / f"{kind}-{s:02d}"
+            run_dir = folder / run_name(kind, s)
             if not (run_dir / "champion.json").exists():
                 left += max(0, generations - len(_history(run_dir)))
         if not left:
@@ -211,11 +212,10 @@ def _left(folder: Path, kinds, runs: int, generations: int, reference: Path,
 def _runs_state(folder: Path, kinds, runs: int) -> dict:
     out = {}
     for kind in kinds:
-        done = sum((folder / f"{kind}-{s:02d}" / "champion.json").exists()
-                   for s in range(1, runs + 1))
-        started = sum((folder / f"{kind}-{s:02d}" / "checkpoint.json").exists()
-                      and not (folder / f"{kind}-{s:02d}" / "champion.json").exists()
-                      for s in range(1, runs + 1))
+        dirs = [folder / run_name(kind, s) for s in range(1, runs + 1)]
+        done = sum((d / "champion.json").exists() for d in dirs)
+        started = sum((d / "checkpoint.json").exists() and not (d / "champion.json").exists()
+                      for d in dirs)
         out[kind] = {"finished": done, "in_progress": started, "planned": runs}
     return out
 
