@@ -14,7 +14,7 @@ from engine.study_stats import comparison_markdown, with_pairs
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ["default", "dt_ms=64", "slip=0.1", "sensor_noise=0.1", "dt_ms=64,slip=0.1",
-           "sensor_noise=0.3", "depth=4", "connection_cost=0.1"]
+           "sensor_noise=0.3", "depth=4", "connection_cost=0.1", "goal_schedule=mvg:20"]
 
 
 def _block(name: str) -> str:
