@@ -288,7 +288,9 @@ class TrialStart(_Body):
 class StepRequest(_Body):
     """Advance the current trial."""
 
-    steps: Annotated[int, AfterValidator(_check_steps)] = Field(
+    steps: Annotated[int, AfterValidator(_check_steps),
+                     WithJsonSchema({"type": "integer", "minimum": 1,
+                                     "maximum": MAX_STEP_REQUEST})] = Field(
         1, description=f"control steps to advance, 1-{MAX_STEP_REQUEST} (the trial pauses)")
 
 
@@ -329,10 +331,14 @@ class MapRequest(_Body):
         return tuple(self.window) if self.window is not None else DEFAULT_WINDOW
 
 
+Repeats = Annotated[int, AfterValidator(_check_repeats),
+                   WithJsonSchema({"type": "integer", "minimum": 1, "maximum": MAX_REPEATS})]
+
+
 class BatchRequest(_Body):
     """Re-evaluations of the current genome with fresh noise, in the worker."""
 
-    repeats: Annotated[int, AfterValidator(_check_repeats)] = Field(
+    repeats: Repeats = Field(
         10, description=f"evaluations of 12 sessions x 2 trials, 1-{MAX_REPEATS}")
     seed: Seed = 0
     sensor_noise: bool = True
@@ -400,7 +406,7 @@ class MarkerRequest(_Body):
 class RepeatRequest(_Body):
     """N noisy trials of the current trial's setup, in the worker."""
 
-    repeats: Annotated[int, AfterValidator(_check_repeats)] = Field(
+    repeats: Repeats = Field(
         20, description=f"trials, 1-{MAX_REPEATS}, each with a fresh noise seed")
     sensor_noise: Optional[bool] = Field(None, description="absent: the trial's own; both off "
                                          "in the trial: both on (else every repeat is equal)")

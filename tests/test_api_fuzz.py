@@ -16,11 +16,19 @@ import json
 import pytest
 import schemathesis
 from fastapi.testclient import TestClient
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, given, settings
+from hypothesis.errors import Unsatisfiable
+from schemathesis import GenerationMode
 from schemathesis.config import SchemathesisConfig
 from schemathesis.core import NotSet
 
-from app.limits import MAX_GENERATIONS, MAX_NAME, MAX_SCHEDULE_EVENTS
+from app.limits import (
+    MAX_GENERATIONS,
+    MAX_NAME,
+    MAX_REPEATS,
+    MAX_SCHEDULE_EVENTS,
+    MAX_STEP_REQUEST,
+)
 from app.server import LabConfig, create_app
 from engine.analysis import MAX_GRID
 from lab_server import make_genomes
@@ -111,27 +119,26 @@ def test_the_schema_documents_the_bounds(client):
     assert schemas["EvolutionStart"]["properties"]["generations"]["maximum"] == MAX_GENERATIONS
     sched = schemas["TrialStart"]["properties"]["schedule"]["anyOf"][0]
     assert sched["maxItems"] == MAX_SCHEDULE_EVENTS
+    steps = schemas["StepRequest"]["properties"]["steps"]
+    assert (steps["minimum"], steps["maximum"]) == (1, MAX_STEP_REQUEST)
+    for body in ("BatchRequest", "RepeatRequest"):
+        repeats = schemas[body]["properties"]["repeats"]
+        assert (repeats["minimum"], repeats["maximum"]) == (1, MAX_REPEATS)
 
 
 # --- property-based: no 5xx for anything the schema allows, or does not ---------------------------
+#
+# The cases come from schemathesis' hypothesis strategies (its public API), drawn in a plain
+# test: its pytest plugin reaches into pytest internals that pytest 9.2 renamed, and a fresh
+# machine gets the newest pytest.
 
-@pytest.fixture(scope="module")
-def api_schema(client):
-    config = SchemathesisConfig.from_dict({"generation": {"mode": "all",
-                                                          "max-examples": FUZZ_EXAMPLES}})
-    return schemathesis.openapi.from_dict(client.app.openapi(), config=config)
+def _operations(client):
+    config = SchemathesisConfig.from_dict({"generation": {"max-examples": FUZZ_EXAMPLES}})
+    schema = schemathesis.openapi.from_dict(client.app.openapi(), config=config)
+    return [result.ok() for result in schema.get_all_operations()]
 
 
-schema = schemathesis.pytest.from_fixture("api_schema")
-
-
-@pytest.mark.slow  # about 30 s: every operation, valid and invalid cases
-@schema.parametrize()
-@settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True,
-          suppress_health_check=list(HealthCheck))
-def test_no_input_answers_5xx(case, client):
-    """Every operation of the API, with cases inside and outside its schema: a 2xx, or a 4xx
-    whose ``error`` says why; never a 5xx."""
+def _request(client, case):
     query = dict(case.query or {})
     if case.path == "/api/evolution/events":
         query["follow"] = False  # the stream would never end
@@ -141,7 +148,36 @@ def test_no_input_answers_5xx(case, client):
     if not isinstance(body, NotSet):
         kwargs["content"] = body if isinstance(body, bytes) else json.dumps(body).encode()
         kwargs["headers"]["content-type"] = case.media_type or "application/json"
-    r = client.request(case.method, case.formatted_path, **kwargs)
-    assert r.status_code < 500, (case.method, case.formatted_path, body, r.text[:500])
-    if r.status_code >= 400:
-        assert r.json().get("error"), (case.method, case.formatted_path, body, r.text[:500])
+    return client.request(case.method, case.formatted_path, **kwargs), body
+
+
+@pytest.mark.slow  # about 30 s: every operation, valid and invalid cases
+def test_no_input_answers_5xx(client):
+    """Every operation of the API, with cases inside and outside its schema: a 2xx, or a 4xx
+    whose ``error`` says why; never a 5xx."""
+    operations = _operations(client)
+    assert len(operations) >= 20  # the whole API, not a part of it
+    tried = {GenerationMode.POSITIVE: 0, GenerationMode.NEGATIVE: 0}
+    for op in operations:
+        for mode in tried:
+            seen = []
+
+            @given(case=op.as_strategy(generation_mode=mode))
+            @settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True,
+                      database=None, suppress_health_check=list(HealthCheck))
+            def check(case):
+                r, body = _request(client, case)
+                seen.append(r.status_code)
+                where = (mode.value, case.method, case.formatted_path, body, r.text[:500])
+                assert r.status_code < 500, where
+                if r.status_code >= 400:
+                    assert r.json().get("error"), where
+
+            try:
+                check()
+            except Unsatisfiable:
+                continue  # nothing outside the schema to send (an operation without inputs)
+            tried[mode] += len(seen)
+    # both kinds of case were sent, across the API
+    assert tried[GenerationMode.POSITIVE] >= len(operations)
+    assert tried[GenerationMode.NEGATIVE] >= FUZZ_EXAMPLES
