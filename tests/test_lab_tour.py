@@ -582,8 +582,10 @@ def test_words_speeds_and_the_readme_screenshots(user, screenshot_dir):
                         "height": bottom - top})
     for name in ("lab.png", "lab-scene.png", "lab-evolve.png"):
         assert (screenshot_dir / name).stat().st_size > 20_000
-    # what they show is the shipped state: the shipped genomes, no temporary folder
-    shown = pg.text_content("body")
+    # what they show is the shipped state: the shipped genomes, no temporary folder (the
+    # clone's own path is allowed: CI may clone under /tmp)
+    shown = pg.text_content("body").replace(str(ROOT), "<repository>")
+    assert "<repository>" in shown  # the shipped folder is named, and it is the clone's
     assert "/tmp" not in shown and "pytest" not in shown, re.findall(r"/tmp\S*", shown)
     names = json.loads(pg.evaluate(
         "JSON.stringify([...document.querySelectorAll('#lib-table tbody tr')]"
