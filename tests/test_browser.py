@@ -17,6 +17,7 @@ import httpx
 import pytest
 
 from app.bench.bench_lab import SETTLED_JS  # the page answers timers on time
+from lab_browser import hover_cell
 from lab_server import ROOT, make_genomes, serving
 from lab_wait import wait_js, wait_until
 
@@ -104,24 +105,10 @@ class Page:
                            " && g.data[0].type === 'heatmap'; })()")
         return self.api.get(f"/api/maps/{kind}").json()["map"]
 
-    def cell_xy(self, kind, x, y):
-        """Page pixel of map point (x, y), from plotly's own axis transforms."""
-        return self.page.evaluate(
-            """([id, x, y]) => { const gd = document.getElementById(id);
-                 const xa = gd._fullLayout.xaxis, ya = gd._fullLayout.yaxis;
-                 const r = gd.getBoundingClientRect();
-                 return [r.left + xa._offset + xa.l2p(x), r.top + ya._offset + ya.l2p(y)]; }""",
-            [f"{kind}-map", x, y])
-
     def hover_cell(self, kind, x, y):
-        """Move the mouse onto a map cell; plotly reports a click on the point it last hovered,
-        so a click is preceded by a hover, as a hand does."""
-        px, py = self.cell_xy(kind, x, y)
-        self.page.mouse.move(px, py)
-        wait_js(self.page, f"(() => {{ const h = document.getElementById('{kind}-map')._hoverdata;"
-                           f" return h && h.length && Math.abs(h[0].x - {x}) < 1e-6"
-                           f" && Math.abs(h[0].y - {y}) < 1e-6; }})()")
-        return px, py
+        """Move the mouse onto a map cell until plotly hovers it; plotly reports a click on the
+        point it last hovered, so a click is preceded by a hover, as a hand does."""
+        return hover_cell(self.page, kind, x, y)
 
     def click_cell(self, kind, x, y):
         self.page.mouse.click(*self.hover_cell(kind, x, y))

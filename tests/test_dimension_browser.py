@@ -13,7 +13,7 @@ import shutil
 import pytest
 
 from engine.genome_file import Genome, load_genome, save_genome
-from lab_browser import WatchedPage
+from lab_browser import WatchedPage, hover_cell
 from lab_server import ROOT, make_genomes, serving
 from lab_wait import wait_js
 
@@ -109,13 +109,7 @@ def test_a_16_goal_map_names_its_4_turn_sequences_and_a_click_replays_the_cell(p
         assert f"{g}: {s}" in legend and len(s) == 4
     r, c = next((r, c) for r in range(21) for c in range(21) if tn["outcome"][r][c] > 8)
     x, y = tn["x"][c], tn["y"][r]
-    px, py = pg.evaluate(
-        """([x, y]) => { const gd = document.getElementById('tn-map');
-             const xa = gd._fullLayout.xaxis, ya = gd._fullLayout.yaxis;
-             const b = gd.getBoundingClientRect();
-             return [b.left + xa._offset + xa.l2p(x), b.top + ya._offset + ya.l2p(y)]; }""",
-        [x, y])
-    pg.mouse.move(px, py)
+    px, py = hover_cell(pg, "tn", x, y)
     goal, seq = tn["outcome"][r][c], tn["sequence"][r][c]
     wait_js(pg, "(() => { const h = document.querySelector('#tn-map .hovertext');"
                 f" return h && h.textContent.includes('goal {goal} {seq}'); }})()")

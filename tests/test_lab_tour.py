@@ -20,7 +20,8 @@ import pytest
 
 from engine.genome_file import load_genome
 from engine.trial import LiveTrial
-from lab_browser import WatchedPage
+from lab_browser import WatchedPage, cell_pixel
+from lab_browser import hover_cell as hover_map_cell
 from lab_server import ROOT, LabServer
 from lab_wait import wait_js
 
@@ -67,24 +68,9 @@ def finish(user):
     return t, user.api.get("/api/trace").json()
 
 
-def cell_px(pg, kind, x, y):
-    """Page pixel of map point (x, y), from plotly's own axis transforms."""
-    pg.locator(f"#{kind}-map").scroll_into_view_if_needed()
-    return pg.evaluate(
-        """([id, x, y]) => { const gd = document.getElementById(id);
-             const xa = gd._fullLayout.xaxis, ya = gd._fullLayout.yaxis;
-             const r = gd.getBoundingClientRect();
-             return [r.left + xa._offset + xa.l2p(x), r.top + ya._offset + ya.l2p(y)]; }""",
-        [f"{kind}-map", x, y])
-
-
 def hover_cell(pg, kind, x, y):
     """Move the mouse onto a map cell as a hand does; its pixel and what the cell says."""
-    px, py = cell_px(pg, kind, x, y)
-    pg.mouse.move(px, py)
-    wait_js(pg, f"(() => {{ const h = document.getElementById('{kind}-map')._hoverdata;"
-                f" return h && h.length && Math.abs(h[0].x - {x}) < 1e-6"
-                f" && Math.abs(h[0].y - {y}) < 1e-6; }})()")
+    px, py = hover_map_cell(pg, kind, x, y)
     said = pg.evaluate(f"document.getElementById('{kind}-map')._hoverdata[0].customdata")
     return px, py, said
 
@@ -281,8 +267,8 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
 def test_a_rectangle_on_the_tn_map_recomputes_that_window_and_zoom_out(user):
     pg = user.page
     before = drawn_map(user, "tn")
-    a = cell_px(pg, "tn", 0, 0)
-    b = cell_px(pg, "tn", 5, 5)
+    a = cell_pixel(pg, "tn", 0, 0)
+    b = cell_pixel(pg, "tn", 5, 5)
     pg.mouse.move(*a)
     pg.mouse.down()
     pg.mouse.move((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
