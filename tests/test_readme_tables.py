@@ -70,8 +70,8 @@ def test_screen_table_is_the_screens_own():
 
 
 #: The studies whose champions' TN-map boundary dimension the README reports, and the kinds.
-TN_STUDIES = ["default"]
-TN_KINDS = ["bottleneck", "full"]
+# the pre-registered TN-dimension analyses (engine/plan.py): each study's kinds
+TN_STUDIES = {"default": ["bottleneck", "full"], "depth=4": ["bottleneck", "full", "three-level"]}
 
 
 def tn_dimension_table() -> str:
@@ -79,8 +79,8 @@ def tn_dimension_table() -> str:
     from engine.study_dimension import dimension_markdown, study_tn_dimension
 
     return dimension_markdown({s: study_tn_dimension(ROOT / "genomes" / "replication" / s,
-                                                     kinds=TN_KINDS, estimate=False)
-                               for s in TN_STUDIES})
+                                                     kinds=kinds, estimate=False)
+                               for s, kinds in TN_STUDIES.items()})
 
 
 def test_tn_dimension_table_is_the_cached_estimates():
