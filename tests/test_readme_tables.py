@@ -9,6 +9,7 @@ import re
 import sys
 from pathlib import Path
 
+from engine.plan import PLAN
 from engine.study_claims import fractions_markdown, study_claims
 from engine.study_stats import comparison_markdown, with_pairs
 
@@ -69,9 +70,9 @@ def test_screen_table_is_the_screens_own():
     assert screen_table() == (ROOT / "genomes" / "screen" / "screen.md").read_text()
 
 
-#: The studies whose champions' TN-map boundary dimension the README reports, and the kinds.
-# the pre-registered TN-dimension analyses (engine/plan.py): each study's kinds
-TN_STUDIES = {"default": ["bottleneck", "full"], "depth=4": ["bottleneck", "full", "three-level"]}
+#: The studies whose champions' TN-map boundary dimension the README reports, and the kinds:
+#: the plan's pre-registered TN-dimension analyses (one list, ``engine.plan.PLAN``).
+TN_STUDIES = {s.conditions().label(): list(s.kinds) for s in PLAN if s.analysis == "tn-dimension"}
 
 
 def tn_dimension_table() -> str:
