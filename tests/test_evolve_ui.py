@@ -82,7 +82,8 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
     assert s["trial"]["status"] in ("playing", "done") and s["trial"]["setup"]["session"] == 1
     page.wait(lambda: page.state()["trial"]["step"] > 0, what="the champion to drive")
     wait_js(pg, "document.getElementById('genome').value === 'ui-champion'")
-    assert "genome=ui-champion" in pg.url
+    # the menu follows the library's poll and the URL the state's: each in its own time
+    wait_js(pg, "new URLSearchParams(location.search).get('genome') === 'ui-champion'")
     page.assert_clean()  # (docs/lab-evolve.png: tests/test_lab_tour.py, the shipped genomes)
 
 
