@@ -283,8 +283,10 @@ def test_clamping_the_bns_gives_the_outcome_the_bn_map_shows(lab):
     assert len(set(seen.values())) == 2
     # the page shows the outcome
     t = lab.trial()
-    wait_js(lab.page,
-            f"document.getElementById('outcome').textContent.startsWith('trial {t['id']}:')")
+    # (a trial still playing reads 'trial N: playing, step K': wait for its finished form)
+    wait_js(lab.page, f"(e => e.startsWith('trial {t['id']}:') && e.endsWith("
+                      f"'(step {t['result']['steps']})'))"
+                      "(document.getElementById('outcome').textContent)")
     text = lab.page.text_content("#outcome")
     assert (f"P{1 if k == 'L' else 2}" in text) if k in "LR" else (t["result"]["outcome_name"]
                                                                    in text), text

@@ -71,7 +71,9 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
     page.wait(lambda: row.count(), what="the champion's row")
     cells = row.locator("td").all_text_contents()
     assert cells[1:3] == ["saved", "bottleneck"] and cells[4:6] == ["7", "2"], cells
-    assert "saved to the library as ui-champion" in pg.text_content("#evo-message")
+    # (the row may come first: the server tells the page 'saved' before it answers the save)
+    wait_js(pg, "document.getElementById('evo-message').textContent"
+                ".includes('saved to the library as ui-champion')")
     champion = load_genome(server.data_dir / "runs" / run / "champion.json")
     saved = load_genome(server.data_dir / "genomes" / "ui-champion.json")
     assert np.array_equal(saved.bits, champion.bits)
@@ -123,7 +125,9 @@ def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     pg.click("#lib-upload")
     row = pg.locator("#lib-table tr[data-name='uploaded-good']")
     page.wait(lambda: row.count(), what="the uploaded genome's row")
-    assert "added to the library as uploaded-good" in pg.text_content("#lib-message")
+    # (the library's own poll may draw the row before the upload's answer writes the message)
+    wait_js(pg, "document.getElementById('lib-message').textContent"
+                ".includes('added to the library as uploaded-good')")
     cells = row.locator("td").all_text_contents()
     assert cells[1:3] == ["saved", "full"] and cells[4:6] == ["12", "3"], cells
     bad = tmp_path / "uploaded-bad.json"

@@ -157,8 +157,8 @@ def test_a_masked_genome_shows_its_emerged_graph_and_its_levels_work(page):
     assert (f"against 200 random graphs of {len(set(LADDER))} connections (seed 0): their mean "
             f"Q {null['modularity_mean']:.3f}, p = {null['modularity_p']:.3f}") in text
     # the level controls work on the emerged pair: one bottleneck, the two-level controls
-    wait_js(p.page, "!document.getElementById('levels').disabled")
-    assert p.page.locator("#bottleneck-cuts input").count() == 0
+    wait_js(p.page, "!document.getElementById('levels').disabled"
+                    " && !document.querySelector('#bottleneck-cuts input')")
     assert not p.page.is_visible("#clamp-pair")
     assert p.page.text_content("#cut-lower-name") == "cut lower level"
     p.page.select_option("#session", "1")
