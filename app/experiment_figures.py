@@ -86,9 +86,65 @@ def tau_per_neuron(runs: list[dict]) -> go.Figure:
     return fig
 
 
-def study_html(summary: dict, runs: list[dict]) -> str:
-    """One self-contained page (plotly.js inlined once) with the study's figures."""
+def tn_dimension_per_champion(dims: dict) -> go.Figure:
+    """MODEL.md section 11 across a study: every champion's TN-map boundary dimension over the
+    whole range (left) and at the fine scales (right), per network kind, each with twice its
+    error, the kind's median (a black bar), and D = 1, a smooth boundary. ``dims`` is
+    ``engine.study_dimension.estimated_champions``; a kind's label says how many of its
+    champions are estimated (a champion without a fit at those scales is not drawn)."""
+    import math
+
+    from engine.network import NETWORK_KINDS
+    from engine.tn_dimension import FINE_EPS
+
+    kinds = [k for k in NETWORK_KINDS if dims.get(k, {}).get("estimates")]
+    fig = make_subplots(rows=1, cols=2, shared_yaxes=True,
+                        subplot_titles=("whole range (every fitted level)",
+                                        f"fine scales (eps <= {FINE_EPS:g})"))
+    ticks = [f"{_label(k)}<br>{len(dims[k]['estimates'])} of {dims[k]['champions']}"
+             for k in kinds]
+    panels = (("boundary_dimension", "alpha_se"), ("boundary_dimension_fine", "alpha_fine_se"))
+    for col, (value, error) in enumerate(panels, start=1):
+        for i, kind in enumerate(kinds):
+            est = dims[kind]["estimates"]
+            rows = [(n, r[value], r[error]) for n, r in sorted(est.items())
+                    if r[value] is not None and math.isfinite(r[value])]
+            if not rows:
+                continue
+            spread = [i + 0.5 * (j / max(len(rows) - 1, 1) - 0.5) for j in range(len(rows))]
+            fig.add_trace(go.Scatter(
+                x=spread, y=[d for _, d, _ in rows], mode="markers", name=_label(kind),
+                legendgroup=kind, showlegend=col == 1,
+                marker=dict(color=_colour(kind), size=7),
+                error_y=dict(type="data", array=[2 * e for _, _, e in rows],
+                             color=_colour(kind), thickness=1),
+                text=[f"{n}: D = {d:.3f} ± {2 * e:.3f} (2 se)" for n, d, e in rows],
+                hoverinfo="text"), row=1, col=col)
+            median = sorted(d for _, d, _ in rows)
+            m = len(median)
+            med = median[m // 2] if m % 2 else 0.5 * (median[m // 2 - 1] + median[m // 2])
+            fig.add_trace(go.Scatter(x=[i - 0.3, i + 0.3], y=[med, med], mode="lines",
+                                     line=dict(color="black", width=3), name="median",
+                                     legendgroup="median", showlegend=col == 1 and i == 0,
+                                     hoverinfo="text", text=f"median {med:.3f}"),
+                          row=1, col=col)
+        fig.add_hline(y=1.0, line=dict(color="#555", dash="dot"), row=1, col=col)
+    fig.update_xaxes(tickvals=list(range(len(kinds))), ticktext=ticks,
+                     range=[-0.6, len(kinds) - 0.4])
+    fig.update_yaxes(title_text="boundary dimension D = 2 - alpha (dotted: D = 1, smooth)",
+                     col=1)
+    fig.update_layout(title="TN-map boundary dimension per champion (noise off, 6 levels), "
+                            "error bars twice the estimate's error")
+    return fig
+
+
+def study_html(summary: dict, runs: list[dict], dimension: dict | None = None) -> str:
+    """One self-contained page (plotly.js inlined once) with the study's figures; with
+    ``dimension`` (``engine.study_dimension.estimated_champions``) holding any estimate, the
+    champions' TN-map boundary dimensions too."""
     figs = [goals_per_run(summary), fitness_curves(runs), tau_per_neuron(runs)]
+    if dimension and any(k.get("estimates") for k in dimension.values()):
+        figs.append(tn_dimension_per_champion(dimension))
     parts = [figs[0].to_html(full_html=False, include_plotlyjs=True)]
     parts += [f.to_html(full_html=False, include_plotlyjs=False) for f in figs[1:]]
     return ("<!doctype html><html><head><meta charset='utf-8'><title>ctrnn-lab study: "

@@ -98,6 +98,44 @@ def _read_cache(path: Path) -> dict:
     return saved if isinstance(saved, dict) else {}
 
 
+def _settings(max_points: int, seed: int) -> dict:
+    return {"max_points": int(max_points), "seed": int(seed), "levels": DEFAULT_LEVELS,
+            "window": "default"}
+
+
+def _cached_rows(saved: dict) -> tuple[dict, dict]:
+    """A cache's estimates and their keys, per kind (copies: the caller may add to them)."""
+    rows = {k: dict(v) for k, v in saved.get("per_genome", {}).items() if isinstance(v, dict)}
+    keys = {k: dict(v) for k, v in saved.get("genome_keys", {}).items() if isinstance(v, dict)}
+    return rows, keys
+
+
+def _current(rows: dict, keys: dict, wanted: dict) -> dict:
+    """Per kind, the estimates made under the key each champion has now (a champion that
+    changed, or one estimated under other settings or an older model, is left out)."""
+    return {kind: {n: rows[kind][n] for n, gk in want.items()
+                   if n in rows.get(kind, {}) and keys.get(kind, {}).get(n) == gk}
+            for kind, want in wanted.items()}
+
+
+def estimated_champions(folder: str | Path, *, max_points: int = DEFAULT_MAX_POINTS,
+                        seed: int = DEFAULT_SEED) -> dict[str, dict]:
+    """Per kind of the study's champions: ``champions`` (how many it has) and ``estimates``
+    (run name -> the cached estimate under today's key, with its fine-scale fit,
+    ``fine_scale``, merged in). Nothing is estimated and nothing is written; a study with no
+    cache, or an unreadable one, has no estimates."""
+    folder = Path(folder)
+    champions = _champions(folder)
+    settings = _settings(max_points, seed)
+    rows, keys = _cached_rows(_read_cache(folder / DIMENSION_FILE))
+    wanted = {kind: {name: _genome_key(kind, g, settings) for name, g in items}
+              for kind, items in champions.items()}
+    cur = _current(rows, keys, wanted)
+    return {kind: {"champions": len(wanted[kind]),
+                   "estimates": {n: {**r, **fine_scale(r)} for n, r in cur[kind].items()}}
+            for kind in wanted}
+
+
 def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFAULT_MAX_POINTS,
                        seed: int = DEFAULT_SEED, threads: int | None = None,
                        progress: Callable[[str], None] | None = None,
@@ -111,22 +149,14 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
     """
     folder = Path(folder)
     champions = _champions(folder, kinds)
-    settings = {"max_points": int(max_points), "seed": int(seed), "levels": DEFAULT_LEVELS,
-                "window": "default"}
+    settings = _settings(max_points, seed)
     cache = folder / DIMENSION_FILE
-    saved = _read_cache(cache)
-    rows: dict[str, dict] = {k: dict(v) for k, v in saved.get("per_genome", {}).items()
-                             if isinstance(v, dict)}
-    keys: dict[str, dict] = {k: dict(v) for k, v in saved.get("genome_keys", {}).items()
-                             if isinstance(v, dict)}
-
+    rows, keys = _cached_rows(_read_cache(cache))
     wanted = {kind: {name: _genome_key(kind, g, settings) for name, g in items}
               for kind, items in champions.items()}
 
     def write(save: bool = True) -> dict:
-        cur = {kind: {n: rows[kind][n] for n, gk in want.items()
-                      if n in rows.get(kind, {}) and keys.get(kind, {}).get(n) == gk}
-               for kind, want in wanted.items()}
+        cur = _current(rows, keys, wanted)
         out = {"model_version": MODEL_VERSION, "version": DIMENSION_VERSION,
                "study": folder.name, "settings": settings, "per_genome": rows,
                "genome_keys": keys, "kinds": _distributions(cur, wanted),

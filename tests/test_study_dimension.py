@@ -219,3 +219,51 @@ def test_fine_scales_tell_dense_smooth_stripes_from_a_fractal_boundary():
     table = sd.dimension_markdown({"default": {"kinds": kinds, "pairs": {}}})
     assert "| default | bottleneck | 1/1 | 1." in table and "| 0/1 | 1 |" in table
     assert "| 1/1 | 0 |" in table
+
+
+def test_the_study_figure_draws_every_estimated_champion(root, tmp_path):
+    """The shipped default study's cached estimates, read without running a trial: the figure
+    draws each champion's dimension with twice its error, the median bar is the table's, and a
+    champion whose bits changed since its estimate is left out."""
+    import shutil
+
+    from app.experiment_figures import study_html, tn_dimension_per_champion
+
+    shipped = root / "genomes" / "replication" / "default"
+    cache = json.loads((shipped / sd.DIMENSION_FILE).read_text())
+    dims = sd.estimated_champions(shipped)
+    assert {k: len(v["estimates"]) for k, v in dims.items() if v["estimates"]} == \
+        {k: v["estimated"] for k, v in cache["kinds"].items()}
+    fig = tn_dimension_per_champion(dims)
+    for col, value, table in ((1, "boundary_dimension", "boundary_dimension"),
+                              (2, "boundary_dimension_fine", "boundary_dimension_fine")):
+        axis = "x" if col == 1 else "x2"
+        for kind in ("bottleneck", "full"):
+            est = dims[kind]["estimates"]
+            points = next(t for t in fig.data if t.xaxis == axis and t.legendgroup == kind)
+            want = [est[n][value] for n in sorted(est)]
+            assert list(points.y) == want
+            assert list(points.error_y.array) == [
+                2 * est[n]["alpha_se" if col == 1 else "alpha_fine_se"] for n in sorted(est)]
+            if col == 1:
+                assert want == [cache["per_genome"][kind][n]["boundary_dimension"]
+                                for n in sorted(est)]
+            bar = [t for t in fig.data if t.xaxis == axis and t.legendgroup == "median"]
+            med = bar[("bottleneck", "full").index(kind)].y
+            assert med[0] == med[1] == pytest.approx(cache["kinds"][kind][table]["median"])
+    # a study whose champion changed: that one is not drawn; a study without a cache: none
+    study = tmp_path / "default"
+    for d in ("bottleneck-01", "bottleneck-02", "full-01"):
+        shutil.copytree(shipped / d, study / d)
+    assert sd.estimated_champions(study)["bottleneck"] == {"champions": 2, "estimates": {}}
+    shutil.copy(shipped / sd.DIMENSION_FILE, study / sd.DIMENSION_FILE)
+    other = random_population("bottleneck", 1, np.random.default_rng(5))[0]
+    save_genome(Genome("bottleneck", other, Conditions()),
+                study / "bottleneck-02" / "champion.json")
+    dims = sd.estimated_champions(study)
+    assert sorted(dims["bottleneck"]["estimates"]) == ["bottleneck-01"]
+    assert dims["bottleneck"]["champions"] == 2 and list(dims["full"]["estimates"]) == ["full-01"]
+    summary = json.loads((shipped / "summary.json").read_text())
+    runs = json.loads((shipped / "runs.json").read_text())
+    assert "TN-map boundary dimension per champion" in study_html(summary, runs, dims)
+    assert "TN-map boundary dimension per champion" not in study_html(summary, runs)

@@ -36,12 +36,15 @@ def register(sub) -> None:
 
 
 def write_outputs(out: Path, summary: dict) -> None:
-    """Write the study's figures.html from its summary and runs.json."""
+    """Write the study's figures.html from its summary and runs.json (and the champions'
+    TN-map dimensions, where the study's tn_dimension.json holds any)."""
     from app.experiment_figures import study_html
     from engine.genome_file import atomic_write_text
+    from engine.study_dimension import DIMENSION_FILE, estimated_champions
 
     runs = json.loads((out / "runs.json").read_text())
-    atomic_write_text(out / "figures.html", study_html(summary, runs))
+    dims = estimated_champions(out) if (out / DIMENSION_FILE).exists() else None
+    atomic_write_text(out / "figures.html", study_html(summary, runs, dims))
 
 
 def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
