@@ -22,7 +22,8 @@ def register(sub) -> None:
     p.add_argument("paths", nargs="+", metavar="SUMMARY")
     p.add_argument("--figures", action="store_true",
                    help="also write each study's figures (goals per run, fitness curves, time "
-                        "constants per neuron) to figures.html beside its summary.json")
+                        "constants per neuron, and the champions' TN-map dimensions where "
+                        "they are estimated) to figures.html beside its summary.json")
     p.add_argument("--claims", action="store_true",
                    help="also judge every claim on every champion (noise off; cached in each "
                         "study's claims.json) and print, per study and network, how many "
@@ -103,14 +104,9 @@ def run(args) -> int:
         f = path / "summary.json" if path.is_dir() else path
         studies.append((f.parent, _read_summary(f)))
     names = _names(studies)
-    if args.figures:  # every study's runs are read before anything is written
-        from app.commands.experiment import write_outputs
-
+    if args.figures:  # every study's runs are read before anything is run or written
         for folder, _ in studies:
             _read_json(folder / "runs.json")
-        for folder, summary in studies:
-            write_outputs(folder, summary)
-            print(f"wrote {folder / 'figures.html'}", file=sys.stderr)
     from engine.study_stats import with_pairs
 
     complete = []
@@ -155,4 +151,10 @@ def run(args) -> int:
                 raise CommandError(str(e)) from None
         print()
         print(dimension_markdown(dims), end="")
+    if args.figures:  # last: the figures draw the TN dimensions just estimated
+        from app.commands.experiment import write_outputs
+
+        for folder, summary in studies:
+            write_outputs(folder, summary)
+            print(f"wrote {folder / 'figures.html'}", file=sys.stderr)
     return 0
