@@ -93,6 +93,7 @@ def tn_dimension_per_champion(dims: dict) -> go.Figure:
     ``engine.study_dimension.estimated_champions``; a kind's label says how many of its
     champions are estimated (a champion without a fit at those scales is not drawn)."""
     import math
+    import statistics
 
     from engine.network import NETWORK_KINDS
     from engine.tn_dimension import FINE_EPS
@@ -120,9 +121,7 @@ def tn_dimension_per_champion(dims: dict) -> go.Figure:
                              color=_colour(kind), thickness=1),
                 text=[f"{n}: D = {d:.3f} ± {2 * e:.3f} (2 se)" for n, d, e in rows],
                 hoverinfo="text"), row=1, col=col)
-            median = sorted(d for _, d, _ in rows)
-            m = len(median)
-            med = median[m // 2] if m % 2 else 0.5 * (median[m // 2 - 1] + median[m // 2])
+            med = statistics.median(d for _, d, _ in rows)
             fig.add_trace(go.Scatter(x=[i - 0.3, i + 0.3], y=[med, med], mode="lines",
                                      line=dict(color="black", width=3), name="median",
                                      legendgroup="median", showlegend=col == 1 and i == 0,
