@@ -88,6 +88,51 @@ def test_tn_dimension_table_is_the_cached_estimates():
     assert _block("tn-dimension-table") == tn_dimension_table()
 
 
+def _flat(text: str) -> str:
+    return " ".join(text.split())
+
+
+def test_tn_dimension_prose_quotes_the_finished_study():
+    """The figures the README's prose quotes for the default study's TN dimensions (the
+    Beyond-the-paper bullet and the summary at the top) are its cache's, at the precision
+    quoted: a re-estimate or an edit that changes one fails here, as the table does above."""
+    from engine.study_dimension import study_tn_dimension
+
+    d = study_tn_dimension(ROOT / "genomes" / "replication" / "default", estimate=False)
+    b, f = d["kinds"]["bottleneck"], d["kinds"]["full"]
+    n = b["champions"]
+    assert b["estimated"] == f["estimated"] == n == f["champions"]  # the prose says "all"
+    text = (ROOT / "README.md").read_text()
+    start = text.index("- **Is the TN map fractal?**")
+    bullet = _flat(text[start:text.index("<!-- tn-dimension-table -->", start)])
+
+    def med(k, key):
+        return k[key]["median"]
+
+    def diff(x):
+        return (f"{x['mean']:+.3f} [{x['ci95'][0]:+.3f}, {x['ci95'][1]:+.3f}], "
+                f"p {x['p']:.2g}")
+
+    pair = d["pairs"]["bottleneck-full"]
+    for phrase in (
+            f"**The default study's {2 * n} champions are all estimated.**",
+            f"median dimension {med(b, 'boundary_dimension_fine'):.3f} (bottleneck) and "
+            f"{med(f, 'boundary_dimension_fine'):.3f} (full)",
+            f"(one-sided Wilcoxon p {b['fine_above_one_wilcoxon_p']:.2g} and "
+            f"{f['fine_above_one_wilcoxon_p']:.2g})",
+            f"rough beyond twice its own error in only {b['rough_at_fine_scales']} and "
+            f"{f['rough_at_fine_scales']} of {n}",
+            f"the fits say {med(b, 'boundary_dimension'):.3f} and "
+            f"{med(f, 'boundary_dimension'):.3f}, but {b['bends']} and {f['bends']} of {n} bend",
+            f"Bottleneck - full, paired by seed: {diff(pair)}, over the whole range; "
+            f"{diff(pair['fine'])}, at fine scales"):
+        assert phrase in bullet, phrase
+    fine = {f"{med(k, 'boundary_dimension_fine'):.2f}" for k in (b, f)}
+    assert len(fine) == 1  # the summary's "for both networks"
+    assert (f"median dimension {fine.pop()} for both networks, {2 * n} champions"
+            in _flat(text[:text.index("## Set up and run")]))
+
+
 def test_studies_table_is_the_studies_output():
     assert _block("studies-table") == studies_table()
 
