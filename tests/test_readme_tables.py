@@ -133,6 +133,61 @@ def test_tn_dimension_prose_quotes_the_finished_study():
             in _flat(text[:text.index("## Set up and run")]))
 
 
+def test_three_level_prose_quotes_the_16_goal_study():
+    """The figures the README's prose quotes for the three-level study (its bullet in Beyond
+    the paper and the summary at the top) are the depth=4 study's, at the precision quoted."""
+    from engine.screen import holm
+
+    folder = ROOT / "genomes" / "replication" / "depth=4"
+    s = with_pairs(json.loads((folder / "summary.json").read_text()),
+                   json.loads((folder / "runs.json").read_text()))
+    goals = {k: v["goals_reevaluated"] for k, v in s["kinds"].items()}
+    pairs = s["pairs"]
+
+    def diff(a, b, ci="", p=".2g", paired=""):
+        """The difference ``a - b`` as the prose quotes it (the study keeps either order)."""
+        x, sign = ((pairs[f"{a}-{b}"], 1) if f"{a}-{b}" in pairs else (pairs[f"{b}-{a}"], -1))
+        g = x["goals_reevaluated"]
+        lo, hi = sorted(sign * c for c in g["ci95"])
+        return (f"{sign * g['mean']:+.2f} [{ci}{lo:+.2f}, {hi:+.2f}], {paired}p = "
+                f"{g['p']:{p}}")
+
+    def gm(k):
+        return f"{goals[k]['mean']:.2f} +- {goals[k]['sd']:.2f}"
+
+    tl, b15, f11 = "three-level", "bottleneck15", "full11"
+    learn_b15 = pairs[f"{tl}-{b15}"]["learning"]
+    learn_f11 = pairs[f"{f11}-{tl}"]["learning"]
+    adjusted = holm([pairs[f"{tl}-{b15}"]["goals_reevaluated"]["p"],
+                     pairs[f"{f11}-{tl}"]["goals_reevaluated"]["p"],
+                     pairs[f"bottleneck-{tl}"]["goals_reevaluated"]["p"]])
+    text = (ROOT / "README.md").read_text()
+    start = text.index("- **Do three levels carry longer sequences?**")
+    bullet = _flat(text[start:text.index("- **Is the TN map fractal?**", start)])
+    for phrase in (
+            f"three-level reaches {gm(tl)} goals, against {gm(b15)} for bottleneck15 "
+            f"(three-level - bottleneck15 {diff(tl, b15, '95 % CI ', '.1g', 'paired ')}), "
+            f"{gm(f11)} for full11 ({diff(tl, f11)}) and {gm('bottleneck')} for the 11-neuron "
+            f"bottleneck network ({diff(tl, 'bottleneck')})",
+            "Holm's correction gives " + ", ".join(f"{q:.2g}" for q in adjusted[:2])
+            + f" and {adjusted[2]:.2g}",
+            f"median generations to first reach 5 and 6 goals {learn_b15['5']['median_a']:g} "
+            f"and {learn_b15['6']['median_a']:g} (never, within 200) against "
+            f"{learn_b15['5']['median_b']:g} and {learn_b15['6']['median_b']:g} for bottleneck15 "
+            f"(Wilcoxon p = {learn_b15['5']['wilcoxon_p']:.2g} and "
+            f"{learn_b15['6']['wilcoxon_p']:.2g}) and {learn_f11['5']['median_a']:g} and "
+            f"{learn_f11['6']['median_a']:g} for full11 (p = {learn_f11['5']['wilcoxon_p']:.3f} "
+            f"and {learn_f11['6']['wilcoxon_p']:.2g})",
+            f"bottleneck15 - bottleneck {diff(b15, 'bottleneck')}",
+            f"full11 - bottleneck15 {diff(f11, b15)}"):
+        assert phrase in bullet, phrase
+    assert learn_b15["6"]["median_a"] > s["generations"]  # "never, within 200"
+    summary = _flat(text[:text.index("## Set up and run")])
+    assert (f"({goals[tl]['mean']:.2f} against {goals[b15]['mean']:.2f} of 16 for a two-level "
+            f"network of the same 15 neurons, paired p = "
+            f"{pairs[f'{tl}-{b15}']['goals_reevaluated']['p']:.1g})") in summary
+
+
 def test_studies_table_is_the_studies_output():
     assert _block("studies-table") == studies_table()
 
