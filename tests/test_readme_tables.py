@@ -133,27 +133,77 @@ def test_tn_dimension_prose_quotes_the_finished_study():
             in _flat(text[:text.index("## Set up and run")]))
 
 
+def _study(name: str) -> dict:
+    folder = ROOT / "genomes" / "replication" / name
+    return with_pairs(json.loads((folder / "summary.json").read_text()),
+                      json.loads((folder / "runs.json").read_text()))
+
+
+def _diff(study: dict, a: str, b: str, ci: str = "", p: str = ".2g", paired: str = "",
+          then: str = ", ") -> str:
+    """The difference in goals ``a - b`` as the prose quotes it (the study keeps either
+    order): "mean [CI], p = ..." (``then`` between the interval and the p)."""
+    pairs = study["pairs"]
+    x, sign = ((pairs[f"{a}-{b}"], 1) if f"{a}-{b}" in pairs else (pairs[f"{b}-{a}"], -1))
+    g = x["goals_reevaluated"]
+    lo, hi = sorted(sign * c for c in g["ci95"])
+    return f"{sign * g['mean']:+.2f} [{ci}{lo:+.2f}, {hi:+.2f}]{then}{paired}p = {g['p']:{p}}"
+
+
+def _goals(study: dict, kind: str) -> str:
+    g = study["kinds"][kind]["goals_reevaluated"]
+    return f"{g['mean']:.2f} +- {g['sd']:.2f}"
+
+
+def test_evolvable_connections_prose_quotes_its_three_studies():
+    """The figures the README's prose quotes for the masked network (its bullet in Beyond the
+    paper) are those of the default, connection-cost and varying-goals studies."""
+    from engine.screen import holm
+
+    default, cost = _study("default"), _study("connection_cost=0.1")
+    mvg = _study("goal_schedule=mvg:20")
+    text = (ROOT / "README.md").read_text()
+    start = text.index("- **Does a bottleneck emerge by itself?")
+    bullet = _flat(text[start:text.index("- **Do three levels carry longer sequences?**", start)])
+
+    def graph(study, key):
+        g = study["kinds"]["masked"]["graph"][key]
+        return f"{g['mean']:.2f} +- {g['sd']:.2f}"
+
+    def speed(kind):
+        g = mvg["kinds"][kind]["adaptation"]["per_run_mean"]
+        return f"{g['mean']:.2f} +- {g['sd']:.2f}"
+
+    p_mvg = holm([mvg["pairs"][k]["goals_reevaluated"]["p"]
+                  for k in ("bottleneck-full", "bottleneck-masked", "full-masked")])
+    for phrase in (
+            f"The masked network reaches {_goals(default, 'masked')} goals, as many as the "
+            f"bottleneck network (bottleneck - masked "
+            f"{_diff(default, 'bottleneck', 'masked', '95 % CI ')}) and the fully connected "
+            f"one (full - masked {_diff(default, 'full', 'masked')};",
+            f"the champions keep fewer connections, {graph(cost, 'connections')},",
+            f"It reaches {_goals(cost, 'masked')} goals (bottleneck - masked "
+            f"{_diff(cost, 'bottleneck', 'masked')}; full - masked "
+            f"{_diff(cost, 'full', 'masked')})",
+            f"the masked champions keep {graph(mvg, 'connections')} connections",
+            f"the runs' mean speeds ({speed('bottleneck')}, {speed('full')} and "
+            f"{speed('masked')} generations)",
+            f"The masked network reaches the most goals under this schedule: "
+            f"{_goals(mvg, 'masked')}, ahead of the bottleneck network by "
+            f"{_diff(mvg, 'masked', 'bottleneck', p='.1g', paired='paired ', then=' (')} "
+            f"before any correction for the three pairs, {p_mvg[1]:.1g} after Holm's) and of "
+            f"the full one by {_diff(mvg, 'masked', 'full', then=' (')})"):
+        assert phrase in bullet, phrase
+
+
 def test_three_level_prose_quotes_the_16_goal_study():
     """The figures the README's prose quotes for the three-level study (its bullet in Beyond
     the paper and the summary at the top) are the depth=4 study's, at the precision quoted."""
     from engine.screen import holm
 
-    folder = ROOT / "genomes" / "replication" / "depth=4"
-    s = with_pairs(json.loads((folder / "summary.json").read_text()),
-                   json.loads((folder / "runs.json").read_text()))
+    s = _study("depth=4")
     goals = {k: v["goals_reevaluated"] for k, v in s["kinds"].items()}
     pairs = s["pairs"]
-
-    def diff(a, b, ci="", p=".2g", paired=""):
-        """The difference ``a - b`` as the prose quotes it (the study keeps either order)."""
-        x, sign = ((pairs[f"{a}-{b}"], 1) if f"{a}-{b}" in pairs else (pairs[f"{b}-{a}"], -1))
-        g = x["goals_reevaluated"]
-        lo, hi = sorted(sign * c for c in g["ci95"])
-        return (f"{sign * g['mean']:+.2f} [{ci}{lo:+.2f}, {hi:+.2f}], {paired}p = "
-                f"{g['p']:{p}}")
-
-    def gm(k):
-        return f"{goals[k]['mean']:.2f} +- {goals[k]['sd']:.2f}"
 
     tl, b15, f11 = "three-level", "bottleneck15", "full11"
     learn_b15 = pairs[f"{tl}-{b15}"]["learning"]
@@ -165,10 +215,11 @@ def test_three_level_prose_quotes_the_16_goal_study():
     start = text.index("- **Do three levels carry longer sequences?**")
     bullet = _flat(text[start:text.index("- **Is the TN map fractal?**", start)])
     for phrase in (
-            f"three-level reaches {gm(tl)} goals, against {gm(b15)} for bottleneck15 "
-            f"(three-level - bottleneck15 {diff(tl, b15, '95 % CI ', '.1g', 'paired ')}), "
-            f"{gm(f11)} for full11 ({diff(tl, f11)}) and {gm('bottleneck')} for the 11-neuron "
-            f"bottleneck network ({diff(tl, 'bottleneck')})",
+            f"three-level reaches {_goals(s, tl)} goals, against {_goals(s, b15)} for "
+            f"bottleneck15 (three-level - bottleneck15 "
+            f"{_diff(s, tl, b15, '95 % CI ', '.1g', 'paired ')}), {_goals(s, f11)} for full11 "
+            f"({_diff(s, tl, f11)}) and {_goals(s, 'bottleneck')} for the 11-neuron "
+            f"bottleneck network ({_diff(s, tl, 'bottleneck')})",
             "Holm's correction gives " + ", ".join(f"{q:.2g}" for q in adjusted[:2])
             + f" and {adjusted[2]:.2g}",
             f"median generations to first reach 5 and 6 goals {learn_b15['5']['median_a']:g} "
@@ -178,8 +229,8 @@ def test_three_level_prose_quotes_the_16_goal_study():
             f"{learn_b15['6']['wilcoxon_p']:.2g}) and {learn_f11['5']['median_a']:g} and "
             f"{learn_f11['6']['median_a']:g} for full11 (p = {learn_f11['5']['wilcoxon_p']:.3f} "
             f"and {learn_f11['6']['wilcoxon_p']:.2g})",
-            f"bottleneck15 - bottleneck {diff(b15, 'bottleneck')}",
-            f"full11 - bottleneck15 {diff(f11, b15)}"):
+            f"bottleneck15 - bottleneck {_diff(s, b15, 'bottleneck')}",
+            f"full11 - bottleneck15 {_diff(s, f11, b15)}"):
         assert phrase in bullet, phrase
     assert learn_b15["6"]["median_a"] > s["generations"]  # "never, within 200"
     summary = _flat(text[:text.index("## Set up and run")])
