@@ -1,4 +1,6 @@
-"""The README's study tables are the shipped studies' own output, not copies that can drift.
+"""The README's study tables are the shipped studies' own output, not copies that can drift,
+and the figures its prose quotes from them (differences in goals, their intervals and p, the
+TN dimensions) are theirs at the precision quoted.
 
 Run as a script (``python tests/test_readme_tables.py --write``) it rewrites those tables in
 the README from the shipped studies, after a study has finished: the tests below then hold.
@@ -139,20 +141,62 @@ def _study(name: str) -> dict:
                       json.loads((folder / "runs.json").read_text()))
 
 
+def _pair(study: dict, a: str, b: str) -> tuple[dict, int]:
+    """The study's paired difference in goals of ``a`` and ``b`` and the sign that makes it
+    ``a - b`` (the study keeps either order)."""
+    pairs = study["pairs"]
+    if f"{a}-{b}" in pairs:
+        return pairs[f"{a}-{b}"]["goals_reevaluated"], 1
+    return pairs[f"{b}-{a}"]["goals_reevaluated"], -1
+
+
+def _interval(study: dict, a: str, b: str, ci: str = "") -> str:
+    """``a - b`` in goals as the prose quotes it: "mean [CI lo, hi]"."""
+    g, sign = _pair(study, a, b)
+    lo, hi = sorted(sign * c for c in g["ci95"])
+    return f"{sign * g['mean']:+.2f} [{ci}{lo:+.2f}, {hi:+.2f}]"
+
+
 def _diff(study: dict, a: str, b: str, ci: str = "", p: str = ".2g", paired: str = "",
           then: str = ", ") -> str:
-    """The difference in goals ``a - b`` as the prose quotes it (the study keeps either
-    order): "mean [CI], p = ..." (``then`` between the interval and the p)."""
-    pairs = study["pairs"]
-    x, sign = ((pairs[f"{a}-{b}"], 1) if f"{a}-{b}" in pairs else (pairs[f"{b}-{a}"], -1))
-    g = x["goals_reevaluated"]
-    lo, hi = sorted(sign * c for c in g["ci95"])
-    return f"{sign * g['mean']:+.2f} [{ci}{lo:+.2f}, {hi:+.2f}]{then}{paired}p = {g['p']:{p}}"
+    """``a - b`` with its p: "mean [CI], p = ..." (``then`` between the interval and p)."""
+    return f"{_interval(study, a, b, ci)}{then}{paired}p = {_pair(study, a, b)[0]['p']:{p}}"
 
 
 def _goals(study: dict, kind: str) -> str:
     g = study["kinds"][kind]["goals_reevaluated"]
     return f"{g['mean']:.2f} +- {g['sd']:.2f}"
+
+
+def test_goal_differences_prose_quotes_the_studies():
+    """The paired differences in goals that the README's prose quotes for claim 3.1 (the
+    bottleneck network reaches more goals), for the varying-goals study and for Fig. 7's
+    third network are the studies' own, at the precision quoted."""
+    text = (ROOT / "README.md").read_text()
+    start = text.index("### What the studies show, as measured")
+    prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
+    st = {name: _study(name) for name in STUDIES}
+
+    def bf(name, ci=""):
+        return _interval(st[name], "bottleneck", "full", ci)
+
+    phrases = [f"are {bf('default', '95 % CI ')} (default), {bf('dt_ms=64')} (dt_ms=64), "
+               f"{bf('slip=0.1')} (slip=0.1), {bf('sensor_noise=0.1')} (sensor_noise=0.1), "
+               f"{bf('dt_ms=64,slip=0.1')} (dt_ms=64 with slip=0.1,",
+               f"and {bf('sensor_noise=0.3')} (sensor_noise=0.3, the second pick, p = "
+               f"{_pair(st['sensor_noise=0.3'], 'bottleneck', 'full')[0]['p']:.2g}:"]
+    for name, tail in (("depth=4", " of 16 (p = "), ("goal_schedule=mvg:20", " (p = ")):
+        p = _pair(st[name], "bottleneck", "full")[0]["p"]
+        mb, mf = (st[name]["kinds"][k]["goals_reevaluated"]["mean"] for k in ("bottleneck", "full"))
+        ci = "95 % CI " if name != "depth=4" else ""
+        phrases.append(f"{bf(name, ci)}{tail}{p:.2g}; {mb:.2f} against {mf:.2f} goals")
+    d = st["default"]
+    phrases.append(f"it reaches {_goals(d, 'full11')} goals")
+    phrases.append(f"bottleneck - full11 "
+                   f"{_diff(d, 'bottleneck', 'full11', '95 % CI ', then=' (')}), "
+                   f"full - full11 {_diff(d, 'full', 'full11', then=' (')})")
+    for phrase in phrases:
+        assert phrase in prose, phrase
 
 
 def test_evolvable_connections_prose_quotes_its_three_studies():
