@@ -168,6 +168,108 @@ def _goals(study: dict, kind: str) -> str:
     return f"{g['mean']:.2f} +- {g['sd']:.2f}"
 
 
+def _claims_cells() -> dict[tuple[str, str], str]:
+    """The README's per-champion claims table (the studies' cache: the test below) as
+    {(claim, "study kind"): "holds/testable"}."""
+    rows = []
+    for line in _block("claims-table").splitlines():
+        if not line.startswith("|"):
+            break  # the study claims' table follows a blank line
+        rows.append([c.strip() for c in line.strip("|").split("|")])
+    head = rows[0]
+    return {(r[0], col): c for r in rows[2:] for col, c in zip(head[2:], r[2:])}
+
+
+def test_claims_prose_quotes_the_claims_table():
+    """The per-champion counts the README's prose quotes (BNs track the turns, the lower level
+    alone, Figs. 4-6, the TN map checks) are the claims table's, which is the studies' own."""
+    cell = _claims_cells()
+    eight = ["default", "dt_ms=64", "slip=0.1", "sensor_noise=0.1", "dt_ms=64,slip=0.1",
+             "sensor_noise=0.3"]
+    seven = eight + ["depth=4"]
+
+    def held(claim, kind, studies):
+        return [cell[(claim, f"{s} {kind}")] for s in studies]
+
+    def number(c):
+        return int(c.split("/")[0])
+
+    def counts(cells, of=20):  # "12, 7 and 9" where each is of 20
+        assert all(c.endswith(f"/{of}") for c in cells), cells
+        nums = [str(number(c)) for c in cells]
+        return ", ".join(nums[:-1]) + " and " + nums[-1]
+
+    def listed(cells, last=" and "):
+        return ", ".join(cells[:-1]) + last + cells[-1]
+
+    def span(cells):
+        nums = [number(c) for c in cells]
+        return f"{min(nums)}-{max(nums)}"
+
+    def fraction(c):
+        return number(c) / int(c.split("/")[1])
+
+    mvg = "goal_schedule=mvg:20"
+    text = (ROOT / "README.md").read_text()
+    start = text.index("### What the studies show, as measured")
+    prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
+    regions = held("bn_regions", "bottleneck", seven)
+    avoid = held("bn_avoid_collision_region", "bottleneck", seven)
+    goals_map = {c: cell[("tn_map_goals", c)] for c in
+                 [f"{s} {k}" for s in eight for k in ("bottleneck", "full")]}
+    not_all = [c for c, v in goals_map.items() if v != "20/20"]
+    assert not_all == ["sensor_noise=0.3 full"] and goals_map[not_all[0]] == "19/20"
+    d4_full = cell[("tn_map_goals", "depth=4 full")]
+    fails = int(d4_full.split("/")[1]) - number(d4_full)
+    phrases = [
+        f"for {counts(held('bn_turns', 'bottleneck', eight))} of 20 bottleneck champions "
+        f"(default, dt_ms=64, slip, sensor_noise=0.1, dt_ms=64 with slip, sensor_noise=0.3) and "
+        f"for {cell[('bn_turns', 'depth=4 bottleneck')].replace('/', ' of ')} testable ones "
+        f"on the 16-goal maze",
+        f"for {counts(held('lower_level_alone', 'bottleneck', seven))} of 20 bottleneck "
+        f"champions (default, dt_ms=64, slip, sensor_noise=0.1, dt_ms=64 with slip, "
+        f"sensor_noise=0.3, depth=4)",
+        f"half or more of the champions on the 8-goal maze ({listed(avoid[:-1])}), for fewer "
+        f"than half on the 16-goal one ({avoid[-1]})",
+        f"for {span(regions[:-1])} of 20 bottleneck champions on the 8-goal maze and "
+        f"{number(regions[-1])} of 20 on the 16-goal one",
+        f"for {span(held('cut_lower_similar', 'bottleneck', seven + [mvg]))} of 20 champions in "
+        f"every study",
+        f"(bottleneck {listed(held('tn_first_turn_order', 'bottleneck', seven))} on the 16-goal "
+        f"maze; full {listed(held('tn_first_turn_order', 'full', seven))}; full11 "
+        f"{cell[('tn_first_turn_order', 'default full11')]})",
+        f"(bottleneck {listed(held('tn_hierarchy', 'bottleneck', seven), ', ')}; full "
+        f"{listed(held('tn_hierarchy', 'full', seven), ', ')}; full11 "
+        f"{cell[('tn_hierarchy', 'default full11')]})",
+        f"(bottleneck {cell[('tn_second_turn_order', 'depth=4 bottleneck')]}, full "
+        f"{cell[('tn_second_turn_order', 'depth=4 full')]})",
+        f"fails for {fails} of {d4_full.split('/')[1]} full champions on the 16-goal maze "
+        f"(bottleneck {cell[('tn_map_goals', 'depth=4 bottleneck')]}, full11 "
+        f"{cell[('tn_map_goals', 'depth=4 full11')]}, three-level "
+        f"{cell[('tn_map_goals', 'depth=4 three-level')]}, bottleneck15 "
+        f"{cell[('tn_map_goals', 'depth=4 bottleneck15')]})",
+        f"fails for one masked champion in each of the default and connection-cost studies "
+        f"({cell[('tn_map_goals', 'default masked')]} each)",
+        f"the BNs track the turns for {number(cell[('bn_turns', f'{mvg} bottleneck')])} of 20, "
+        f"Fig. 4's three regions hold for {number(cell[('bn_regions', f'{mvg} bottleneck')])}, "
+        f"the lower level alone avoids walls for "
+        f"{number(cell[('lower_level_alone', f'{mvg} bottleneck')])}, Fig. 5 for "
+        f"{number(cell[('cut_lower_similar', f'{mvg} bottleneck')])}; the TN maps are ordered "
+        f"by the first turn for "
+        f"{cell[('tn_first_turn_order', f'{mvg} bottleneck')].replace('/', ' of ')} testable "
+        f"(full {cell[('tn_first_turn_order', f'{mvg} full')]})",
+        f"Its TN map is ordered by the first turn for "
+        f"{cell[('tn_first_turn_order', 'default full11')].replace('/', ' of ')} testable "
+        f"champions (bottleneck {cell[('tn_first_turn_order', 'default bottleneck')]}, full "
+        f"{cell[('tn_first_turn_order', 'default full')]}), by first and second turn together "
+        f"for {cell[('tn_hierarchy', 'default full11')].replace('/', ' of ')}"]
+    assert min(map(fraction, avoid[:-1])) >= 0.5 > fraction(avoid[-1])  # the words' reading
+    assert cell[("tn_map_goals", "connection_cost=0.1 masked")] == \
+        cell[("tn_map_goals", "default masked")] == "19/20"
+    for phrase in phrases:
+        assert phrase in prose, phrase
+
+
 def test_goal_differences_prose_quotes_the_studies():
     """The paired differences in goals that the README's prose quotes for claim 3.1 (the
     bottleneck network reaches more goals), for the varying-goals study and for Fig. 7's
