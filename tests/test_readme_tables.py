@@ -270,6 +270,75 @@ def test_claims_prose_quotes_the_claims_table():
         assert phrase in prose, phrase
 
 
+def test_time_scales_prose_quotes_the_study_claims():
+    """The time constants the README's prose quotes (Fig. 7: motor neurons selected fast but
+    not memoryless, BN and TN time constants against unselected genes, the order of the
+    medians) are the study claims' values, at the precision quoted."""
+    seven = STUDIES[:7]
+    assert seven[-1] == "depth=4"
+    claims = {}
+    for s in STUDIES:
+        found = study_claims(ROOT / "genomes" / "replication" / s)["study_claims"]
+        claims[s] = {c["key"]: c for c in found}
+
+    def values(key, studies):
+        return [claims[s][key]["values"] for s in studies]
+
+    def span(vs, f=".0f"):
+        return f"{min(vs):{f}}-{max(vs):{f}}"
+
+    fast = values("tau_motor_selected_fast", seven)
+    memory = values("motor_memoryless", seven)
+    bn = values("tau_bn_selected_slow", seven)
+    tn = {s: claims[s]["tau_tn_selected_slow"]["values"] for s in seven}
+    assert all(v["holds"] for v in fast) and not any(v["holds"] for v in memory + bn)
+    assert all(v["median"] > v["threshold"] for v in memory)  # "never <= 3.2"
+
+    def tn_text(s, first=""):  # p to two places from 0.1, two figures below
+        p = tn[s]["p"]
+        return f"({first}{tn[s]['median']:.0f}, p = {p:.2f})" if p >= 0.1 else \
+            f"({first}{tn[s]['median']:.0f}, p = {p:.2g})"
+
+    slow = [s for s in seven if tn[s]["holds"]]
+    assert slow == ["dt_ms=64", "sensor_noise=0.1", "depth=4"]
+    order = {s: c["tau_order"] for s, c in claims.items() if "tau_order" in c}  # bottlenecks
+    assert [s for s in order if not order[s]["holds"]] == ["sensor_noise=0.3",
+                                                           "goal_schedule=mvg:20"]
+    mvg = claims["goal_schedule=mvg:20"]
+    m_fast = mvg["tau_motor_selected_fast"]["values"]
+    text = (ROOT / "README.md").read_text()
+    start = text.index("### What the studies show, as measured")
+    prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
+    for phrase in (
+            f"(median of the champions' means {span([v['median'] for v in fast[:6]])} on the "
+            f"8-goal maze, {fast[6]['median']:.0f} on the 16-goal one; p <= "
+            f"{max(v['p'] for v in fast):.2g})",
+            f"here the median motor tau is {span([v['median'] for v in memory[:6]])} on the "
+            f"8-goal maze, {memory[6]['median']:.1f} on the 16-goal one, and never <= "
+            f"{memory[0]['threshold']:.1f})",
+            f"BN time constants are indistinguishable from unselected ones in every study "
+            f"(median {span([v['median'] for v in bn])}, p {span([v['p'] for v in bn], '.2f')})",
+            f"TN time constants are selected slow only with dt_ms=64 "
+            f"{tn_text('dt_ms=64', 'median ')}, sensor_noise=0.1 {tn_text('sensor_noise=0.1')} "
+            f"and on the 16-goal maze {tn_text('depth=4')}, not under the defaults "
+            f"{tn_text('default')}, slip {tn_text('slip=0.1')}, slip with the larger step "
+            f"{tn_text('dt_ms=64,slip=0.1')} or sensor_noise=0.3 {tn_text('sensor_noise=0.3')}",
+            f"the bottleneck network's median BN tau "
+            f"({order['sensor_noise=0.3']['values']['BN']:.1f}) is above its median TN tau "
+            f"({order['sensor_noise=0.3']['values']['TN']:.1f})",
+            f"Motor neurons are selected fast (median of the champions' means "
+            f"{m_fast['median']:.1f}, p = {m_fast['p']:.0e}".replace("e-0", "e-")
+            + f") and are not memoryless (median {mvg['motor_memoryless']['values']['median']:.1f})"
+            f"; BN and TN time constants are not selected slow "
+            f"({mvg['tau_bn_selected_slow']['values']['median']:.1f}, p = "
+            f"{mvg['tau_bn_selected_slow']['values']['p']:.2f}; "
+            f"{mvg['tau_tn_selected_slow']['values']['median']:.1f}, p = "
+            f"{mvg['tau_tn_selected_slow']['values']['p']:.2f})",
+            f"(BN {order['goal_schedule=mvg:20']['values']['BN']:.1f} above TN "
+            f"{order['goal_schedule=mvg:20']['values']['TN']:.1f})"):
+        assert phrase in prose, phrase
+
+
 def test_goal_differences_prose_quotes_the_studies():
     """The paired differences in goals that the README's prose quotes for claim 3.1 (the
     bottleneck network reaches more goals), for the varying-goals study and for Fig. 7's
