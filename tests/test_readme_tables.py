@@ -168,6 +168,14 @@ def _goals(study: dict, kind: str) -> str:
     return f"{g['mean']:.2f} +- {g['sd']:.2f}"
 
 
+def _at_most(p: float) -> str:
+    """An upper bound on ``p`` to two figures, as "p <= ..." quotes it (rounded up)."""
+    import math
+
+    scale = 10.0 ** (1 - math.floor(math.log10(p)))
+    return f"{math.ceil(p * scale - 1e-9) / scale:.2g}"
+
+
 def _claims_cells() -> dict[tuple[str, str], str]:
     """The README's per-champion claims table (the studies' cache: the test below) as
     {(claim, "study kind"): "holds/testable"}."""
@@ -312,7 +320,7 @@ def test_time_scales_prose_quotes_the_study_claims():
     for phrase in (
             f"(median of the champions' means {span([v['median'] for v in fast[:6]])} on the "
             f"8-goal maze, {fast[6]['median']:.0f} on the 16-goal one; p <= "
-            f"{max(v['p'] for v in fast):.2g})",
+            f"{_at_most(max(v['p'] for v in fast))})",
             f"here the median motor tau is {span([v['median'] for v in memory[:6]])} on the "
             f"8-goal maze, {memory[6]['median']:.1f} on the 16-goal one, and never <= "
             f"{memory[0]['threshold']:.1f})",
@@ -336,6 +344,56 @@ def test_time_scales_prose_quotes_the_study_claims():
             f"{mvg['tau_tn_selected_slow']['values']['p']:.2f})",
             f"(BN {order['goal_schedule=mvg:20']['values']['BN']:.1f} above TN "
             f"{order['goal_schedule=mvg:20']['values']['TN']:.1f})"):
+        assert phrase in prose, phrase
+
+
+def test_interference_and_learning_prose_quotes_the_study_claims():
+    """The README's prose on interference (3.2.4) and on learning speed (4.6) quotes the study
+    claims' values: the correlations and their p, the medians of the generations to 3-6 goals
+    and their Wilcoxon p before and after Holm's correction."""
+    claims = {s: {c["key"]: c for c in
+                  study_claims(ROOT / "genomes" / "replication" / s)["study_claims"]}
+              for s in STUDIES}
+    seven, mvg = STUDIES[:7], "goal_schedule=mvg:20"
+    inter = [claims[s]["interference"]["values"] for s in seven]
+    assert all(v["holds"] for v in inter) and claims[mvg]["interference"]["values"]["holds"]
+    full11 = claims["default"]["interference_full11"]["values"]
+    m = claims[mvg]["interference"]["values"]
+    learn = {s: claims[s]["learning_faster"]["values"]["per_k"] for s in seven + [mvg]}
+    assert not any(claims[s]["learning_faster"]["values"]["holds"] for s in seven + [mvg])
+
+    def smallest_holm(studies):
+        return min(k["p_holm"] for s in studies for k in learn[s].values())
+
+    def sci(p):
+        return f"{p:.0e}".replace("e-0", "e-")
+
+    d5, n6 = learn["depth=4"]["5"], learn["sensor_noise=0.3"]["6"]
+    text = (ROOT / "README.md").read_text()
+    start = text.index("### What the studies show, as measured")
+    prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
+    for phrase in (
+            f"(mean correlation {min(v['mean_a'] for v in inter):.3f}-"
+            f"{max(v['mean_a'] for v in inter):.3f} against {min(v['mean_b'] for v in inter):.3f}"
+            f"-{max(v['mean_b'] for v in inter):.3f}, paired Wilcoxon p <= "
+            f"{_at_most(max(v['p'] for v in inter))})",
+            f"(default study: {full11['mean_a']:.3f} against {full11['mean_b']:.3f}, p = "
+            f"{full11['p']:.2g})",
+            f"Interference is lower in the bottleneck network ({m['mean_a']:.3f} against "
+            f"{m['mean_b']:.3f}, p = {sci(m['p'])})",
+            f"(the smallest Holm-corrected Wilcoxon p is {smallest_holm(STUDIES[:6]):.2f} on the "
+            f"8-goal maze, {smallest_holm(['depth=4']):.2f} on the 16-goal one)",
+            f"(5 goals after a median of {d5['median_b']:g} generations against "
+            f"{d5['median_a']:g}; Wilcoxon p = {d5['p']:.1g} before the correction for four "
+            f"thresholds, {d5['p_holm']:.2f} after)",
+            f"(6 goals after {n6['median_b']:g} against {n6['median_a']:g}, a run that never "
+            f"reaches them counted as 201; p = {n6['p']:.2g} before the correction, "
+            f"{n6['p_holm']:.2f} after)",
+            "(medians " + ", ".join(f"{learn[mvg][k]['median_b']:g}" for k in "345")
+            + f" and {learn[mvg]['6']['median_b']:g} generations against "
+            + ", ".join(f"{learn[mvg][k]['median_a']:g}" for k in "345")
+            + f" and {learn[mvg]['6']['median_a']:g}; the smallest Holm p "
+            f"{smallest_holm([mvg]):.2g})"):
         assert phrase in prose, phrase
 
 
