@@ -314,6 +314,20 @@ def test_time_scales_prose_quotes_the_study_claims():
                                                            "goal_schedule=mvg:20"]
     mvg = claims["goal_schedule=mvg:20"]
     m_fast = mvg["tau_motor_selected_fast"]["values"]
+    both = [(st, k) for st in seven for k in ("bottleneck", "full")]
+    slower = [claims[st][f"tn_slower_than_motor_{k}"]["values"] for st, k in both]
+    assert all(v["holds"] for v in slower)
+    cell = _claims_cells()
+    per_champion = [int(cell[("tn_slower_than_motor", f"{st} {k}")].split("/")[0])
+                    for st, k in both]
+    largest = [claims[st][f"tn_largest_{k}"]["values"] for st, k in both
+               if claims[st][f"tn_largest_{k}"]["values"]["holds"]]
+    assert [(st, k) for st, k in both if claims[st][f"tn_largest_{k}"]["values"]["holds"]] \
+        == [("dt_ms=64", "bottleneck")] and len(both) == 14  # "one of fourteen"
+    mvg_slower = [mvg[f"tn_slower_than_motor_{k}"]["values"]["p"]
+                  for k in ("bottleneck", "full", "masked")]
+    assert all(mvg[f"tn_slower_than_motor_{k}"]["values"]["holds"]
+               for k in ("bottleneck", "full", "masked"))
     text = (ROOT / "README.md").read_text()
     start = text.index("### What the studies show, as measured")
     prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
@@ -343,7 +357,13 @@ def test_time_scales_prose_quotes_the_study_claims():
             f"{mvg['tau_tn_selected_slow']['values']['median']:.1f}, p = "
             f"{mvg['tau_tn_selected_slow']['values']['p']:.2f})",
             f"(BN {order['goal_schedule=mvg:20']['values']['BN']:.1f} above TN "
-            f"{order['goal_schedule=mvg:20']['values']['TN']:.1f})"):
+            f"{order['goal_schedule=mvg:20']['values']['TN']:.1f})",
+            f"than motor neurons in every study for both networks (paired t-test p <= "
+            f"{_at_most(max(v['p'] for v in slower))}; per champion in {span(per_champion)} of "
+            f"20)",
+            f"more often than chance only in one of fourteen cases (dt_ms=64, "
+            f"bottleneck: {largest[0]['count']} of 20, p = {largest[0]['p']:.1g})",
+            f"(paired p <= {_at_most(max(mvg_slower))} for bottleneck, full and masked)"):
         assert phrase in prose, phrase
 
 
