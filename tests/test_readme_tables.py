@@ -94,6 +94,26 @@ def _flat(text: str) -> str:
     return " ".join(text.split())
 
 
+def _between(first: str, until: str) -> str:
+    """The README from ``first`` up to ``until`` after it, its whitespace made single spaces
+    (the prose wraps anywhere)."""
+    text = (ROOT / "README.md").read_text()
+    start = text.index(first)
+    return _flat(text[start:text.index(until, start)])
+
+
+def _top() -> str:
+    """The README's summary: everything before its first section."""
+    text = (ROOT / "README.md").read_text()
+    return _flat(text[:text.index("## Set up and run")])
+
+
+def _study_claims_by_key(name: str) -> dict:
+    """A shipped study's study claims (from its cache), by key."""
+    found = study_claims(ROOT / "genomes" / "replication" / name)["study_claims"]
+    return {c["key"]: c for c in found}
+
+
 def test_tn_dimension_prose_quotes_the_finished_study():
     """The figures the README's prose quotes for the default study's TN dimensions (the
     Beyond-the-paper bullet and the summary at the top) are its cache's, at the precision
@@ -104,9 +124,8 @@ def test_tn_dimension_prose_quotes_the_finished_study():
     b, f = d["kinds"]["bottleneck"], d["kinds"]["full"]
     n = b["champions"]
     assert b["estimated"] == f["estimated"] == n == f["champions"]  # the prose says "all"
-    text = (ROOT / "README.md").read_text()
-    start = text.index("- **Is the TN map fractal?**")
-    bullet = _flat(text[start:text.index("<!-- tn-dimension-table -->", start)])
+    bullet = _between("- **Is the TN map fractal?**",
+                       "<!-- tn-dimension-table -->")
 
     def med(k, key):
         return k[key]["median"]
@@ -132,7 +151,7 @@ def test_tn_dimension_prose_quotes_the_finished_study():
     fine = {f"{med(k, 'boundary_dimension_fine'):.2f}" for k in (b, f)}
     assert len(fine) == 1  # the summary's "for both networks"
     assert (f"median dimension {fine.pop()} for both networks, {2 * n} champions"
-            in _flat(text[:text.index("## Set up and run")]))
+            in _top())
 
 
 def _study(name: str) -> dict:
@@ -218,9 +237,8 @@ def test_claims_prose_quotes_the_claims_table():
         return number(c) / int(c.split("/")[1])
 
     mvg = "goal_schedule=mvg:20"
-    text = (ROOT / "README.md").read_text()
-    start = text.index("### What the studies show, as measured")
-    prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
+    prose = _between("### What the studies show, as measured",
+                      "### Where might hierarchy pay")
     regions = held("bn_regions", "bottleneck", seven)
     avoid = held("bn_avoid_collision_region", "bottleneck", seven)
     goals_map = {c: cell[("tn_map_goals", c)] for c in
@@ -284,10 +302,7 @@ def test_time_scales_prose_quotes_the_study_claims():
     medians) are the study claims' values, at the precision quoted."""
     seven = STUDIES[:7]
     assert seven[-1] == "depth=4"
-    claims = {}
-    for s in STUDIES:
-        found = study_claims(ROOT / "genomes" / "replication" / s)["study_claims"]
-        claims[s] = {c["key"]: c for c in found}
+    claims = {s: _study_claims_by_key(s) for s in STUDIES}
 
     def values(key, studies):
         return [claims[s][key]["values"] for s in studies]
@@ -328,9 +343,8 @@ def test_time_scales_prose_quotes_the_study_claims():
                   for k in ("bottleneck", "full", "masked")]
     assert all(mvg[f"tn_slower_than_motor_{k}"]["values"]["holds"]
                for k in ("bottleneck", "full", "masked"))
-    text = (ROOT / "README.md").read_text()
-    start = text.index("### What the studies show, as measured")
-    prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
+    prose = _between("### What the studies show, as measured",
+                      "### Where might hierarchy pay")
     for phrase in (
             f"(median of the champions' means {span([v['median'] for v in fast[:6]])} on the "
             f"8-goal maze, {fast[6]['median']:.0f} on the 16-goal one; p <= "
@@ -371,9 +385,7 @@ def test_interference_and_learning_prose_quotes_the_study_claims():
     """The README's prose on interference (3.2.4) and on learning speed (4.6) quotes the study
     claims' values: the correlations and their p, the medians of the generations to 3-6 goals
     and their Wilcoxon p before and after Holm's correction."""
-    claims = {s: {c["key"]: c for c in
-                  study_claims(ROOT / "genomes" / "replication" / s)["study_claims"]}
-              for s in STUDIES}
+    claims = {s: _study_claims_by_key(s) for s in STUDIES}
     seven, mvg = STUDIES[:7], "goal_schedule=mvg:20"
     inter = [claims[s]["interference"]["values"] for s in seven]
     assert all(v["holds"] for v in inter) and claims[mvg]["interference"]["values"]["holds"]
@@ -389,9 +401,8 @@ def test_interference_and_learning_prose_quotes_the_study_claims():
         return f"{p:.0e}".replace("e-0", "e-")
 
     d5, n6 = learn["depth=4"]["5"], learn["sensor_noise=0.3"]["6"]
-    text = (ROOT / "README.md").read_text()
-    start = text.index("### What the studies show, as measured")
-    prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
+    prose = _between("### What the studies show, as measured",
+                      "### Where might hierarchy pay")
     for phrase in (
             f"(mean correlation {min(v['mean_a'] for v in inter):.3f}-"
             f"{max(v['mean_a'] for v in inter):.3f} against {min(v['mean_b'] for v in inter):.3f}"
@@ -421,9 +432,8 @@ def test_goal_differences_prose_quotes_the_studies():
     """The paired differences in goals that the README's prose quotes for claim 3.1 (the
     bottleneck network reaches more goals), for the varying-goals study and for Fig. 7's
     third network are the studies' own, at the precision quoted."""
-    text = (ROOT / "README.md").read_text()
-    start = text.index("### What the studies show, as measured")
-    prose = _flat(text[start:text.index("### Where might hierarchy pay", start)])
+    prose = _between("### What the studies show, as measured",
+                      "### Where might hierarchy pay")
     st = {name: _study(name) for name in STUDIES}
 
     def bf(name, ci=""):
@@ -455,9 +465,8 @@ def test_evolvable_connections_prose_quotes_its_three_studies():
 
     default, cost = _study("default"), _study("connection_cost=0.1")
     mvg = _study("goal_schedule=mvg:20")
-    text = (ROOT / "README.md").read_text()
-    start = text.index("- **Does a bottleneck emerge by itself?")
-    bullet = _flat(text[start:text.index("- **Do three levels carry longer sequences?**", start)])
+    bullet = _between("- **Does a bottleneck emerge by itself?",
+                       "- **Do three levels carry longer sequences?**")
 
     def graph(study, key):
         g = study["kinds"]["masked"]["graph"][key]
@@ -504,9 +513,8 @@ def test_three_level_prose_quotes_the_16_goal_study():
     adjusted = holm([pairs[f"{tl}-{b15}"]["goals_reevaluated"]["p"],
                      pairs[f"{f11}-{tl}"]["goals_reevaluated"]["p"],
                      pairs[f"bottleneck-{tl}"]["goals_reevaluated"]["p"]])
-    text = (ROOT / "README.md").read_text()
-    start = text.index("- **Do three levels carry longer sequences?**")
-    bullet = _flat(text[start:text.index("- **Is the TN map fractal?**", start)])
+    bullet = _between("- **Do three levels carry longer sequences?**",
+                       "- **Is the TN map fractal?**")
     for phrase in (
             f"three-level reaches {_goals(s, tl)} goals, against {_goals(s, b15)} for "
             f"bottleneck15 (three-level - bottleneck15 "
@@ -526,7 +534,7 @@ def test_three_level_prose_quotes_the_16_goal_study():
             f"full11 - bottleneck15 {_diff(s, f11, b15)}"):
         assert phrase in bullet, phrase
     assert learn_b15["6"]["median_a"] > s["generations"]  # "never, within 200"
-    summary = _flat(text[:text.index("## Set up and run")])
+    summary = _top()
     assert (f"({goals[tl]['mean']:.2f} against {goals[b15]['mean']:.2f} of 16 for a two-level "
             f"network of the same 15 neurons, paired p = "
             f"{pairs[f'{tl}-{b15}']['goals_reevaluated']['p']:.1g})") in summary
