@@ -428,6 +428,46 @@ def test_interference_and_learning_prose_quotes_the_study_claims():
         assert phrase in prose, phrase
 
 
+def test_screen_prose_quotes_the_screen():
+    """The README's bullet on the screen quotes the screen's own differences, intervals and
+    Holm p, at the precision quoted."""
+    screen = json.loads((ROOT / "genomes" / "screen" / "screen.json").read_text())
+    row = {r["label"]: r for r in screen["rows"]}
+    assert screen["complete"] and screen["holm_over"] == len(row) == 12
+
+    def d(label):
+        return f"{row[label]['difference']:+.2f}"
+
+    def ci(label):
+        lo, hi = row[label]["ci95"]
+        return f"[{lo:+.2f}, {hi:+.2f}]"
+
+    prose = _between("- **Where hierarchy pays, the screen", "The shipped champions are chosen")
+    n10 = row["net_substeps=10"]
+    margin = row["sensor_noise=0.3"]["difference"] - row["corridor_width_mm=120"]["difference"]
+    assert all(r["p_holm"] == 1.0 for r in row.values())  # "every Holm p (over all 12) is 1"
+    for phrase in (
+            f"At {screen['runs']} pairs x {screen['generations']} generations the bottleneck "
+            f"network is ahead under the defaults ({d('default')} goals [95 % CI "
+            f"{ci('default')[1:]}), with slip and the larger step together "
+            f"({d('dt_ms=64,slip=0.1')} {ci('dt_ms=64,slip=0.1')}) and on the 16-goal maze "
+            f"({d('depth=4')} of 16 {ci('depth=4')})",
+            f"the fully connected network is ahead with F_OA over the steps run "
+            f"({d('f_oa_norm=steps_run')}), motor noise kept on "
+            f"({d('motor_noise_schedule=always')}), a weight grid that holds 0 "
+            f"({d('weight_grid=zero')}), sensor noise 0.2 ({d('sensor_noise=0.2')}) and 0.3 "
+            f"({d('sensor_noise=0.3')}), 120 mm corridors ({d('corridor_width_mm=120')}), 3 "
+            f"network sub-steps ({d('net_substeps=3')}), 10 sub-steps ({d('net_substeps=10')} "
+            f"{ci('net_substeps=10')}, p = {n10['p']:.2g}) and the longer segments "
+            f"({d('segment_lengths_mm=675:900:600:375')})",
+            "every Holm p (over all 12) is 1",
+            f"`dt_ms=64,slip=0.1` ({d('dt_ms=64,slip=0.1')}) and `sensor_noise=0.3` "
+            f"({d('sensor_noise=0.3')}, ahead of 120 mm corridors, {d('corridor_width_mm=120')}, "
+            f"by {margin:g} goals"):
+        assert phrase in prose, phrase
+    assert screen["confirm"] == ["dt_ms=64,slip=0.1", "sensor_noise=0.3", "depth=4"]
+
+
 def test_goal_differences_prose_quotes_the_studies():
     """The paired differences in goals that the README's prose quotes for claim 3.1 (the
     bottleneck network reaches more goals), for the varying-goals study and for Fig. 7's
