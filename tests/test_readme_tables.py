@@ -468,6 +468,24 @@ def test_screen_prose_quotes_the_screen():
     assert screen["confirm"] == ["dt_ms=64,slip=0.1", "sensor_noise=0.3", "depth=4"]
 
 
+def test_shipped_champions_prose_names_the_shipped_files():
+    """The README's paragraph on the shipped champions names, for every genomes/*-best.json,
+    the study and seed it was shipped from and its goals on re-evaluation."""
+    import re
+
+    from engine.genome_file import load_genome
+
+    prose = _between("The shipped champions are chosen by one rule", "### Where might hierarchy")
+    named = {m[1]: (m[2], int(m[3]), m[4]) for m in re.finditer(
+        r"`genomes/([\w-]+)-best\.json` \(([^ ]+) seed (\d+), ([\d.]+)", prose)}
+    shipped = sorted(f.name[:-len("-best.json")] for f in (ROOT / "genomes").glob("*-best.json"))
+    assert sorted(named) == shipped
+    for kind, (study, seed, goals) in named.items():
+        g = load_genome(ROOT / "genomes" / f"{kind}-best.json")
+        assert g.origin["shipped_from"] == f"replication/{study}/{kind}-{seed:02d}", kind
+        assert f"{g.result['goals_reevaluated_mean']:.1f}" == goals, kind
+
+
 def test_goal_differences_prose_quotes_the_studies():
     """The paired differences in goals that the README's prose quotes for claim 3.1 (the
     bottleneck network reaches more goals), for the varying-goals study and for Fig. 7's
