@@ -536,7 +536,22 @@ def test_evolvable_connections_prose_quotes_its_three_studies():
 
     p_mvg = holm([mvg["pairs"][k]["goals_reevaluated"]["p"]
                   for k in ("bottleneck-full", "bottleneck-masked", "full-masked")])
+    adapt = {k: mvg["kinds"][k]["adaptation"] for k in ("bottleneck", "full", "masked")}
+
+    zero = [sum(1 for v in a["speeds"] if v == 0) / a["switches"] for a in adapt.values()]
+    assert all(0.3 <= f <= 0.37 for f in zero), zero  # "about a third"
+
+    def each(values):  # "a, b and c"
+        return ", ".join(values[:-1]) + " and " + values[-1]
+
     for phrase in (
+            f"in a Kaplan-Meier median of {adapt['bottleneck']['median_speed']:g} generations "
+            f"(bottleneck), {adapt['full']['median_speed']:g} (full) and "
+            f"{adapt['masked']['median_speed']:g} (masked), at once in about a third of the "
+            f"switches (" + each([f"{sum(1 for v in a['speeds'] if v == 0)} of {a['switches']}"
+                                  for a in adapt.values()])
+            + " informative switches; " + each([str(a["censored"]) for a in adapt.values()])
+            + " never within their period)",
             f"The masked network reaches {_goals(default, 'masked')} goals, as many as the "
             f"bottleneck network (bottleneck - masked "
             f"{_diff(default, 'bottleneck', 'masked', '95 % CI ')}) and the fully connected "
