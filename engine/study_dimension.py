@@ -110,6 +110,12 @@ def _cached_rows(saved: dict) -> tuple[dict, dict]:
     return rows, keys
 
 
+def _wanted(champions: dict, settings: dict) -> dict:
+    """Per kind, each champion's cache key under these settings (run name -> key)."""
+    return {kind: {name: _genome_key(kind, g, settings) for name, g in items}
+            for kind, items in champions.items()}
+
+
 def _current(rows: dict, keys: dict, wanted: dict) -> dict:
     """Per kind, the estimates made under the key each champion has now (a champion that
     changed, or one estimated under other settings or an older model, is left out)."""
@@ -128,8 +134,7 @@ def estimated_champions(folder: str | Path, *, max_points: int = DEFAULT_MAX_POI
     champions = _champions(folder)
     settings = _settings(max_points, seed)
     rows, keys = _cached_rows(_read_cache(folder / DIMENSION_FILE))
-    wanted = {kind: {name: _genome_key(kind, g, settings) for name, g in items}
-              for kind, items in champions.items()}
+    wanted = _wanted(champions, settings)
     cur = _current(rows, keys, wanted)
     return {kind: {"champions": len(wanted[kind]),
                    "estimates": {n: {**r, **fine_scale(r)} for n, r in cur[kind].items()}}
@@ -152,8 +157,7 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
     settings = _settings(max_points, seed)
     cache = folder / DIMENSION_FILE
     rows, keys = _cached_rows(_read_cache(cache))
-    wanted = {kind: {name: _genome_key(kind, g, settings) for name, g in items}
-              for kind, items in champions.items()}
+    wanted = _wanted(champions, settings)
 
     def write(save: bool = True) -> dict:
         cur = _current(rows, keys, wanted)

@@ -27,14 +27,16 @@ def _block(name: str) -> str:
     return m.group(1)
 
 
+def _study(name: str) -> dict:
+    """A shipped study's summary with its pairs, as ``ctrnn-lab studies`` reads it."""
+    folder = ROOT / "genomes" / "replication" / name
+    return with_pairs(json.loads((folder / "summary.json").read_text()),
+                      json.loads((folder / "runs.json").read_text()))
+
+
 def _summaries() -> list[dict]:
     """The shipped studies' summaries, as ``ctrnn-lab studies`` reads them."""
-    summaries = []
-    for s in STUDIES:
-        folder = ROOT / "genomes" / "replication" / s
-        summary = json.loads((folder / "summary.json").read_text())
-        summaries.append(with_pairs(summary, json.loads((folder / "runs.json").read_text())))
-    return summaries
+    return [_study(s) for s in STUDIES]
 
 
 def studies_table() -> str:
@@ -92,6 +94,16 @@ def test_tn_dimension_table_is_the_cached_estimates():
 
 def _flat(text: str) -> str:
     return " ".join(text.split())
+
+
+def _and(items: list[str], last: str = " and ") -> str:
+    """A list as the prose writes it: "a, b and c"."""
+    return ", ".join(items[:-1]) + last + items[-1]
+
+
+def _sci(p: float) -> str:
+    """A p value to one figure in the prose's scientific form: 5e-5."""
+    return f"{p:.0e}".replace("e-0", "e-")
 
 
 def _between(first: str, until: str) -> str:
@@ -152,12 +164,6 @@ def test_tn_dimension_prose_quotes_the_finished_study():
     assert len(fine) == 1  # the summary's "for both networks"
     assert (f"median dimension {fine.pop()} for both networks, {2 * n} champions"
             in _top())
-
-
-def _study(name: str) -> dict:
-    folder = ROOT / "genomes" / "replication" / name
-    return with_pairs(json.loads((folder / "summary.json").read_text()),
-                      json.loads((folder / "runs.json").read_text()))
 
 
 def _pair(study: dict, a: str, b: str) -> tuple[dict, int]:
@@ -223,11 +229,7 @@ def test_claims_prose_quotes_the_claims_table():
 
     def counts(cells, of=20):  # "12, 7 and 9" where each is of 20
         assert all(c.endswith(f"/{of}") for c in cells), cells
-        nums = [str(number(c)) for c in cells]
-        return ", ".join(nums[:-1]) + " and " + nums[-1]
-
-    def listed(cells, last=" and "):
-        return ", ".join(cells[:-1]) + last + cells[-1]
+        return _and([str(number(c)) for c in cells])
 
     def span(cells):
         nums = [number(c) for c in cells]
@@ -255,17 +257,17 @@ def test_claims_prose_quotes_the_claims_table():
         f"for {counts(held('lower_level_alone', 'bottleneck', seven))} of 20 bottleneck "
         f"champions (default, dt_ms=64, slip, sensor_noise=0.1, dt_ms=64 with slip, "
         f"sensor_noise=0.3, depth=4)",
-        f"half or more of the champions on the 8-goal maze ({listed(avoid[:-1])}), for fewer "
+        f"half or more of the champions on the 8-goal maze ({_and(avoid[:-1])}), for fewer "
         f"than half on the 16-goal one ({avoid[-1]})",
         f"for {span(regions[:-1])} of 20 bottleneck champions on the 8-goal maze and "
         f"{number(regions[-1])} of 20 on the 16-goal one",
         f"for {span(held('cut_lower_similar', 'bottleneck', seven + [mvg]))} of 20 champions in "
         f"every study",
-        f"(bottleneck {listed(held('tn_first_turn_order', 'bottleneck', seven))} on the 16-goal "
-        f"maze; full {listed(held('tn_first_turn_order', 'full', seven))}; full11 "
+        f"(bottleneck {_and(held('tn_first_turn_order', 'bottleneck', seven))} on the 16-goal "
+        f"maze; full {_and(held('tn_first_turn_order', 'full', seven))}; full11 "
         f"{cell[('tn_first_turn_order', 'default full11')]})",
-        f"(bottleneck {listed(held('tn_hierarchy', 'bottleneck', seven), ', ')}; full "
-        f"{listed(held('tn_hierarchy', 'full', seven), ', ')}; full11 "
+        f"(bottleneck {_and(held('tn_hierarchy', 'bottleneck', seven), ', ')}; full "
+        f"{_and(held('tn_hierarchy', 'full', seven), ', ')}; full11 "
         f"{cell[('tn_hierarchy', 'default full11')]})",
         f"(bottleneck {cell[('tn_second_turn_order', 'depth=4 bottleneck')]}, full "
         f"{cell[('tn_second_turn_order', 'depth=4 full')]})",
@@ -363,9 +365,9 @@ def test_time_scales_prose_quotes_the_study_claims():
             f"({order['sensor_noise=0.3']['values']['BN']:.1f}) is above its median TN tau "
             f"({order['sensor_noise=0.3']['values']['TN']:.1f})",
             f"Motor neurons are selected fast (median of the champions' means "
-            f"{m_fast['median']:.1f}, p = {m_fast['p']:.0e}".replace("e-0", "e-")
-            + f") and are not memoryless (median {mvg['motor_memoryless']['values']['median']:.1f})"
-            f"; BN and TN time constants are not selected slow "
+            f"{m_fast['median']:.1f}, p = {_sci(m_fast['p'])}) and are not memoryless (median "
+            f"{mvg['motor_memoryless']['values']['median']:.1f}); BN and TN time constants are "
+            f"not selected slow "
             f"({mvg['tau_bn_selected_slow']['values']['median']:.1f}, p = "
             f"{mvg['tau_bn_selected_slow']['values']['p']:.2f}; "
             f"{mvg['tau_tn_selected_slow']['values']['median']:.1f}, p = "
@@ -397,9 +399,6 @@ def test_interference_and_learning_prose_quotes_the_study_claims():
     def smallest_holm(studies):
         return min(k["p_holm"] for s in studies for k in learn[s].values())
 
-    def sci(p):
-        return f"{p:.0e}".replace("e-0", "e-")
-
     d5, n6 = learn["depth=4"]["5"], learn["sensor_noise=0.3"]["6"]
     prose = _between("### What the studies show, as measured",
                       "### Where might hierarchy pay")
@@ -411,7 +410,7 @@ def test_interference_and_learning_prose_quotes_the_study_claims():
             f"(default study: {full11['mean_a']:.3f} against {full11['mean_b']:.3f}, p = "
             f"{full11['p']:.2g})",
             f"Interference is lower in the bottleneck network ({m['mean_a']:.3f} against "
-            f"{m['mean_b']:.3f}, p = {sci(m['p'])})",
+            f"{m['mean_b']:.3f}, p = {_sci(m['p'])})",
             f"(the smallest Holm-corrected Wilcoxon p is {smallest_holm(STUDIES[:6]):.2f} on the "
             f"8-goal maze, {smallest_holm(['depth=4']):.2f} on the 16-goal one)",
             f"(5 goals after a median of {d5['median_b']:g} generations against "
@@ -420,11 +419,10 @@ def test_interference_and_learning_prose_quotes_the_study_claims():
             f"(6 goals after {n6['median_b']:g} against {n6['median_a']:g}, a run that never "
             f"reaches them counted as 201; p = {n6['p']:.2g} before the correction, "
             f"{n6['p_holm']:.2f} after)",
-            "(medians " + ", ".join(f"{learn[mvg][k]['median_b']:g}" for k in "345")
-            + f" and {learn[mvg]['6']['median_b']:g} generations against "
-            + ", ".join(f"{learn[mvg][k]['median_a']:g}" for k in "345")
-            + f" and {learn[mvg]['6']['median_a']:g}; the smallest Holm p "
-            f"{smallest_holm([mvg]):.2g})"):
+            "(medians " + _and([f"{learn[mvg][k]['median_b']:g}" for k in "3456"])
+            + " generations against "
+            + _and([f"{learn[mvg][k]['median_a']:g}" for k in "3456"])
+            + f"; the smallest Holm p {smallest_holm([mvg]):.2g})"):
         assert phrase in prose, phrase
 
 
@@ -541,16 +539,13 @@ def test_evolvable_connections_prose_quotes_its_three_studies():
     zero = [sum(1 for v in a["speeds"] if v == 0) / a["switches"] for a in adapt.values()]
     assert all(0.3 <= f <= 0.37 for f in zero), zero  # "about a third"
 
-    def each(values):  # "a, b and c"
-        return ", ".join(values[:-1]) + " and " + values[-1]
-
     for phrase in (
             f"in a Kaplan-Meier median of {adapt['bottleneck']['median_speed']:g} generations "
             f"(bottleneck), {adapt['full']['median_speed']:g} (full) and "
             f"{adapt['masked']['median_speed']:g} (masked), at once in about a third of the "
-            f"switches (" + each([f"{sum(1 for v in a['speeds'] if v == 0)} of {a['switches']}"
+            f"switches (" + _and([f"{sum(1 for v in a['speeds'] if v == 0)} of {a['switches']}"
                                   for a in adapt.values()])
-            + " informative switches; " + each([str(a["censored"]) for a in adapt.values()])
+            + " informative switches; " + _and([str(a["censored"]) for a in adapt.values()])
             + " never within their period)",
             f"The masked network reaches {_goals(default, 'masked')} goals, as many as the "
             f"bottleneck network (bottleneck - masked "
@@ -594,8 +589,7 @@ def test_three_level_prose_quotes_the_16_goal_study():
             f"{_diff(s, tl, b15, '95 % CI ', '.1g', 'paired ')}), {_goals(s, f11)} for full11 "
             f"({_diff(s, tl, f11)}) and {_goals(s, 'bottleneck')} for the 11-neuron "
             f"bottleneck network ({_diff(s, tl, 'bottleneck')})",
-            "Holm's correction gives " + ", ".join(f"{q:.2g}" for q in adjusted[:2])
-            + f" and {adjusted[2]:.2g}",
+            "Holm's correction gives " + _and([f"{q:.2g}" for q in adjusted]),
             f"median generations to first reach 5 and 6 goals {learn_b15['5']['median_a']:g} "
             f"and {learn_b15['6']['median_a']:g} (never, within 200) against "
             f"{learn_b15['5']['median_b']:g} and {learn_b15['6']['median_b']:g} for bottleneck15 "
