@@ -245,9 +245,7 @@ def _distributions(current: dict, wanted: dict) -> dict:
     from scipy import stats
 
     out = {}
-    for kind, cur in current.items():
-        if not cur:
-            continue
+    for kind, cur in current.items():  # a kind none of whose champions is estimated yet too
         alpha = [r["alpha"] for r in cur.values()]
         dim = [r["boundary_dimension"] for r in cur.values()]
         fine = [fine_scale(r) for r in cur.values()]
@@ -301,6 +299,13 @@ def _pairs_of(current: dict, value) -> dict:
     return out
 
 
+def _complete(kind: dict) -> bool:
+    """Every champion of the kind is estimated. Until then its table row and pairs are
+    interim: they give the counts and distributions so far and no test (the studies are
+    pre-registered: no effect is reported from part of one)."""
+    return bool(kind) and kind["estimated"] == kind["champions"]
+
+
 def _dist(d: dict) -> str:
     if not d.get("n"):
         return "-"
@@ -319,8 +324,8 @@ def dimension_markdown(by_study: dict[str, dict]) -> str:
             fine = k.get("boundary_dimension_fine", {})
             n_fine = fine.get("n", 0)
             p = k.get("fine_above_one_wilcoxon_p")
-            rough = (f"{k['rough_at_fine_scales']}/{n_fine}"
-                     + ("" if p is None else f" (p {p:.2g})")) if n_fine else "-"
+            test = ("" if p is None else f" (p {p:.2g})") if _complete(k) else " (interim)"
+            rough = f"{k['rough_at_fine_scales']}/{n_fine}{test}" if n_fine else "-"
             lines.append(f"| {study} | {kind} | {k['estimated']}/{k['champions']}"
                          + (f" ({k['no_fit']} without a fit)" if k["no_fit"] else "")
                          + f" | {_dist(k['boundary_dimension'])} | {_dist(fine)}"
@@ -329,6 +334,12 @@ def dimension_markdown(by_study: dict[str, dict]) -> str:
     pair_lines = []
     for study, r in by_study.items():
         for name, pr in r["pairs"].items():
+            if not any(f"{a}-{b}" == name and _complete(ka) and _complete(kb)
+                       for a, ka in r["kinds"].items() for b, kb in r["kinds"].items()):
+                wait = (f"interim ({pr.get('n', len(pr.get('seeds', [])))} seeds): no test "
+                        "until both networks' champions are all estimated")
+                pair_lines.append(f"| {study} | {name} | {wait} | {wait} |")
+                continue
             cells = []
             for d in (pr if "n" in pr else None, pr.get("fine")):
                 if not d:

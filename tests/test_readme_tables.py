@@ -166,6 +166,28 @@ def test_tn_dimension_prose_quotes_the_finished_study():
             in _top())
 
 
+
+def test_the_16_goal_tn_dimensions_are_reported_only_once_all_are_estimated():
+    """The 16-goal study's TN dimensions are pre-registered: while any of its champions is
+    unestimated the prose says they are under way (in the bullet, the section's opening and
+    the summary's silence) and reads no effect from them; once all are in, the "under way"
+    must go, so that the finished study gets its prose (and a check here like the default
+    study's above)."""
+    from engine.plan import plan_status
+
+    row = next(r for r in plan_status(ROOT / "genomes" / "replication", ROOT / "genomes" /
+                                      "screen") if r["key"] == "TN dimension, 16 goals")
+    bullet = _between("- **Is the TN map fractal?**", "<!-- tn-dimension-table -->")
+    opening = _between("## Beyond the paper", "<!-- beyond-table -->")
+    waiting = (f"The 16-goal study's {row['planned']} champions (bottleneck, full, "
+               "three-level) are under way")
+    if row["finished"] < row["planned"]:
+        assert waiting in bullet
+        assert "the 16-goal champions' estimates are under way" in opening
+        assert "16-goal" not in _top().split("task-neuron map")[1]  # the summary: 8 goals only
+    else:
+        assert "under way" not in bullet and "under way" not in opening
+
 def _pair(study: dict, a: str, b: str) -> tuple[dict, int]:
     """The study's paired difference in goals of ``a`` and ``b`` and the sign that makes it
     ``a - b`` (the study keeps either order)."""

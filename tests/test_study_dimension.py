@@ -155,7 +155,9 @@ def test_a_second_process_is_refused_while_one_estimates(root, tmp_path):
         assert r.returncode == 2 and "another process is estimating" in r.stderr, r.stderr
         assert "Traceback" not in r.stderr
         # reading the cache needs no lock
-        assert sd.study_tn_dimension(folder, estimate=False)["kinds"] == {}  # none estimated
+        kinds = sd.study_tn_dimension(folder, estimate=False)["kinds"]
+        assert {k: (v["estimated"], v["champions"]) for k, v in kinds.items()} == {
+            "bottleneck": (0, 1), "full": (0, 1)}  # none estimated, each kind listed
     finally:
         holder.release()
     sd._StudyLock(folder).release()  # free again once its holder lets go
@@ -267,3 +269,45 @@ def test_the_study_figure_draws_every_estimated_champion(root, tmp_path):
     runs = json.loads((shipped / "runs.json").read_text())
     assert "TN-map boundary dimension per champion" in study_html(summary, runs, dims)
     assert "TN-map boundary dimension per champion" not in study_html(summary, runs)
+
+
+def test_an_unfinished_kind_gets_its_counts_and_no_test(root):
+    """Until every champion of a kind is estimated its row is interim: the counts and
+    distributions so far, no Wilcoxon p, and its pairs no test at all (the studies are
+    pre-registered). A kind none of whose champions is estimated keeps a row, so the table
+    shows the whole study. Built from the shipped default study's cached estimates."""
+    cache = json.loads((root / "genomes" / "replication" / "default" /
+                        sd.DIMENSION_FILE).read_text())
+    est = [r for k in ("bottleneck", "full") for _, r in sorted(cache["per_genome"][k].items())]
+    names = {"bottleneck": 4, "full": 4, "three-level": 3, "bottleneck15": 3, "masked": 2}
+    wanted = {k: dict.fromkeys((f"{k}-{s:02d}" for s in range(1, n + 1)), "key")
+              for k, n in names.items()}
+    cur = {k: {} for k in wanted}
+    for k, n in (("bottleneck", 4), ("full", 3), ("three-level", 3), ("bottleneck15", 2)):
+        cur[k] = {f"{k}-{s:02d}": est.pop() for s in range(1, n + 1)}
+
+    def table():
+        r = {"kinds": sd._distributions(cur, wanted), "pairs": sd._pairs(cur)}
+        lines = sd.dimension_markdown({"default": r}).splitlines()
+        return r, {ln.split(" | ")[1]: ln for ln in lines if ln.startswith("| default | ")}
+
+    r, row = table()
+    assert r["kinds"]["masked"]["estimated"] == 0 and r["kinds"]["masked"]["champions"] == 2
+    assert r["kinds"]["full"]["fine_above_one_wilcoxon_p"] is not None  # the data keep it
+    assert "(p " in row["bottleneck"] and "(interim)" not in row["bottleneck"]  # 4 of 4
+    assert row["full"].startswith("| default | full | 3/4 |")
+    assert "(interim)" in row["full"] and "(p " not in row["full"]
+    assert row["masked"] == "| default | masked | 0/2 | - | - | - | - |"
+    assert "interim (3 seeds): no test" in row["bottleneck-full"]
+    assert "], p" not in row["bottleneck-full"]
+    assert "interim (2 seeds)" in row["three-level-bottleneck15"]
+    # the last champions in, the rows and their pairs are tested again; a pair whose name
+    # has a hyphenated kind in it is matched by its kinds
+    cur["full"]["full-04"] = est.pop()
+    cur["bottleneck15"]["bottleneck15-03"] = est.pop()
+    _, row = table()
+    assert "(p " in row["full"] and "(interim)" not in row["full"]
+    assert "interim" not in row["bottleneck-full"] and "(4 seeds)" in row["bottleneck-full"]
+    assert "interim" not in row["three-level-bottleneck15"]
+    assert "(3 seeds)" in row["three-level-bottleneck15"]
+    assert "bottleneck-masked" not in row  # no pair without estimates
