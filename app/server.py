@@ -64,16 +64,27 @@ class LabConfig:
     allow_hosts: tuple = ()  # more Host names the lab answers to (serve --allow-host)
 
 
+#: pydantic's prefix to the message of a ValueError a validator raised: the message is the
+#: lab's own, written for the user, and reads without it.
+_VALUE_ERROR_PREFIX = "Value error, "
+
+
 def _validation_message(errors) -> str:
+    """One line for the user: each error as ``field: message``. A model-wide check (no field
+    but the body) names its fields in its own message, so that one stands alone."""
     parts = []
     for e in errors:
-        loc = ".".join(str(x) for x in e.get("loc", ()) if x != "body") or "body"
+        loc = ".".join(str(x) for x in e.get("loc", ()) if x != "body")
         msg = e.get("msg", "invalid")
+        if e.get("type") == "value_error" and msg.startswith(_VALUE_ERROR_PREFIX):
+            msg = msg[len(_VALUE_ERROR_PREFIX):]
         if e.get("type") == "json_invalid":
             ctx = e.get("ctx", {}).get("error", "")
             msg = f"the body is not valid JSON ({ctx})" if ctx else "the body is not valid JSON"
             loc = "body"
-        parts.append(f"{loc}: {msg}")
+        elif not loc and e.get("type") != "value_error":
+            loc = "body"
+        parts.append(f"{loc}: {msg}" if loc else msg)
     return "; ".join(parts) or "invalid request"
 
 

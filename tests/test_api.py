@@ -410,6 +410,20 @@ def test_bad_input_is_a_4xx_with_a_message(lab, method, path, body, status, word
     assert lab.post("/api/step", json={"steps": 2}).status_code in (200, 409)
 
 
+
+def test_a_refusal_reads_as_the_labs_own_sentence(lab):
+    """A validator's message reaches the user as written: without pydantic's "Value error, "
+    and, for a check of the whole body (its message names its fields), without "body: "."""
+    r = lab.post("/api/trial", json={"session": 2, "tn0": [0, 0]})  # a model-wide check
+    message = r.json()["error"]
+    assert r.status_code == 422 and "not both" in message
+    assert "Value error" not in message and not message.startswith("body")
+    r = lab.post("/api/trial", json={"tn0": [10.5, 0]})  # a field's own check
+    message = r.json()["error"]
+    assert message.startswith("tn0: ") and "Value error" not in message, message
+    r = lab.post("/api/controls", json={"speed": "fast"})  # pydantic's own: keeps its field
+    assert r.json()["error"].startswith("speed"), r.json()["error"]
+
 def test_malformed_json_body(lab):
     for path in ("/api/trial", "/api/clamp", "/api/maps/tn"):
         r = lab.post(path, content=b'{"tn0": [1, 2', headers={"content-type": "application/json"})
