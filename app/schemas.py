@@ -252,7 +252,7 @@ class TrialStart(_Body):
                           "lab's, or 0 where bn_clamp is given")
     stop_at_checkpoint: bool = Field(False, description="end the trial at P1 / P2 (BN map)")
     play: bool = True
-    origin: Literal["controls", "session", "tn-map", "bn-map", "url", "script"] = "script"
+    origin: Literal["controls", "session", "tn-map", "bn-map", "repeat", "url", "script"] = "script"
     genome: Optional[GenomeName] = Field(None, description="load this genome first (a shared "
                                                           "URL)")
     sensor_noise: Optional[bool] = Field(None, description="sensor noise of this trial and "

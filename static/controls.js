@@ -16,8 +16,11 @@ let editing = null;      // the control the user is dragging (not overwritten by
 let shownLimits = null;  // the limits the fields were built with
 let limits = null;
 
+// A field the user is editing, or one that holds a value refused beside it (until they edit
+// it again), is left as it is: polling never wipes what the user typed.
 function setIfIdle(el, value) {
-  if (editing !== el && document.activeElement !== el && el.value !== String(value)) {
+  if (editing !== el && document.activeElement !== el && !el.classList.contains("invalid") &&
+      el.value !== String(value)) {
     el.value = value;
   }
 }
@@ -65,8 +68,12 @@ export function readField(id, [lo, hi], what, errId, integer = false) {
   const v = Number(text);
   let why = "";
   if (text === "" || !Number.isFinite(v)) why = `${what} must be a number`;
-  else if (integer && !Number.isSafeInteger(v)) why = `${what} must be a whole number`;
+  else if (integer && !Number.isInteger(v)) why = `${what} must be a whole number`;
   else if (v < lo || v > hi) why = `${what} must be within [${lo}, ${hi}], not ${text}`;
+  else if (integer && !Number.isSafeInteger(v)) {
+    why = `${what} must be at most ${Number.MAX_SAFE_INTEGER} (the largest whole number ` +
+      "the page carries exactly)";
+  }
   el.classList.toggle("invalid", !!why);
   fieldError(errId, why);
   if (why) {
@@ -185,9 +192,27 @@ function oneOffText(t, c) {
     parts.push(`${bottleneckLabel(Number(b))} from ${side} ${mine.has(k) ? "cut" : "intact"}`);
   }
   if (!parts.length) return "";
-  const from = t.setup.origin === "bn-map" ? "a BN-map cell" : "its setup";
-  return `This trial only (${from}): ${parts.join(", ")}. The next trial runs with the ` +
-    "levels set here.";
+  return `This trial only (${originText(t)}): ${parts.join(", ")}. The next trial runs with ` +
+    "the levels set here.";
+}
+
+// Where a trial's one-off settings come from, in words.
+function originText(t) {
+  return {"bn-map": "a BN-map cell", "tn-map": "a TN-map cell",
+          "repeat": "a repeat's trial"}[t.setup.origin] || "its setup";
+}
+
+// The same for noise: a map cell's trial runs without noise, a repeat's with the noise it
+// ran with, whatever the checkboxes (the next trial's) say.
+function noiseOneOffText(t, c) {
+  if (!t || t.status === "done") return "";
+  const parts = [];
+  for (const [name, key] of [["sensor", "sensor_noise"], ["motor", "motor_noise"]]) {
+    if (t.setup[key] !== c[key]) parts.push(`${name} noise ${t.setup[key] ? "on" : "off"}`);
+  }
+  if (!parts.length) return "";
+  return `This trial only (${originText(t)}): ${parts.join(", ")}. The next trial runs with ` +
+    "the noise set here.";
 }
 
 function renderHint(t, g) {
@@ -247,9 +272,11 @@ export function renderControls(s) {
   for (const box of $("bottleneck-cuts").querySelectorAll("input")) {
     box.checked = cuts.has(`${box.dataset.bottleneck}:${box.dataset.side}`);
   }
-  const oneOff = oneOffText(t, c);
-  $("levels-oneoff").hidden = !oneOff;
-  if ($("levels-oneoff").textContent !== oneOff) $("levels-oneoff").textContent = oneOff;
+  for (const [id, text] of [["levels-oneoff", oneOffText(t, c)],
+                            ["noise-oneoff", noiseOneOffText(t, c)]]) {
+    $(id).hidden = !text;
+    if ($(id).textContent !== text) $(id).textContent = text;
+  }
 }
 
 function bnValue() { return [Number($("bn1").value), Number($("bn2").value)]; }

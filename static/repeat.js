@@ -57,7 +57,8 @@ function draw(entry) {
   }
 }
 
-// Run one of the repeats again in the lab: the same setup with that repeat's seed.
+// Run one of the repeats again in the lab: the same setup with that repeat's seed (and its
+// noise), for this trial only: the noise and level controls stay as they are.
 function replay(r, label) {
   const row = r.repeats.find((x) => {
     const l = x.goal > 0 ? `goal ${x.goal}` : x.outcome_name === "checkpoint" ?
@@ -70,7 +71,7 @@ function replay(r, label) {
                 cut_bottlenecks: su.cut_bottlenecks || [], clamp_bottleneck: su.clamp_bottleneck || 0,
                 sensor_noise: su.sensor_noise, motor_noise: su.motor_noise, seed: row.seed,
                 stop_at_checkpoint: su.stop_at_checkpoint, schedule: su.schedule,
-                origin: "script", play: true};
+                origin: "repeat", play: true};
   if (su.session !== null) body.session = su.session; else body.tn0 = su.tn0;
   act("POST", "/api/trial", body, "noise-error");
 }

@@ -219,8 +219,16 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
     assert t2["setup"]["seed"] != seed1
     assert {k: v for k, v in t2["setup"].items() if k != "seed"} == \
         {k: v for k, v in t1["setup"].items() if k != "seed"}
-    # a seed typed in: the same setup with that noise, step for step the first trial
+    # a seed typed in: the same setup with that noise, step for step the first trial (a
+    # seed out of range is refused beside the field, with the range)
     a, a_trace = finish(user)
+    for text, why in (("9223372036854775808", "within [0, 9007199254740991]"),
+                      ("1e30", "within [0, 9007199254740991], not 1e30"),
+                      ("2.5", "the seed must be a whole number")):
+        pg.fill("#seed", text)
+        pg.dispatch_event("#seed", "change")
+        wait_js(pg, f"document.getElementById('noise-error').textContent.includes({why!r})")
+    assert trial(user)["id"] == t2["id"]  # nothing was sent
     pg.fill("#seed", str(seed1))
     pg.dispatch_event("#seed", "change")
     t3 = user.wait(lambda: (t := trial(user))["id"] != t2["id"] and t, what="the typed seed")
@@ -261,6 +269,36 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
     pg.uncheck("#sensor-noise")
     pg.uncheck("#motor-noise")
     user.wait(lambda: not user.state()["controls"]["motor_noise"], what="noise off")
+    # a click on a bar replays one of its trials (its seed, its noise) for that trial only:
+    # the noise controls, the next trial's, stay off, and the page says how this one differs
+    label = bars["x"][0]
+    pg.locator("#repeat-plot").scroll_into_view_if_needed()
+
+    def hover_bar():  # as a hand does: onto the bar, until plotly hovers it
+        box = pg.locator("#repeat-plot .point path").first.bounding_box()
+        px, py = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+        pg.mouse.move(px + 1, py)
+        pg.mouse.move(px, py)
+        pg.wait_for_timeout(100)
+        hovered = pg.evaluate("(document.getElementById('repeat-plot')._hoverdata || [{}])[0].x")
+        return hovered == label and (px, py)
+
+    pg.mouse.click(*user.wait(hover_bar, what="the first bar hovered"))
+    t4 = user.wait(lambda: (t := trial(user))["setup"]["origin"] == "repeat" and t,
+                   what="the bar's trial")
+    of_bar = [r["seed"] for r in result["repeats"]
+              if (f"goal {r['goal']}" if r["goal"] > 0 else r["outcome_name"]) == label]
+    assert t4["setup"]["seed"] in of_bar and t4["setup"]["session"] == 3
+    assert t4["setup"]["sensor_noise"] and t4["setup"]["motor_noise"]
+    c = user.state()["controls"]
+    assert not c["sensor_noise"] and not c["motor_noise"]
+    wait_js(pg, "!document.getElementById('noise-oneoff').hidden")
+    assert pg.text_content("#noise-oneoff") == (
+        "This trial only (a repeat's trial): sensor noise on, motor noise on. The next trial "
+        "runs with the noise set here.")
+    assert not pg.is_checked("#sensor-noise") and not pg.is_checked("#motor-noise")
+    finish(user)
+    wait_js(pg, "document.getElementById('noise-oneoff').hidden")
     user.assert_clean(user.refusals)
 
 
@@ -388,6 +426,13 @@ def test_jobs_limits_errors_disabled_controls_and_deleting_the_loaded_genome(use
     assert "invalid" not in pg.get_attribute("#repeat-n", "class")
     assert "TN1" in pg.text_content("#tnpair-error")
     assert "within [2, 201]" in pg.text_content("#tn-error")
+    # and the refused value stays in its field while the page polls: a poll reads the speed
+    # set here back into its menu, and leaves the 10.5 the user typed
+    api_post(user, "/api/controls", {"speed": 2})
+    wait_js(pg, "document.getElementById('speed').value === '2'")
+    assert pg.input_value("#tn1-num") == "10.5" and "TN1" in pg.text_content("#tnpair-error")
+    api_post(user, "/api/controls", {"speed": 1})
+    wait_js(pg, "document.getElementById('speed').value === '1'")
     pg.fill("#tn1-num", "-6.129032258")
     wait_js(pg, "document.getElementById('tnpair-error').textContent === ''")
     # a long job in the queue, with its progress, cancelled from the queue

@@ -61,7 +61,7 @@ HISTORY = 50  # finished trials kept
 
 
 #: Origins of trials whose own settings (noise, levels) are theirs only, never the lab's.
-ONE_OFF_ORIGINS = ("tn-map", "bn-map")
+ONE_OFF_ORIGINS = ("tn-map", "bn-map", "repeat")
 #: Kernels whose compiled form the lab loads before the first trial (numba's cache).
 
 
@@ -389,7 +389,8 @@ class Lab:
         ``cut_lower`` given without ``cut_bottlenecks`` cuts no other bottleneck, and
         ``bn_clamp`` given without ``clamp_bottleneck`` holds BN1, BN2. Given noise settings become
         the controls (a shared URL starts its trial in one step), except for a trial from a
-        map cell (``ONE_OFF_ORIGINS``), which is the cell's trial and changes no control.
+        map cell or a repeat's histogram (``ONE_OFF_ORIGINS``), which is the cell's or that
+        repeat's trial and changes no control.
         ``genome`` loads that genome first; a refusal anywhere changes nothing. ``schedule``
         lists cuts and clamps at given steps (``engine.live`` events or their JSON form).
         """
