@@ -16,6 +16,7 @@ const KINDS = ["tn", "bn"];
 const shown = {tn: null, bn: null};    // job id of the map drawn in each panel
 const loading = {tn: null, bn: null};  // job id of the map being fetched for each panel
 const figures = {tn: null, bn: null};  // the figure drawn (its data and layout)
+const grids = {tn: null, bn: null};    // the grid of the map drawn
 const clicked = {tn: null, bn: null};  // the cell clicked last: {x, y, job}
 const bound = new Set();               // panels whose handlers are installed
 const defaultsAsked = new Set();       // genomes whose default maps this page asked for
@@ -87,7 +88,18 @@ async function loadMap(kind, job) {
   layout.shapes = [...(fig.layout.shapes || []), ...cellShape(kind)];
   await Plotly.react(`${kind}-map`, fig.data, layout, MAP_CONFIG);
   $(`${kind}-map`).dataset.job = String(entry.job);
+  grids[kind] = entry.grid;
+  showGrid(kind);
   bindHandlers(kind);
+}
+
+// The grid field shows the grid of the map drawn (a map another tab or a script computed, or
+// the one kept from before a reload), so that *compute* means the map the user sees; a field
+// being edited, or holding a value refused beside it, is left as the user has it.
+function showGrid(kind) {
+  const el = $(`${kind}-grid`);
+  if (document.activeElement === el || el.classList.contains("invalid")) return;
+  el.value = String(grids[kind]);
 }
 
 function bindHandlers(kind) {
@@ -113,8 +125,7 @@ function bindHandlers(kind) {
       const [x0, x1] = [clip(ev[keys[0]]), clip(ev[keys[1]])].sort((a, b) => a - b);
       const [y0, y1] = [clip(ev[keys[2]]), clip(ev[keys[3]])].sort((a, b) => a - b);
       if (x1 - x0 < 1e-6 || y1 - y0 < 1e-6) return;
-      const grid = figures.tn ? figures.tn.data.find((t) => t.type === "heatmap").x.length : null;
-      computeMap("tn", [x0, x1, y0, y1], grid);
+      computeMap("tn", [x0, x1, y0, y1], grids.tn);
     });
   }
 }

@@ -305,6 +305,16 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
 def test_a_rectangle_on_the_tn_map_recomputes_that_window_and_zoom_out(user):
     pg = user.page
     before = drawn_map(user, "tn")
+    # a map computed elsewhere (a script, another tab) is drawn with its grid in the field,
+    # so that the next *compute* means the map seen; the kept one back, its grid back
+    for grid in (25, before["grid"]):
+        api_post(user, "/api/maps/tn", {"grid": grid, "sensor_noise": False,
+                                        "motor_noise": False})
+        user.wait(lambda: user.state()["maps"]["tn"]["grid"] == grid, what=f"the {grid} map")
+        drawn_map(user, "tn")
+        assert pg.input_value("#tn-grid") == str(grid)
+    assert drawn_map(user, "tn")["job"] == before["job"]  # kept, not computed again
+    pg.fill("#tn-grid", "31")  # typed, not computed: the zoom still takes the map's grid
     a = cell_pixel(pg, "tn", 0, 0)
     b = cell_pixel(pg, "tn", 5, 5)
     pg.mouse.move(*a)
@@ -316,6 +326,7 @@ def test_a_rectangle_on_the_tn_map_recomputes_that_window_and_zoom_out(user):
                   what="the window's map")
     x0, x1, y0, y1 = m["window"]
     assert m["grid"] == before["grid"]  # at the map's grid
+    wait_js(pg, f"document.getElementById('tn-grid').value === '{m['grid']}'")
     assert x0 == pytest.approx(0, abs=0.6) and x1 == pytest.approx(5, abs=0.6)
     assert y0 == pytest.approx(0, abs=0.6) and y1 == pytest.approx(5, abs=0.6)
     zoomed = drawn_map(user, "tn")["map"]
