@@ -16,7 +16,7 @@ const KINDS = ["tn", "bn"];
 const shown = {tn: null, bn: null};    // job id of the map drawn in each panel
 const loading = {tn: null, bn: null};  // job id of the map being fetched for each panel
 const figures = {tn: null, bn: null};  // the figure drawn (its data and layout)
-const grids = {tn: null, bn: null};    // the grid of the map drawn
+const drawn = {tn: null, bn: null};    // the grid and window of the map drawn
 const clicked = {tn: null, bn: null};  // the cell clicked last: {x, y, job}
 const bound = new Set();               // panels whose handlers are installed
 const defaultsAsked = new Set();       // genomes whose default maps this page asked for
@@ -43,13 +43,14 @@ const CLICKS = {
     sensor_noise: false, motor_noise: false, origin: "bn-map", play: true}, "bn-error"),
 };
 
+// The clicked cell's outline: half a cell each way, a cell being the map's window over its
+// grid (the figure's own axes arrive as typed arrays, not lists).
 function cellShape(kind) {
-  const c = clicked[kind], fig = figures[kind];
-  if (!c || !fig || c.job !== shown[kind]) return [];
-  const heat = fig.data.find((t) => t.type === "heatmap");
-  const xs = heat.x, ys = heat.y;
-  const dx = xs.length > 1 ? Math.abs(xs[1] - xs[0]) / 2 : 0.5;
-  const dy = ys.length > 1 ? Math.abs(ys[1] - ys[0]) / 2 : 0.5;
+  const c = clicked[kind], m = drawn[kind];
+  if (!c || !m || c.job !== shown[kind]) return [];
+  const [x0, x1, y0, y1] = m.window;
+  const dx = m.grid > 1 ? Math.abs(x1 - x0) / (m.grid - 1) / 2 : 0.5;
+  const dy = m.grid > 1 ? Math.abs(y1 - y0) / (m.grid - 1) / 2 : 0.5;
   return [{type: "rect", xref: "x", yref: "y", x0: c.x - dx, x1: c.x + dx, y0: c.y - dy,
            y1: c.y + dy, line: {color: "#d62728", width: 3}, name: "clicked cell"}];
 }
@@ -85,10 +86,10 @@ async function loadMap(kind, job) {
     uirevision: `${kind}:${entry.job}`,
   });
   figures[kind] = {data: fig.data, layout};
+  drawn[kind] = {grid: entry.grid, window: entry.window};
   layout.shapes = [...(fig.layout.shapes || []), ...cellShape(kind)];
   await Plotly.react(`${kind}-map`, fig.data, layout, MAP_CONFIG);
   $(`${kind}-map`).dataset.job = String(entry.job);
-  grids[kind] = entry.grid;
   showGrid(kind);
   bindHandlers(kind);
 }
@@ -99,7 +100,7 @@ async function loadMap(kind, job) {
 function showGrid(kind) {
   const el = $(`${kind}-grid`);
   if (document.activeElement === el || el.classList.contains("invalid")) return;
-  el.value = String(grids[kind]);
+  el.value = String(drawn[kind].grid);
 }
 
 function bindHandlers(kind) {
@@ -125,7 +126,7 @@ function bindHandlers(kind) {
       const [x0, x1] = [clip(ev[keys[0]]), clip(ev[keys[1]])].sort((a, b) => a - b);
       const [y0, y1] = [clip(ev[keys[2]]), clip(ev[keys[3]])].sort((a, b) => a - b);
       if (x1 - x0 < 1e-6 || y1 - y0 < 1e-6) return;
-      computeMap("tn", [x0, x1, y0, y1], grids.tn);
+      computeMap("tn", [x0, x1, y0, y1], drawn.tn.grid);
     });
   }
 }
@@ -178,6 +179,7 @@ export function renderMaps(s) {
     if (!m && shown[kind] !== null) {
       shown[kind] = null;
       figures[kind] = null;
+      drawn[kind] = null;
       Plotly.purge($(kind + "-map"));  // and its listeners: bound again with the next map
       bound.delete(kind);
       $(`${kind}-map`).dataset.job = "";

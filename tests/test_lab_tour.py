@@ -331,6 +331,15 @@ def test_a_rectangle_on_the_tn_map_recomputes_that_window_and_zoom_out(user):
     assert y0 == pytest.approx(0, abs=0.6) and y1 == pytest.approx(5, abs=0.6)
     zoomed = drawn_map(user, "tn")["map"]
     assert zoomed["x"][0] == x0 and zoomed["x"][-1] == x1 and len(zoomed["x"]) == m["grid"]
+    # a click on the zoomed map marks that one cell, half a cell each way
+    px, py, _ = hover_cell(pg, "tn", zoomed["x"][3], zoomed["y"][4])
+    pg.mouse.click(px, py)
+    user.wait(lambda: clicked_cell(pg, "tn") == [zoomed["x"][3], zoomed["y"][4]],
+              what="the cell marked")
+    shape = pg.evaluate("document.getElementById('tn-map').layout.shapes"
+                        ".find((s) => s.name === 'clicked cell')")
+    assert shape["x1"] - shape["x0"] == pytest.approx((x1 - x0) / (m["grid"] - 1))
+    assert shape["y1"] - shape["y0"] == pytest.approx((y1 - y0) / (m["grid"] - 1))
     # the window is in the URL, and there is a way back out
     wait_js(pg, "location.search.includes('tnwin=')")
     q = parse_qs(urlsplit(pg.url).query)

@@ -115,9 +115,10 @@ def get_map(kind: Literal["tn", "bn"], lab: LabDep):
 
 @router.get("/maps/{kind}/figure", summary="That map as a plotly figure (app.figures)")
 def get_map_figure(kind: Literal["tn", "bn"], lab: LabDep):
-    """Job, grid and figure."""
+    """Job, grid, window and figure."""
     entry = lab.latest_map(kind)
-    return {"job": entry["job"], "grid": entry["grid"], "figure": entry["figure"]}
+    return {"job": entry["job"], "grid": entry["grid"], "window": entry["window"],
+            "figure": entry["figure"]}
 
 
 @router.post("/batch", status_code=202,
