@@ -2,7 +2,8 @@
 
 ``LabScene`` owns every viser handle. ``build(maze)`` draws the maze (walls as blocks on the
 wall side of each boundary segment, corridors, goals 1-8 with their regions, the first-turn
-checkpoints P1 / P2, home); ``update(frame)`` moves the robot (body, heading, the 8 IR rays
+checkpoints P1 / P2, home) and frames it, in every connected client too when the maze is
+another size (``maze_view``); ``update(frame)`` moves the robot (body, heading, the 8 IR rays
 from green to red as a wall comes near) and extends its trail, all inside one
 ``server.atomic()`` block so the browser applies a frame at once; ``mark(pose)`` puts a ghost
 of the robot where it was at a step of the trace the user points at. Scene node names are
@@ -140,6 +141,15 @@ class _Recording:
         return recorded
 
 
+def maze_view(maze: MazeSpec) -> tuple[tuple[float, float, float], ...]:
+    """The camera that frames all of ``maze`` (metres): (look_at, position, up). Seen from
+    the front (-y) and above, the whole maze fits the view, also in a 4:3 window."""
+    x0, x1, y0, y1 = maze.bounds()
+    cx, cy = (x0 + x1) / 2 * MM, (y0 + y1) / 2 * MM
+    span = max(x1 - x0, y1 - y0) * MM
+    return (cx, cy, 0.0), (cx, cy - 0.34 * span, 0.64 * span), (0.0, 0.0, 1.0)
+
+
 class LabScene:
     """Owns the viser server's scene handles; ``update(frame)`` draws one frame."""
 
@@ -148,6 +158,7 @@ class LabScene:
         self.sensor_range_mm = Conditions().sensor_range_mm  # build() reads the maze's own
         self._lock = threading.Lock()  # update() may be called from the replay loop and HTTP
         self._maze_key = None
+        self._view = None  # the framing (``maze_view``) the camera was last aimed with
         self._maze_nodes: list = []
         self._trail: list = []
         self._trail_trial = None
@@ -184,7 +195,8 @@ class LabScene:
 
     # --- the maze ----------------------------------------------------------------------------
     def build(self, maze: MazeSpec) -> None:
-        """Draw ``maze`` (again only if it changed) and aim the camera at all of it."""
+        """Draw ``maze`` (again only if it changed) and aim the camera at all of it (every
+        client's, if it is framed otherwise: ``_frame_view``)."""
         self.sensor_range_mm = maze.conditions.sensor_range_mm  # the rays' reach
         key = (maze.conditions.corridor_width_mm, maze.conditions.segment_lengths_mm,
                maze.conditions.depth)
@@ -232,12 +244,30 @@ class LabScene:
             hx, hy, _ = maze.home
             s.add_label("/maze/home", "home", position=(hx * MM, (hy - 60) * MM, 0.05),
                         anchor="center-center")
-        cx, cy = (x0 + x1) / 2 * MM, (y0 + y1) / 2 * MM
-        span = max(x1 - x0, y1 - y0) * MM
+        self._frame_view(maze)
+
+    def _frame_view(self, maze: MazeSpec) -> None:
+        """Aim the camera at all of ``maze``: new clients' (and *reset view*'s) through
+        ``initial_camera``, and, where the framing differs from the one shown (a maze of
+        another size), every connected client's, as a fresh page load frames it. The same
+        framing again leaves each client's orbit and zoom as its user left them."""
+        view = maze_view(maze)
+        if view == self._view:
+            return
+        self._view = view
+        look_at, position, up = view
         cam = self.server.initial_camera
-        cam.look_at = (cx, cy, 0.0)
-        cam.position = (cx, cy - 0.34 * span, 0.64 * span)  # the whole maze, also in 4:3
-        cam.up = (0.0, 0.0, 1.0)
+        cam.look_at = look_at
+        cam.position = position
+        cam.up = up
+        # initial_camera moves no connected client (only its reset target): move each one.
+        # A client is listed once it has reported its camera, so its camera can be set.
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                # position first: setting it carries look_at along; then aim and level it
+                client.camera.position = position
+                client.camera.look_at = look_at
+                client.camera.up_direction = up
 
     # --- frames ------------------------------------------------------------------------------
     def update(self, frame) -> None:
