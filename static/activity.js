@@ -15,6 +15,7 @@ let traceUpto = 0;       // steps drawn
 let traceBusy = false;
 let columns = null;      // the neurons of the top and middle rows
 let traceVersion = -1;   // the lab version last read
+let shownEvents = [];    // the marks drawn
 
 // The top row's roles (drawn in the neurons' order) and how each is drawn.
 const TOP_ROLES = ["task", "bottleneck2", "middle", "bottleneck"];
@@ -40,7 +41,8 @@ function newActivityPlot(neurons, colours) {
   }
   // Fig. 3's rows: task and bottleneck neurons, motor neurons, IR inputs
   const layout = {
-    margin: {l: 50, r: 10, t: 24, b: 34}, showlegend: true, legend: {x: 1.0, font: {size: 10}},
+    margin: {l: 50, r: 10, t: LABEL_MARGIN + LABEL_ROW, b: 34},  // one row of labels
+    showlegend: true, legend: {x: 1.0, font: {size: 10}},
     hovermode: "x unified",  // pointing anywhere at a step names it (and marks it in the scene)
     grid: {rows: 3, columns: 1, pattern: "coupled", roworder: "top to bottom"},
     xaxis: {title: {text: "time step"}, rangemode: "tozero"},
@@ -51,6 +53,12 @@ function newActivityPlot(neurons, colours) {
     shapes: [], annotations: [],
   };
   Plotly.newPlot("activity", traces, layout, PLOT_CONFIG);
+  const gd = $("activity");
+  delete gd.dataset.events;  // a new plot has no marks yet, whatever the last had
+  shownEvents = [];
+  // a zoom or a new width moves the labels closer or apart: place them again (their own
+  // relayout changes nothing more, so it ends there)
+  gd.on("plotly_relayout", () => drawEvents(shownEvents));
   bindHover();
   return {top, mid};
 }
@@ -134,8 +142,54 @@ function markLabel(e, seen) {
   return e.kind in MARK_COLOURS ? e.kind : null;
 }
 
+// Where the marks' labels stand, above the plot: a band of rows for each group (from the plot
+// up: the route, the cuts and clamps, the end), so labels of different groups never share a
+// row; within a group a label that would touch one before it goes a row higher.
+const LABEL_GROUPS = {turn: 0, P1: 0, P2: 0, lesion: 1, clamp: 1, goal: 2, collision: 2,
+                      timeout: 2};
+const LABEL_FONT = 10;     // px
+const LABEL_ROW = 15;      // px from one row to the next (a label is about 14 px high)
+const LABEL_GAP = 6;       // px at least between two labels of one row
+const LABEL_MARGIN = 10;   // px of the top margin besides the rows
+
+let measure = null;  // a canvas context measuring text as the plot's font draws it
+
+function labelWidth(text, family) {
+  if (!measure) measure = document.createElement("canvas").getContext("2d");
+  measure.font = `${LABEL_FONT}px ${family}`;
+  return measure.measureText(text).width;
+}
+
+// Each label's row (0: the lowest) and the rows used, for labels [{group, x, text}] at plot
+// x (steps): within a group, the lowest of its rows where the label keeps LABEL_GAP from the
+// labels already there; a group's rows start above the rows of the groups below it.
+function labelRows(labels) {
+  const gd = $("activity");
+  const full = gd._fullLayout;
+  const xa = full && full.xaxis;
+  const toPx = xa && xa._length > 0 ? (x) => xa.l2p(x) : (x) => x;
+  const family = (full && full.font && full.font.family) || "sans-serif";
+  const rows = new Array(labels.length);
+  let base = 0;
+  for (const group of [...new Set(labels.map((l) => l.group))].sort((a, b) => a - b)) {
+    const ends = [];  // per row of this group: the right edge (px) of its last label
+    labels.map((l, i) => ({...l, i, px: toPx(l.x)})).filter((l) => l.group === group)
+      .sort((a, b) => a.px - b.px)
+      .forEach((l) => {
+        const half = labelWidth(l.text, family) / 2;
+        let r = ends.findIndex((end) => l.px - half >= end + LABEL_GAP);
+        if (r < 0) r = ends.push(-Infinity) - 1;
+        ends[r] = l.px + half;
+        rows[l.i] = base + r;
+      });
+    base += ends.length;
+  }
+  return {rows, used: base};
+}
+
 function drawEvents(events) {
-  const shapes = [], annotations = [];
+  shownEvents = events;
+  const shapes = [], labels = [];
   const seen = new Set();
   for (const e of events) {
     const label = markLabel(e, seen);
@@ -144,14 +198,21 @@ function drawEvents(events) {
     const x = e.step + 1;  // the row of step k is drawn at k + 1
     shapes.push({type: "line", xref: "x", yref: "paper", x0: x, x1: x, y0: 0, y1: 1,
                  line: {color, width: 1, dash: "dot"}});
-    annotations.push({x, y: 1, xref: "x", yref: "paper", text: label, showarrow: true,
-                      arrowhead: 2, ay: -14, font: {size: 10, color}});
+    labels.push({group: LABEL_GROUPS[e.kind], x, text: label, color});
   }
+  // the labels stand over their step's line, in the row labelRows gives (the plot's x range
+  // grows as the trial runs, bringing labels closer: they are placed again at each read)
+  const {rows, used} = labelRows(labels);
+  const annotations = labels.map((l, i) => ({
+    x: l.x, y: 1, xref: "x", yref: "paper", text: l.text, showarrow: false,
+    xanchor: "center", yanchor: "bottom", yshift: 2 + LABEL_ROW * rows[i],
+    font: {size: LABEL_FONT, color: l.color}}));
+  const top = LABEL_MARGIN + LABEL_ROW * Math.max(used, 1);
   const el = $("activity");
-  const key = JSON.stringify(events);
+  const key = JSON.stringify([shapes, annotations, top]);
   if (el.dataset.events === key) return;
   el.dataset.events = key;
-  Plotly.relayout("activity", {shapes, annotations});
+  Plotly.relayout("activity", {shapes, annotations, "margin.t": top});
 }
 
 // Read the trace from the last step drawn and extend the plot.
@@ -181,7 +242,9 @@ export async function pollTrace() {
       const xs = Array.from({length: n}, (_, i) => d.since + i + 1);  // step k ends at k + 1
       const cols = [...columns.top, ...columns.mid].map((nr) => d.act.map((row) => row[nr.index]));
       for (let k = 0; k < 8; k++) cols.push(d.inputs.map((row) => row[k]));
-      Plotly.extendTraces("activity", {x: cols.map(() => xs), y: cols}, cols.map((_, i) => i));
+      // awaited: the labels are placed on the x axis as it stands with these steps
+      await Plotly.extendTraces("activity", {x: cols.map(() => xs), y: cols},
+                                cols.map((_, i) => i));
       traceUpto = d.upto;
     }
     drawEvents(d.events);
