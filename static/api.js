@@ -38,9 +38,10 @@ export function withToken(url) {
 }
 
 // One request; a 4xx / 5xx answer is shown next to the control that asked (``where``, the id
-// of its error element) or else in the message line, and thrown (with the server's reason); a
-// successful action clears the last error there.
-export async function api(method, path, body, where) {
+// of its error element) or else in the message line (``quiet``: nowhere, for a read the next
+// state poll makes good), and thrown (with the server's reason); a successful action clears
+// the last error there.
+export async function api(method, path, body, where, quiet = false) {
   const opts = {method, headers: authHeaders()};
   if (body !== undefined) {
     opts.headers["Content-Type"] = "application/json";
@@ -50,7 +51,8 @@ export async function api(method, path, body, where) {
   const data = await r.json().catch(() => ({}));
   if (!r.ok) {
     const msg = data.error || `${method} ${path}: HTTP ${r.status}`;
-    if (where) fieldError(where, msg); else showMessage(msg);
+    if (quiet) { /* the caller's to handle */ } else if (where) fieldError(where, msg);
+    else showMessage(msg);
     const e = new Error(msg);
     e.status = r.status;
     throw e;

@@ -69,7 +69,10 @@ async function loadMap(kind, job) {
   // click that is already in progress and plotly drops it
   loading[kind] = job;
   let entry;
-  try { entry = await api("GET", `/api/maps/${kind}/figure`); } catch (e) { return; }
+  // quiet: a genome switched elsewhere (another tab, a script) between the state naming
+  // the map and this read answers 404; the next poll shows the new genome's maps instead
+  try { entry = await api("GET", `/api/maps/${kind}/figure`, undefined, undefined, true); }
+  catch (e) { return; }
   finally { loading[kind] = null; }
   if (entry.job === shown[kind]) return;
   shown[kind] = entry.job;

@@ -319,3 +319,37 @@ def test_lesion_controls_are_disabled_for_a_fully_connected_genome(lab):
     lab.page.select_option("#genome", lab.server.genome)
     wait_js(lab.page, "!document.getElementById('levels').disabled")
     lab.assert_clean()
+
+
+
+def test_a_genome_switched_by_a_script_mid_read_shows_its_maps_and_no_error(lab):
+    """Another tab or a script switches the genome just as the page reads the figure of the
+    map the state named: that read answers 404 (the new genome has no map yet). The page says
+    nothing of it (the next poll makes it good) and draws the new genome's map. The switch is
+    made to land inside the read by holding the request until it is done."""
+    lab.open()
+    pg = lab.page
+    first = lab.wait(lambda: lab.state()["maps"].get("tn"), what="the first genome's map")
+    wait_js(pg, f"document.getElementById('tn-map').dataset.job === '{first['job']}'")
+    held = []
+
+    def switch_then_answer(route):
+        if not held:
+            held.append(route.request.url)
+            assert lab.api.post("/api/genome", json={"name": "rand-f"}).is_success
+        route.continue_()
+
+    pg.route("**/api/maps/tn/figure", switch_then_answer)
+    try:
+        r = lab.api.post("/api/maps/tn", json={"grid": 7})  # a new map: the page reads it
+        assert r.status_code == 202, r.text
+        lab.wait(lambda: held, what="the page's read of the new map")
+        m = lab.wait(lambda: (m := lab.state()["maps"].get("tn")) and m["genome"] == "rand-f"
+                     and m, what="rand-f's map")
+        wait_js(pg, f"document.getElementById('tn-map').dataset.job === '{m['job']}'")
+    finally:
+        pg.unroute("**/api/maps/tn/figure")
+    assert pg.text_content("#message") == "", pg.text_content("#message")
+    assert not lab.errors, lab.errors
+    refused = [t for k, t in lab.console if k == "error"]
+    assert len(refused) == 1 and "status of 404" in refused[0], refused  # the read met it
