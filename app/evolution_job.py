@@ -15,7 +15,10 @@ and written only by ``engine.evolution`` (``list_runs``, ``read_run``, ``create_
   finished), so it can be resumed;
 - a run's best of any generation (``best/gen-NNNN.json``) and its champion are genome names of
   the library (``run:RUN:GEN``, ``run:RUN:champion``): replayable while the run goes on, and
-  saved into the library with ``save``;
+  saved into the library with ``save``. GEN (and the API's ``generation``) is the engine's
+  0-based index; what the page shows counts from 1 (status ``generation N of M``: N
+  generations finished, the newest best is ``run:RUN:N-1``), and so does a saved best's
+  default name (``RUN-genN``);
 - a full or read-only data folder: ``start`` makes the run folder and writes its
   ``config.json`` itself, so such a folder is refused at once with 507 and the reason, and no
   half-made run folder is left; a run whose later write fails (a checkpoint, a generation's
@@ -321,8 +324,9 @@ class EvolutionManager:
         """Copy a run's champion (or the best of a generation) into the library."""
         source = self.genome_name(run_id, generation)
         run, which = parse_run_genome_name(source)
-        if name is None:
-            name = f"{run}-{'champion' if which == CHAMPION else f'gen{int(which)}'}"
+        if name is None:  # generations counted from 1, as the page counts them: the best of
+            # the engine's generation index 2 (best/gen-0002.json) is RUN-gen3
+            name = f"{run}-{'champion' if which == CHAMPION else f'gen{int(which) + 1}'}"
         check_name(name)
         entry = self.library.save(name, self.library.file_path(source))
         with self.lock:

@@ -13,7 +13,9 @@ Three sources share one namespace of names (a genome's name is its file name wit
 
 Besides these, ``run:RUN:GEN`` names the best genome of generation GEN (``champion``: the final
 champion) of an evolution run in the runs folder, so that a genome still evolving can be
-replayed, and shared in a URL, without being copied into the library first.
+replayed, and shared in a URL, without being copied into the library first. GEN is the engine's
+0-based index (its file ``best/gen-NNNN.json``); the page counts generations from 1, so
+``run:RUN:2`` is the best of the page's generation 3 (``generations_done``).
 
 Every file is checked by the engine's loader (``engine.genome_file``); an upload goes through
 the very same function (``genome_from_bytes``) before anything is written, so a file the lab
@@ -78,6 +80,21 @@ def parse_run_genome_name(name) -> tuple[str, str] | None:
     except RunNameError:
         return None
     return m.group(1), m.group(2)
+
+
+def generations_done(origin: dict) -> int | None:
+    """The generation a genome is the best of, counted from 1 as the lab's page counts them
+    (the Nth generation: N generations evolved), or None where it is not known.
+
+    The engine writes ``origin.generation`` as its own 0-based index (``best/gen-NNNN.json``,
+    a champion's last generation: ``generations - 1``) into every genome it evolves
+    (``source`` "evolve"), so there it is that index + 1. A file of another source (written by
+    hand or by another tool) says nothing of how it counts: None, and the page shows the
+    file's own number as it stands."""
+    gen = origin.get("generation")
+    if origin.get("source") != "evolve" or isinstance(gen, bool) or not isinstance(gen, int):
+        return None
+    return gen + 1
 
 
 def default_data_dir() -> Path:
@@ -241,6 +258,7 @@ class GenomeLibrary:
                 "has_levels": g.params.topology.has_levels,
                 "conditions": g.conditions.label(), "model_version": MODEL_VERSION,
                 "seed": origin.get("seed"), "generation": origin.get("generation"),
+                "generations_done": generations_done(origin),
                 "goals": origin.get("goals"), "fitness": origin.get("fitness"),
                 "goals_reevaluated_mean": result.get("goals_reevaluated_mean"),
                 "origin": origin}

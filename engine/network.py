@@ -193,7 +193,7 @@ NETWORK_LABELS = {
     "full": "fully connected (9 neurons)",
     "full11": "fully connected, 11 neurons",
     "masked": "masked (11 neurons, evolvable connections)",
-    "three-level": "three levels (15 neurons, 16-goal maze)",
+    "three-level": "three levels (15 neurons, two bottleneck pairs)",
     "bottleneck15": "bottleneck, 15 neurons (two levels)",
 }
 assert set(NETWORK_LABELS) == set(NETWORK_KINDS)

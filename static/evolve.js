@@ -1,15 +1,31 @@
 // The evolution panel: start, cancel and resume a run in the server's worker, follow its
 // fitness curve live (server-sent events from /api/evolution/events), replay the best so far,
 // save the champion into the library.
+//
+// Generations are counted from 1 everywhere the panel shows one: "generation N of M" in the
+// status is N generations finished, the plot's point at N is the Nth generation, and the
+// newest best is the best of generation N. The server's reports, genome names (run:RUN:GEN)
+// and files (best/gen-NNNN.json) keep the engine's 0-based index: shown, it is index + 1.
 
 import {$, api, withToken} from "./api.js";
-import {loadLibrary} from "./library.js";
+import {loadLibrary, runGenomeLabel} from "./library.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
 import {refresh} from "./store.js";
 
 let evo = null;          // the evolution's state (GET /api/evolution, kept up by the events)
 let evoShownRun = null;  // run drawn in the plot
 let evoShownGens = -1;   // generations drawn
+
+// The conditions a network kind was studied under (README: Beyond the paper), put into the
+// conditions field when the kind is picked and the field sets no depth: visible and editable,
+// with the hint beside it. The CLI's evolve --net KIND keeps its defaults.
+const STUDIED_UNDER = {
+  "three-level": {set: "depth=4", hint: "three levels were studied on the 16-goal maze (depth=4)"},
+};
+let addedSet = null;  // {before, after}: the conditions text before and after the page added one
+
+// The engine's 0-based generation index as the page counts: the Nth generation.
+const shownGeneration = (index) => index + 1;
 
 function evoMessage(text, ok) {
   const el = $("evo-message");
@@ -18,7 +34,7 @@ function evoMessage(text, ok) {
 }
 
 function evoTraces(history) {
-  const x = history.map((h) => h.generation);
+  const x = history.map((h) => shownGeneration(h.generation));
   const line = (name, key, color, extra) => Object.assign({x, y: history.map((h) => h[key]),
     name, mode: "lines+markers", line: {color, width: 1.6}, marker: {size: 5}}, extra || {});
   return [
@@ -35,8 +51,9 @@ function drawEvolution() {
   if (run === evoShownRun && h.length === evoShownGens) return;
   if (run === evoShownRun && h.length === evoShownGens + 1 && evoShownGens >= 0) {
     const g = h[h.length - 1];
+    const x = shownGeneration(g.generation);
     Plotly.extendTraces("evo-plot", {
-      x: [[g.generation], [g.generation], [g.generation], [g.generation]],
+      x: [[x], [x], [x], [x]],
       y: [[g.best_fitness], [g.mean_fitness], [g.best_goals], [g.max_goals]]}, [0, 1, 2, 3]);
   } else {
     const total = evo && evo.generations ? evo.generations : 1;
@@ -44,7 +61,7 @@ function drawEvolution() {
       margin: {l: 48, r: 48, t: 24, b: 36}, uirevision: run,
       title: {text: run ? `run ${run}` : "no run yet", font: {size: 11}, x: 0.01, xanchor: "left"},
       legend: {orientation: "h", y: -0.22, font: {size: 10}},
-      xaxis: {title: {text: "generation"}, range: [-0.5, Math.max(total - 0.5, 1)],
+      xaxis: {title: {text: "generation"}, range: [0.5, Math.max(total + 0.5, 2)],
               tickformat: "d", dtick: total <= 20 ? 1 : undefined},
       yaxis: {title: {text: "F = F_OA + F_goal"}, rangemode: "tozero"},
       yaxis2: {title: {text: "goals"}, overlaying: "y", side: "right", showgrid: false,
@@ -53,6 +70,18 @@ function drawEvolution() {
   }
   evoShownRun = run;
   evoShownGens = h.length;
+}
+
+// What the save button saves, said truthfully: a finished run's champion; while a run goes
+// on, its newest best; a run that ended without its champion (cancelled, failed, or stopped by
+// a server restart), the best of its last finished generation, resumable.
+function saveLabel(e, gens) {
+  if (!e || !e.run || e.status === "done") return "save champion";
+  if (["cancelled", "failed", "stopped"].includes(e.status)) {
+    return gens ? `save best of generation ${gens} (${e.status})` :
+      `save best (${e.status} before generation 1 ended: none yet)`;
+  }
+  return "save best so far";
 }
 
 function renderEvolution() {
@@ -65,7 +94,9 @@ function renderEvolution() {
   const gens = e && e.history ? e.history.length : 0;
   $("evo-replay").disabled = !gens;
   $("evo-save").disabled = !gens;
-  $("evo-save").textContent = e && e.status === "done" ? "save champion" : "save best so far";
+  const label = saveLabel(e, gens);
+  if ($("evo-save").textContent !== label) $("evo-save").textContent = label;
+  $("evo-save").title = e && e.run ? "" : "no evolution yet: start one";
   let text = "no evolution yet";
   if (e && e.run) {
     const last = gens ? e.history[gens - 1] : null;
@@ -113,7 +144,43 @@ async function evoAction(method, path, body, done) {
   } catch (e) { evoMessage(e.message); }
 }
 
+// The network picked: add the conditions its kind was studied under where the field sets
+// none of them, and take back what the page added for the kind before if the user left it.
+function pickNetwork() {
+  const field = $("evo-set");
+  if (addedSet && field.value === addedSet.after) field.value = addedSet.before;
+  addedSet = null;
+  const studied = STUDIED_UNDER[$("evo-network").value];
+  if (studied) {
+    const name = studied.set.split("=")[0];
+    const tokens = field.value.split(/[\s,]+/).filter(Boolean);
+    if (!tokens.some((t) => t.startsWith(`${name}=`))) {
+      const before = field.value;
+      field.value = before.trim() ? `${before.trim()} ${studied.set}` : studied.set;
+      addedSet = {before, after: field.value};
+    }
+  }
+  setHint(studied ? studied.hint : "");
+}
+
+// The hint beside the conditions field (made here: the page's markup has no place for it).
+function setHint(text) {
+  let hint = $("evo-set-hint");
+  if (!hint) {
+    hint = document.createElement("span");
+    hint.id = "evo-set-hint";
+    hint.className = "muted";
+    $("evo-set").closest("label").after(hint);
+  }
+  hint.textContent = text;
+  hint.hidden = !text;
+}
+
 export function initEvolution() {
+  $("evo-network").addEventListener("change", pickNetwork);
+  $("evo-set").addEventListener("input", () => { addedSet = null; });  // edited: the user's now
+  const studied = STUDIED_UNDER[$("evo-network").value];
+  setHint(studied ? studied.hint : "");
   $("evo-start").onclick = () => {
     const body = {network: $("evo-network").value, seed: Number($("evo-seed").value),
                   generations: Number($("evo-generations").value),
@@ -123,7 +190,10 @@ export function initEvolution() {
   $("evo-cancel").onclick = () => evoAction("POST", "/api/evolution/cancel", {});
   $("evo-resume").onclick = () => evoAction("POST", "/api/evolution/resume", {run: evo ? evo.run : null},
                                             () => evoMessage("resumed from the last checkpoint", true));
-  $("evo-replay").onclick = () => evoAction("POST", "/api/evolution/replay", {run: evo.run}, () => refresh());
+  $("evo-replay").onclick = () => evoAction("POST", "/api/evolution/replay", {run: evo.run}, (d) => {
+    if (d.genome) evoMessage(`replaying ${runGenomeLabel(d.genome.name)}, session 1`, true);
+    refresh();
+  });
   $("evo-save").onclick = () => {
     const name = $("evo-name").value.trim();
     evoAction("POST", "/api/evolution/save", {run: evo.run, name: name || null}, (d) => {

@@ -22,6 +22,32 @@ function goalsText(g) {
 
 function show(v) { return v === null || v === undefined ? "" : String(v); }
 
+// Generations are counted from 1 on the page: "generation N" is the Nth, N generations
+// evolved. A genome the engine evolved stores its 0-based index (origin.generation), and the
+// server gives the count (generations_done = index + 1); another file's number is shown as
+// it stands, since how it counts is not known.
+function generationCell(g) {
+  if (g.generations_done !== null && g.generations_done !== undefined) {
+    return el("td", {title: `the best of generation ${g.generations_done} (counted from 1; ` +
+                            `the file's origin.generation ${show(g.generation)} counts from 0)`},
+              String(g.generations_done));
+  }
+  if (g.generation === null || g.generation === undefined) return el("td", {});
+  const source = g.origin && g.origin.source !== undefined ? show(g.origin.source) : "not given";
+  return el("td", {title: `origin.generation as the file gives it (source ${source}): ` +
+                          "whether it counts from 0 or from 1 is not known"},
+            String(g.generation));
+}
+
+// What the page calls a run's genome (run:RUN:GEN, GEN the engine's 0-based index): the
+// name, and which generation's best it is, counted from 1.
+export function runGenomeLabel(name) {
+  const m = /^run:([^:]+):(\d+|champion)$/.exec(String(name));
+  if (!m) return String(name);
+  return m[2] === "champion" ? `${name} (the champion)` :
+    `${name} (best of generation ${Number(m[2]) + 1})`;
+}
+
 // An element with attributes and children (strings become text nodes: no data is ever
 // parsed as markup).
 function el(tag, attrs, ...children) {
@@ -70,7 +96,7 @@ function libraryRow(g, now) {
   }
   const version = show(g.model_version);
   tr.append(el("td", {}, show(g.network)), el("td", {}, goalsText(g)), el("td", {}, show(g.seed)),
-            el("td", {}, show(g.generation)),
+            generationCell(g),
             el("td", {title: version}, version.split("/").pop()), actions);
   return tr;
 }
@@ -109,7 +135,7 @@ function renderGenomeSelect(genomes, now) {
     }
     if (now && !genomes.some((g) => g.name === now)) {
       const label = now.startsWith("run:") ? "from an evolution run" : "loaded, not in the library";
-      nodes.push(el("optgroup", {label}, el("option", {value: now}, now)));
+      nodes.push(el("optgroup", {label}, el("option", {value: now}, runGenomeLabel(now))));
     }
     sel.replaceChildren(...nodes);
     sel.dataset.shown = key;

@@ -102,12 +102,17 @@ def test_evolve_cancel_resume_ends_with_the_uninterrupted_champion(client, data_
     assert r.status_code == 201, r.text
     e = r.json()
     assert e["source"] == "saved" and e["seed"] == 5 and e["generation"] == GENERATIONS - 1
+    # the file keeps the engine's 0-based index; the library also says it in the page's
+    # count (from 1): the champion is the best of the last, GENERATIONS-th generation
+    assert e["generations_done"] == GENERATIONS
     assert e["goals_reevaluated_mean"] == reference["result"]["goals_reevaluated_mean"]
     saved = load_genome(data_dir / "genomes" / "my-champion.json")
     assert np.array_equal(saved.bits, reference["champion"].bits)
     assert client.post("/api/evolution/save", json={"name": "my-champion"}).status_code == 409
     r = client.post("/api/evolution/save", json={"generation": 0})
-    assert r.status_code == 201 and r.json()["name"] == f"{run}-gen0"
+    # the engine's generation 0 is the page's generation 1, and the default name says so
+    assert r.status_code == 201 and r.json()["name"] == f"{run}-gen1"
+    assert r.json()["generation"] == 0 and r.json()["generations_done"] == 1
     assert client.post("/api/genome", json={"name": "my-champion"}).status_code == 200
     runs = client.get("/api/evolution/runs").json()["runs"]
     assert runs[0]["run"] == run and runs[0]["finished"] and runs[0]["generations_done"] == 3
@@ -176,6 +181,30 @@ def test_bad_evolution_requests_say_why(client, body, status, words):
     for w in words:
         assert w in r.json()["error"], (w, r.json())
     assert client.get("/api/evolution").json()["run"] == before["run"]
+
+
+def test_the_library_counts_an_evolved_genomes_generation_from_1(client, root):
+    """``generation`` is the file's own (the engine's 0-based index); ``generations_done``
+    counts from 1, as the page does, where the file says the engine evolved it, and is None
+    where nothing says how the file counts."""
+    shipped = json.loads((root / "genomes" / "bottleneck-best.json").read_text())
+    assert shipped["origin"]["source"] == "evolve" and shipped["origin"]["generation"] == 199
+    cases = {"gen-evolved": ({"source": "evolve", "seed": 3, "generation": 199}, 200),
+             "gen-unknown": ({"source": "test", "seed": 3, "generation": 3}, None),
+             "gen-none": ({"source": "evolve", "seed": 3}, None)}
+    try:
+        for name, (origin, done) in cases.items():
+            r = client.post(f"/api/library?filename={name}.json",
+                            json={**shipped, "origin": origin})
+            assert r.status_code == 201, r.text
+            e = r.json()
+            assert e["generation"] == origin.get("generation") and e["generations_done"] == done
+        listed = {g["name"]: g for g in client.get("/api/library").json()["genomes"]}
+        assert {n: listed[n]["generations_done"] for n in cases} == {
+            n: done for n, (_, done) in cases.items()}
+    finally:
+        for name in cases:
+            client.delete(f"/api/library/{name}")
 
 
 def test_picking_from_runs_that_do_not_exist(client):

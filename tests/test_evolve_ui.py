@@ -3,7 +3,9 @@
 ``ctrnn-lab serve`` runs as a subprocess with a data folder of the test's. From the page: start
 a 3-generation evolution, watch 3 points arrive on the fitness curve (server-sent events),
 replay the best while it runs, save the champion, find it in the library, replay it; upload a
-good and a malformed genome file.
+good and a malformed genome file; the conditions three levels were studied under; what the
+save button says it saves, and one count of generations (from 1) in the status, the plot, the
+best replayed and the library.
 """
 
 import json
@@ -58,7 +60,9 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
     wait_js(pg, "document.getElementById('evo-status').textContent.includes('done')")
     evo = page.api.get("/api/evolution").json()
     pts = plot_points(page)
-    assert pts["x"] == [0, 1, 2]
+    # generations counted from 1, as the status counts them: "generation 3 of 3", points 1-3
+    assert "done, generation 3 of 3" in pg.text_content("#evo-status")
+    assert pts["x"] == [1, 2, 3]
     assert pts["best"] == [h["best_fitness"] for h in evo["history"]]
     assert pts["mean"] == [h["mean_fitness"] for h in evo["history"]]
     assert pts["goals"] == [h["best_goals"] for h in evo["history"]]
@@ -70,7 +74,8 @@ def test_evolve_from_the_page_save_the_champion_and_replay_it(page, server):
     row = pg.locator("#lib-table tr[data-name='ui-champion']")
     page.wait(lambda: row.count(), what="the champion's row")
     cells = row.locator("td").all_text_contents()
-    assert cells[1:3] == ["saved", "bottleneck"] and cells[4:6] == ["7", "2"], cells
+    # gen. 3: the champion is the best of the 3rd (last) generation, as the status said
+    assert cells[1:3] == ["saved", "bottleneck"] and cells[4:6] == ["7", "3"], cells
     # (the row may come first: the server tells the page 'saved' before it answers the save)
     wait_js(pg, "document.getElementById('evo-message').textContent"
                 ".includes('saved to the library as ui-champion')")
@@ -129,7 +134,11 @@ def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     wait_js(pg, "document.getElementById('lib-message').textContent"
                 ".includes('added to the library as uploaded-good')")
     cells = row.locator("td").all_text_contents()
+    # a file the engine did not evolve: its generation as it stands, and the page says that
+    # how it counts is not known
     assert cells[1:3] == ["saved", "full"] and cells[4:6] == ["12", "3"], cells
+    title = row.locator("td").nth(5).get_attribute("title")
+    assert "as the file gives it (source test)" in title and "not known" in title, title
     bad = tmp_path / "uploaded-bad.json"
     bad.write_text('{"format": "ctrnn-lab-genome", ')
     rows_before = pg.locator("#lib-table tbody tr").count()
@@ -161,3 +170,121 @@ def test_the_network_menu_offers_every_kind_the_engine_evolves(page):
     options = pg.eval_on_selector_all("#evo-network option",
                                       "os => os.map((o) => [o.value, o.textContent])")
     assert options == [[k, NETWORK_LABELS[k]] for k in NETWORK_KINDS]
+
+
+def conditions_field(pg):
+    return pg.eval_on_selector("#evo-set", "e => e.value")
+
+
+def conditions_hint(pg):
+    return pg.evaluate("(() => { const h = document.getElementById('evo-set-hint');"
+                       " return h && !h.hidden ? h.textContent : ''; })()")
+
+
+def test_three_levels_get_the_maze_they_were_studied_on(page, server):
+    from engine.network import NETWORK_LABELS
+
+    pg = page.page
+    # the menu names the kind, not a maze the run would not run on
+    wait_js(pg, "document.getElementById('evo-network').options.length > 0")
+    label = pg.eval_on_selector("#evo-network option[value='three-level']", "o => o.textContent")
+    assert label == NETWORK_LABELS["three-level"] and "maze" not in label, label
+    # picked with no depth in the conditions: depth=4, visible, with the hint beside it
+    pg.fill("#evo-set", "")
+    pg.select_option("#evo-network", "three-level")
+    assert conditions_field(pg) == "depth=4"
+    assert conditions_hint(pg) == "three levels were studied on the 16-goal maze (depth=4)"
+    # another kind: the page takes back the depth=4 it added, and the hint
+    pg.select_option("#evo-network", "bottleneck")
+    assert conditions_field(pg) == "" and conditions_hint(pg) == ""
+    # added to what the user typed, and taken back to exactly that
+    pg.fill("#evo-set", "slip=0.1")
+    pg.select_option("#evo-network", "three-level")
+    assert conditions_field(pg) == "slip=0.1 depth=4"
+    pg.select_option("#evo-network", "full")
+    assert conditions_field(pg) == "slip=0.1"
+    # edited after the page added it: the user's, left as it is
+    pg.select_option("#evo-network", "three-level")
+    pg.fill("#evo-set", "slip=0.1 depth=4 dt_ms=64")
+    pg.select_option("#evo-network", "full")
+    assert conditions_field(pg) == "slip=0.1 depth=4 dt_ms=64"
+    # a depth the user set is never overridden (the hint still says what was studied)
+    pg.fill("#evo-set", "depth=3")
+    pg.select_option("#evo-network", "three-level")
+    assert conditions_field(pg) == "depth=3" and "depth=4" in conditions_hint(pg)
+    pg.select_option("#evo-network", "bottleneck")
+    assert conditions_field(pg) == "depth=3"
+    # a run started as the page leaves it runs on the 16-goal maze
+    pg.fill("#evo-set", "")
+    pg.select_option("#evo-network", "three-level")
+    pg.fill("#evo-seed", "4")
+    pg.fill("#evo-generations", "1")
+    runs_before = {r["run"] for r in page.api.get("/api/evolution/runs").json()["runs"]}
+    pg.click("#evo-start")
+    run = page.wait(lambda: (e := page.api.get("/api/evolution").json())["run"] not in runs_before
+                    and e["run"], what="the three-level run")
+    config = json.loads((server.data_dir / "runs" / run / "config.json").read_text())
+    assert config["network"] == "three-level" and config["conditions"]["depth"] == 4, config
+    wait_js(pg, "document.getElementById('evo-status').textContent.includes('done')")
+    page.assert_clean()
+
+
+@pytest.fixture(scope="module")
+def fresh_server(tmp_path_factory):
+    """A lab that has never evolved anything (its own data folder)."""
+    genome_dir = make_genomes(tmp_path_factory.mktemp("fresh-genomes"))
+    with serving(genome_dir, tmp_path_factory, genome="rand-b") as lab:
+        yield lab
+
+
+def test_the_save_button_says_what_it_saves_and_generations_count_from_1(browser,
+                                                                         fresh_server):
+    page = WatchedPage(browser, fresh_server.url).goto()
+    try:
+        pg = page.page
+        save = pg.locator("#evo-save")
+        # no run: nothing to save, and no "best so far" of a run that does not exist
+        wait_js(pg, "document.getElementById('evo-status').textContent === 'no evolution yet'")
+        assert save.is_disabled() and save.text_content() == "save champion"
+        pg.select_option("#evo-network", "bottleneck")
+        pg.fill("#evo-seed", "9")
+        pg.fill("#evo-generations", "40")
+        pg.click("#evo-start")
+        # while it runs: its newest best
+        wait_js(pg, "document.getElementById('evo-plot').data[0].x.length >= 1"
+                    " && !document.getElementById('evo-save').disabled")
+        assert save.text_content() == "save best so far"
+        pg.click("#evo-cancel")
+        wait_js(pg, "document.getElementById('evo-status').textContent.includes('cancelled')")
+        evo = page.api.get("/api/evolution").json()
+        n, run = evo["generation"], evo["run"]
+        assert evo["status"] == "cancelled" and 1 <= n < 40, evo
+        assert not (fresh_server.data_dir / "runs" / run / "champion.json").exists()
+        # cancelled: no champion; the best of the last finished generation, counted from 1
+        wait_js(pg, f"document.getElementById('evo-status').textContent"
+                    f".includes('cancelled, generation {n} of 40')")
+        assert save.text_content() == f"save best of generation {n} (cancelled)"
+        wait_js(pg, f"document.getElementById('evo-plot').data[0].x.length === {n}")
+        assert plot_points(page)["x"] == list(range(1, n + 1))  # the plot ends at n
+        # replay best: the best of generation n (the engine's index n - 1 in its name)
+        pg.click("#evo-replay")
+        page.wait(lambda: page.state()["genome"]["name"] == f"run:{run}:{n - 1}",
+                  what="the best of the last generation in the lab")
+        wait_js(pg, "document.getElementById('evo-message').textContent === "
+                    f"'replaying run:{run}:{n - 1} (best of generation {n}), session 1'")
+        wait_js(pg, f"document.getElementById('genome').value === 'run:{run}:{n - 1}'")
+        shown = pg.eval_on_selector("#genome", "s => s.options[s.selectedIndex].textContent")
+        assert shown == f"run:{run}:{n - 1} (best of generation {n})", shown
+        # saved without a name: named and listed as generation n
+        pg.click("#evo-save")
+        wait_js(pg, "document.getElementById('evo-message').textContent === "
+                    f"'saved to the library as {run}-gen{n}'")
+        row = pg.locator(f"#lib-table tr[data-name='{run}-gen{n}']")
+        page.wait(lambda: row.count(), what="the saved best's row")
+        cells = row.locator("td").all_text_contents()
+        assert cells[1:3] == ["saved", "bottleneck"] and cells[4:6] == ["9", str(n)], cells
+        saved = load_genome(fresh_server.data_dir / "genomes" / f"{run}-gen{n}.json")
+        assert saved.origin["generation"] == n - 1  # the file keeps the engine's index
+        page.assert_clean()
+    finally:
+        page.close()
