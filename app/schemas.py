@@ -379,12 +379,14 @@ class EvolutionPick(_Body):
     """A run's genome to replay or save."""
 
     run: Optional[RunName] = Field(None, description="default: the current run")
-    generation: Optional[Generation] = Field(None, description="the best of this generation "
-                                             "(default: the champion of a finished run, else "
-                                             "the newest generation's best)")
+    generation: Optional[Generation] = Field(None, description="the best of this generation, "
+                                             "the engine's 0-based index (best/gen-NNNN.json; "
+                                             "the page's generation N is N - 1; default: the "
+                                             "champion of a finished run, else the newest "
+                                             "generation's best)")
     name: Optional[Annotated[str, Field(max_length=MAX_NAME), _lab_check(check_name)]] = Field(
         None, description="save: the library name, 1-100 letters, digits, '.', '_' or '-' "
-                          "(default RUN-champion or RUN-genN)")
+                          "(default RUN-champion or RUN-genN, N = generation + 1)")
 
 
 # --- the page's trial tools (app.routes.tools) -------------------------------------------------
