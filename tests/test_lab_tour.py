@@ -394,6 +394,9 @@ def test_pointing_at_the_trace_marks_the_pose_and_marks_name_what_happened(user)
     assert "cut lower" in texts
     wait_js(pg, "document.getElementById('log').textContent.includes('@60: uncut lower')")
     assert "@40: cut lower" in pg.text_content("#log")
+    # each row names its trial by its id: no second number beside it
+    assert pg.evaluate("getComputedStyle(document.querySelector('#log li')).listStyleType") \
+        == "none"
     # pointing at step k of the trace: the step, and the robot's pose then in the scene
     k = min(300, done["result"]["steps"] - 1)
 
