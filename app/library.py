@@ -256,7 +256,8 @@ class GenomeLibrary:
         origin, result = g.origin or {}, g.result or {}
         return {**base, "usable": True, "network": g.network,
                 "has_levels": g.params.topology.has_levels,
-                "conditions": g.conditions.label(), "model_version": MODEL_VERSION,
+                "conditions": g.conditions.label(), "n_goals": g.conditions.n_goals,
+                "model_version": MODEL_VERSION,
                 "seed": origin.get("seed"), "generation": origin.get("generation"),
                 "generations_done": generations_done(origin),
                 "goals": origin.get("goals"), "fitness": origin.get("fitness"),

@@ -13,11 +13,14 @@ function libMessage(text, ok) {
   el.classList.toggle("ok", !!ok);
 }
 
+// Goals of the maze's goals (8, or 16 on the 16-goal maze): the re-evaluated mean of 10 trials
+// where the file has it, else the goals it was evolved to.
 function goalsText(g) {
+  const of = g.n_goals ? ` of ${g.n_goals}` : "";
   if (g.goals_reevaluated_mean !== null && g.goals_reevaluated_mean !== undefined) {
-    return `${g.goals_reevaluated_mean} (mean of 10)`;
+    return `${g.goals_reevaluated_mean}${of} (mean of 10)`;
   }
-  return g.goals === null || g.goals === undefined ? "" : String(g.goals);
+  return g.goals === null || g.goals === undefined ? "" : `${g.goals}${of}`;
 }
 
 function show(v) { return v === null || v === undefined ? "" : String(v); }

@@ -80,6 +80,19 @@ def test_listing_shows_shipped_genomes_read_only_with_metadata(lib):
     assert set(b) >= {"goals", "seed", "generation", "model_version", "network"}
     assert not by_name["broken"]["usable"] and "not valid JSON" in by_name["broken"]["error"]
     assert d["max_upload_bytes"] == MAX_UPLOAD_BYTES
+    assert b["n_goals"] == 8  # the maze's: what the goals column counts out of
+
+
+def test_a_16_goal_genome_is_listed_with_its_16_goals(lib, data_dir):
+    from engine.conditions import Conditions
+
+    g = Genome("three-level", random_population("three-level", 1,
+                                                np.random.default_rng(3))[0],
+               Conditions(depth=4), origin={"source": "test", "goals": 5})
+    r = upload(lib, "deep.json", (json.dumps(g.to_dict()) + "\n").encode())
+    assert r.status_code == 201, r.text
+    e = {x["name"]: x for x in lib.get("/api/library").json()["genomes"]}["deep"]
+    assert e["n_goals"] == 16 and e["goals"] == 5 and e["conditions"] == "depth=4"
 
 
 def test_a_valid_upload_is_listed_loadable_downloadable_and_deletable(lib, data_dir):
