@@ -92,10 +92,11 @@ function readoutLines(r) {
       "points, 2 are needed (more points per level, or a window with a boundary)"
     : `alpha = ${fmt(r.alpha, 3)} \u00B1 ${fmt(r.alpha_se, 3)}, boundary dimension ` +
       `2 \u2212 alpha = ${fmt(r.boundary_dimension, 3)} (${r.n_fitted} of ${levels} levels fitted)`;
-  const cost = `${drawnPoints.toLocaleString("en")} points (shared by the levels; at most ` +
-    `${r.max_points.toLocaleString("en")} per level, the command line's default ` +
-    `${r.cli_max_points.toLocaleString("en")}), ${r.trials.toLocaleString("en")} trials, ` +
-    `${r.seconds.toFixed(1)} s`;
+  // one sequence of points serves every level: each takes as many of them as it needs
+  const cost = `${drawnPoints.toLocaleString("en")} points drawn, one sequence for all ` +
+    `levels (each level takes what it needs, at most ${r.max_points.toLocaleString("en")} ` +
+    `per level; the command line's default ${r.cli_max_points.toLocaleString("en")}), ` +
+    `${r.trials.toLocaleString("en")} trials, ${r.seconds.toFixed(1)} s`;
   // the exponent is a limit as eps -> 0: the fine scales alone, where the cap reaches them
   const fine = r.n_fitted_fine >= 2
     ? `fine scales (eps \u2264 1e-4 of the width, ${r.n_fitted_fine} levels): alpha = ` +

@@ -73,7 +73,8 @@ def test_the_control_computes_the_dimension_of_the_window_shown(page):
     res = page.api.get(f"/api/jobs/{job['id']}").json()["result"]
     text = pg.text_content("#tn-dim-readout")
     n = max(res["n_points"])
-    assert f"{n} points" in text and "at most 100 per level" in text and "200,000" in text
+    assert f"{n} points drawn, one sequence for all levels" in text
+    assert "at most 100 per level" in text and "default 200,000" in text
     assert "TN1 0..5, TN2 0..5" in text
     if res["alpha"] is None:
         assert "no fit" in text
