@@ -60,7 +60,7 @@ function drawEvolution() {
     Plotly.react("evo-plot", evoTraces(h), {
       margin: {l: 48, r: 48, t: 24, b: 36}, uirevision: run,
       title: {text: run ? `run ${run}` : "no run yet", font: {size: 11}, x: 0.01, xanchor: "left"},
-      legend: {orientation: "h", y: -0.22, font: {size: 10}},
+      legend: {orientation: "h", y: -0.3, font: {size: 10}},  // below the axis title
       xaxis: {title: {text: "generation"}, range: [0.5, Math.max(total + 0.5, 2)],
               tickformat: "d", dtick: total <= 20 ? 1 : undefined},
       yaxis: {title: {text: "F = F_OA + F_goal"}, rangemode: "tozero"},

@@ -9,6 +9,7 @@
 // the server sends is parsed as markup.
 
 import {$, api} from "./api.js";
+import {runGenomeLabel} from "./library.js";
 
 const SVG = "http://www.w3.org/2000/svg";
 const W = 600, R = 12, ROW_PX = 46;  // the height grows with the rows (levels) drawn
@@ -189,7 +190,7 @@ function drawMeasures(g) {
     li.textContent = t;
     return li;
   }));
-  setText("graph-title", `${g.name}: ${g.network} network, ` + (g.masked ?
+  setText("graph-title", `${runGenomeLabel(g.name)}: ${g.network} network, ` + (g.masked ?
     "the connections its enable bits switch on" : "its topology's connections"));
 }
 

@@ -14,13 +14,16 @@ function libMessage(text, ok) {
 }
 
 // Goals of the maze's goals (8, or 16 on the 16-goal maze): the re-evaluated mean of 10 trials
-// where the file has it, else the goals it was evolved to.
-function goalsText(g) {
+// where the file has it, else the goals it was evolved to; the cell's title says which.
+function goalsCell(g) {
   const of = g.n_goals ? ` of ${g.n_goals}` : "";
   if (g.goals_reevaluated_mean !== null && g.goals_reevaluated_mean !== undefined) {
-    return `${g.goals_reevaluated_mean}${of} (mean of 10)`;
+    return el("td", {title: "the re-evaluated mean of 10 trials (noise on)"},
+              `${g.goals_reevaluated_mean}${of}`);
   }
-  return g.goals === null || g.goals === undefined ? "" : `${g.goals}${of}`;
+  if (g.goals === null || g.goals === undefined) return el("td", {}, "");
+  return el("td", {title: "the goals when it was evolved (the file has no re-evaluated mean)"},
+            `${g.goals}${of}`);
 }
 
 function show(v) { return v === null || v === undefined ? "" : String(v); }
@@ -98,7 +101,7 @@ function libraryRow(g, now) {
     return tr;
   }
   const version = show(g.model_version);
-  tr.append(el("td", {}, show(g.network)), el("td", {}, goalsText(g)), el("td", {}, show(g.seed)),
+  tr.append(el("td", {}, show(g.network)), goalsCell(g), el("td", {}, show(g.seed)),
             generationCell(g),
             el("td", {title: version}, version.split("/").pop()), actions);
   return tr;

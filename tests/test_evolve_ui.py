@@ -275,6 +275,8 @@ def test_the_save_button_says_what_it_saves_and_generations_count_from_1(browser
         wait_js(pg, f"document.getElementById('genome').value === 'run:{run}:{n - 1}'")
         shown = pg.eval_on_selector("#genome", "s => s.options[s.selectedIndex].textContent")
         assert shown == f"run:{run}:{n - 1} (best of generation {n})", shown
+        wait_js(pg, "document.getElementById('graph-title').textContent.startsWith("
+                    f"'run:{run}:{n - 1} (best of generation {n}): ')")  # the network panel
         # saved without a name: named and listed as generation n
         pg.click("#evo-save")
         wait_js(pg, "document.getElementById('evo-message').textContent === "

@@ -648,6 +648,7 @@ def test_words_speeds_and_the_readme_screenshots(user, screenshot_dir):
     # each champion's goals out of its own maze's (the 16-goal maze for three-level)
     for name, goals in (("bottleneck-best", 8), ("three-level-best", 16)):
         mean = load_genome(GENOMES / f"{name}.json").result["goals_reevaluated_mean"]
-        cell = pg.locator(f"#lib-table tr[data-name='{name}'] td").nth(3).text_content()
-        assert cell == f"{mean} of {goals} (mean of 10)", cell
+        cell = pg.locator(f"#lib-table tr[data-name='{name}'] td").nth(3)
+        assert cell.text_content() == f"{mean} of {goals}", cell.text_content()
+        assert "mean of 10" in cell.get_attribute("title")
     user.assert_clean(user.refusals)
