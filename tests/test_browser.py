@@ -11,6 +11,7 @@ screenshots are taken by tests/test_lab_tour.py, from a lab on the shipped genom
 
 import shutil
 import time
+import uuid
 from urllib.parse import urlsplit
 
 import httpx
@@ -331,12 +332,19 @@ def test_a_genome_switched_by_a_script_mid_read_shows_its_maps_and_no_error(lab)
     pg = lab.page
     first = lab.wait(lambda: lab.state()["maps"].get("tn"), what="the first genome's map")
     wait_js(pg, f"document.getElementById('tn-map').dataset.job === '{first['job']}'")
+    # the genome switched to has no map yet, whatever ran before in this server (maps are
+    # kept per genome): a copy under a name of its own
+    fresh = f"fresh-{uuid.uuid4().hex[:8]}"
+    r = lab.api.post(f"/api/library?filename={fresh}.json",
+                     content=lab.api.get("/api/library/rand-f/file").content,
+                     headers={"Content-Type": "application/json"})
+    assert r.status_code == 201, r.text
     held = []
 
     def switch_then_answer(route):
         if not held:
             held.append(route.request.url)
-            assert lab.api.post("/api/genome", json={"name": "rand-f"}).is_success
+            assert lab.api.post("/api/genome", json={"name": fresh}).is_success
         route.continue_()
 
     pg.route("**/api/maps/tn/figure", switch_then_answer)
@@ -344,8 +352,8 @@ def test_a_genome_switched_by_a_script_mid_read_shows_its_maps_and_no_error(lab)
         r = lab.api.post("/api/maps/tn", json={"grid": 7})  # a new map: the page reads it
         assert r.status_code == 202, r.text
         lab.wait(lambda: held, what="the page's read of the new map")
-        m = lab.wait(lambda: (m := lab.state()["maps"].get("tn")) and m["genome"] == "rand-f"
-                     and m, what="rand-f's map")
+        m = lab.wait(lambda: (m := lab.state()["maps"].get("tn")) and m["genome"] == fresh
+                     and m, what="the new genome's map")
         wait_js(pg, f"document.getElementById('tn-map').dataset.job === '{m['job']}'")
     finally:
         pg.unroute("**/api/maps/tn/figure")
