@@ -333,11 +333,13 @@ def dimension_markdown(by_study: dict[str, dict]) -> str:
                          + f" | {rough} | {k['bends'] if n_fine else '-'} |")
     pair_lines = []
     for study, r in by_study.items():
+        done = [kind for kind, k in r["kinds"].items() if _complete(k)]
+        tested = {f"{a}-{b}" for a in done for b in done}  # (a kind's name may hold a '-')
         for name, pr in r["pairs"].items():
-            if not any(f"{a}-{b}" == name and _complete(ka) and _complete(kb)
-                       for a, ka in r["kinds"].items() for b, kb in r["kinds"].items()):
-                wait = (f"interim ({pr.get('n', len(pr.get('seeds', [])))} seeds): no test "
-                        "until both networks' champions are all estimated")
+            if name not in tested:
+                seeds = (pr if "n" in pr else pr.get("fine", {})).get("n", 0)
+                wait = (f"interim ({seeds} seeds): no test until both networks' champions are "
+                        "all estimated")
                 pair_lines.append(f"| {study} | {name} | {wait} | {wait} |")
                 continue
             cells = []

@@ -170,10 +170,11 @@ function labelRows(labels) {
   const toPx = xa && xa._length > 0 ? (x) => xa.l2p(x) : (x) => x;
   const family = (full && full.font && full.font.family) || "sans-serif";
   const rows = new Array(labels.length);
+  const placed = labels.map((l, i) => ({...l, i, px: toPx(l.x)}));
   let base = 0;
   for (const group of [...new Set(labels.map((l) => l.group))].sort((a, b) => a - b)) {
     const ends = [];  // per row of this group: the right edge (px) of its last label
-    labels.map((l, i) => ({...l, i, px: toPx(l.x)})).filter((l) => l.group === group)
+    placed.filter((l) => l.group === group)
       .sort((a, b) => a.px - b.px)
       .forEach((l) => {
         const half = labelWidth(l.text, family) / 2;

@@ -4,6 +4,12 @@ export const $ = (id) => document.getElementById(id);
 
 export function showMessage(text) { $("message").textContent = text; }
 
+// Whether a field is the user's just now: being edited (focused), or holding a value refused
+// beside it (until they edit it again). Polling never writes over such a field.
+export function userHolds(el) {
+  return document.activeElement === el || el.classList.contains("invalid");
+}
+
 // An error shown next to the control that caused it (an element of class field-error);
 // "" clears it.
 export function fieldError(id, text) {

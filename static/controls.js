@@ -8,7 +8,7 @@
 // genome has the upper and lower cut; a three-level genome also the cuts of BN1-BN2 from above
 // and BN3-BN4 from below (its middle level), and a choice of the pair the BN clamp holds.
 
-import {$, fieldError} from "./api.js";
+import {$, fieldError, userHolds} from "./api.js";
 import {startRepeat} from "./repeat.js";
 import {act, current} from "./store.js";
 
@@ -16,11 +16,10 @@ let editing = null;      // the control the user is dragging (not overwritten by
 let shownLimits = null;  // the limits the fields were built with
 let limits = null;
 
-// A field the user is editing, or one that holds a value refused beside it (until they edit
-// it again), is left as it is: polling never wipes what the user typed.
+// A field the user is dragging, editing or holds a refused value in is left as it is
+// (``userHolds``): polling never wipes what the user typed.
 function setIfIdle(el, value) {
-  if (editing !== el && document.activeElement !== el && !el.classList.contains("invalid") &&
-      el.value !== String(value)) {
+  if (editing !== el && !userHolds(el) && el.value !== String(value)) {
     el.value = value;
   }
 }
@@ -191,9 +190,15 @@ function oneOffText(t, c) {
     const [b, side] = k.split(":");
     parts.push(`${bottleneckLabel(Number(b))} from ${side} ${mine.has(k) ? "cut" : "intact"}`);
   }
+  return oneOffNote(t, parts, "levels");
+}
+
+// "This trial only (where from): what differs. The next trial runs with the <what> set here."
+// ("" where nothing differs).
+function oneOffNote(t, parts, what) {
   if (!parts.length) return "";
   return `This trial only (${originText(t)}): ${parts.join(", ")}. The next trial runs with ` +
-    "the levels set here.";
+    `the ${what} set here.`;
 }
 
 // Where a trial's one-off settings come from, in words.
@@ -210,9 +215,7 @@ function noiseOneOffText(t, c) {
   for (const [name, key] of [["sensor", "sensor_noise"], ["motor", "motor_noise"]]) {
     if (t.setup[key] !== c[key]) parts.push(`${name} noise ${t.setup[key] ? "on" : "off"}`);
   }
-  if (!parts.length) return "";
-  return `This trial only (${originText(t)}): ${parts.join(", ")}. The next trial runs with ` +
-    "the noise set here.";
+  return oneOffNote(t, parts, "noise");
 }
 
 function renderHint(t, g) {

@@ -8,7 +8,7 @@
 // and files (best/gen-NNNN.json) keep the engine's 0-based index: shown, it is index + 1.
 
 import {$, api, withToken} from "./api.js";
-import {loadLibrary, runGenomeLabel} from "./library.js";
+import {loadLibrary, runGenomeLabel, shownGeneration} from "./library.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
 import {refresh} from "./store.js";
 
@@ -23,9 +23,6 @@ const STUDIED_UNDER = {
   "three-level": {set: "depth=4", hint: "three levels were studied on the 16-goal maze (depth=4)"},
 };
 let addedSet = null;  // {before, after}: the conditions text before and after the page added one
-
-// The engine's 0-based generation index as the page counts: the Nth generation.
-const shownGeneration = (index) => index + 1;
 
 function evoMessage(text, ok) {
   const el = $("evo-message");

@@ -45,13 +45,16 @@ function generationCell(g) {
             String(g.generation));
 }
 
+// The engine's 0-based generation index as the page counts generations: the Nth, from 1.
+export const shownGeneration = (index) => index + 1;
+
 // What the page calls a run's genome (run:RUN:GEN, GEN the engine's 0-based index): the
 // name, and which generation's best it is, counted from 1.
 export function runGenomeLabel(name) {
   const m = /^run:([^:]+):(\d+|champion)$/.exec(String(name));
   if (!m) return String(name);
   return m[2] === "champion" ? `${name} (the champion)` :
-    `${name} (best of generation ${Number(m[2]) + 1})`;
+    `${name} (best of generation ${shownGeneration(Number(m[2]))})`;
 }
 
 // An element with attributes and children (strings become text nodes: no data is ever

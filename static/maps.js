@@ -5,7 +5,7 @@
 // boundary dimension of the window shown is dimension.js's.
 // A genome whose maps were never computed gets its 21 x 21 maps when it is shown.
 
-import {$, api} from "./api.js";
+import {$, api, userHolds} from "./api.js";
 import {readField} from "./controls.js";
 import {renderDimension, wireDimension} from "./dimension.js";
 import {isActive, jobStatusText} from "./jobs.js";
@@ -102,7 +102,7 @@ async function loadMap(kind, job) {
 // being edited, or holding a value refused beside it, is left as the user has it.
 function showGrid(kind) {
   const el = $(`${kind}-grid`);
-  if (document.activeElement === el || el.classList.contains("invalid")) return;
+  if (userHolds(el)) return;
   el.value = String(drawn[kind].grid);
 }
 
