@@ -23,6 +23,7 @@ from typing import Annotated, Literal, Optional, Union
 from pydantic import (
     AfterValidator,
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -115,7 +116,18 @@ Grid = Annotated[int, AfterValidator(check_grid),
                                  "maximum": GRID_RANGE[1]})]
 Window = Annotated[tuple[Number, Number, Number, Number], Strict(False),
                    AfterValidator(check_window)]
-Speed = Annotated[Union[Number, Literal["max"]], _lab_check(check_speed)]
+
+
+def _speed_shape(value):
+    """A number or "max", or one message that says so (not one per member of the union,
+    each tagged with its type)."""
+    if value == "max" or (isinstance(value, (int, float)) and not isinstance(value, bool)):
+        return value
+    raise ValueError(f"speed must be a number or 'max' (as fast as possible), got {value!r}")
+
+
+Speed = Annotated[Union[Number, Literal["max"]], BeforeValidator(_speed_shape),
+                  _lab_check(check_speed)]
 def _check_generation(n: int) -> int:
     if not 0 <= n < MAX_GENERATIONS:
         raise ValueError(f"generation must be a whole number 0-{MAX_GENERATIONS - 1}, got {n}")

@@ -421,8 +421,10 @@ def test_a_refusal_reads_as_the_labs_own_sentence(lab):
     r = lab.post("/api/trial", json={"tn0": [10.5, 0]})  # a field's own check
     message = r.json()["error"]
     assert message.startswith("tn0: ") and "Value error" not in message, message
-    r = lab.post("/api/controls", json={"speed": "fast"})  # pydantic's own: keeps its field
-    assert r.json()["error"].startswith("speed"), r.json()["error"]
+    r = lab.post("/api/controls", json={"speed": "fast"})  # neither member of the union:
+    message = r.json()["error"]  # one sentence, not one per member tagged with its type
+    assert message == ("speed: speed must be a number or 'max' (as fast as possible), got "
+                       "'fast'"), message
 
 def test_malformed_json_body(lab):
     for path in ("/api/trial", "/api/clamp", "/api/maps/tn"):
