@@ -9,6 +9,7 @@ import {act} from "./store.js";
 let pending = null;  // {id}: the repeat job asked for, until its result is drawn
 let shown = null;    // the result drawn: {id, result}
 let fetching = false;
+let adopted = false; // a page (re)loaded takes up the newest repeat the worker still lists
 
 function setupText(su) {
   const from = su.bn_clamp ? `BN clamp (${su.bn_clamp.map((v) => v.toFixed(2)).join(", ")})` :
@@ -34,7 +35,8 @@ function draw(entry) {
   const colour = (label) => goalOf(label) ? "#5e81ac" : label.startsWith("P") ? "#d08770" : "#bf616a";
   const pct = (100 * r.success_rate).toFixed(0);
   const what = r.repeats.length && r.setup.stop_at_checkpoint ? "reached P1 / P2" : "reached a goal";
-  const text = `${r.n} repeats of ${setupText(r.setup)}: ${r.success} of ${r.n} ${what} ` +
+  const of = entry.genome ? `${entry.genome}, ` : "";
+  const text = `${r.n} repeats of ${of}${setupText(r.setup)}: ${r.success} of ${r.n} ${what} ` +
     `(${pct} %)`;
   $("repeat-summary").textContent = text;
   Plotly.react("repeat-plot", [{
@@ -77,6 +79,11 @@ function replay(r, label) {
 }
 
 export async function renderRepeat(s) {
+  if (!adopted) {
+    adopted = true;
+    const last = s.worker.jobs.filter((x) => x.kind === "repeat").pop();
+    if (last && !pending && !["failed", "cancelled"].includes(last.status)) pending = {id: last.id};
+  }
   if (!pending || fetching) return;
   const j = s.worker.jobs.find((x) => x.id === pending.id);
   if (j && j.status !== "done" && j.status !== "failed" && j.status !== "cancelled") return;

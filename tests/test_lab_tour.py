@@ -251,6 +251,7 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
     summary = pg.text_content("#repeat-summary")
     bars = pg.evaluate("document.getElementById('repeat-plot').data[0]")
     assert sum(bars["y"]) == 6 and "%" in summary and "session 3" in summary
+    assert summary.startswith("6 repeats of bottleneck-best, "), summary
     job = [j for j in user.state()["worker"]["jobs"] if j["kind"] == "repeat"][-1]
     result = user.api.get(f"/api/jobs/{job['id']}").json()["result"]
     assert dict(zip(bars["x"], bars["y"])) == result["counts"]
@@ -263,6 +264,11 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
                    what="the shared trial")
         c, c_trace = finish(fresh)
         assert c["setup"]["seed"] == seed1 and c_trace["pose"] == b_trace["pose"]
+        # the fresh page draws the worker's latest repeat too, naming its genome
+        wait_js(fresh.page, "(document.getElementById('repeat-plot').data || []).length > 0")
+        drawn = fresh.page.evaluate("document.getElementById('repeat-plot').data[0]")
+        assert dict(zip(drawn["x"], drawn["y"])) == result["counts"]
+        assert fresh.page.text_content("#repeat-summary") == summary
         fresh.assert_clean()
     finally:
         fresh.close()
