@@ -167,26 +167,79 @@ def test_tn_dimension_prose_quotes_the_finished_study():
 
 
 
-def test_the_16_goal_tn_dimensions_are_reported_only_once_all_are_estimated():
-    """The 16-goal study's TN dimensions are pre-registered: while any of its champions is
-    unestimated the prose says they are under way (in the bullet, the section's opening and
-    the summary's silence) and reads no effect from them; once all are in, the "under way"
-    must go, so that the finished study gets its prose (and a check here like the default
-    study's above)."""
-    from engine.plan import plan_status
+def _depth4_dimensions() -> tuple[dict, list[str]]:
+    """The 16-goal study's cached TN dimensions, and its pre-registered kinds (the plan's)."""
+    from engine.study_dimension import study_tn_dimension
 
-    row = next(r for r in plan_status(ROOT / "genomes" / "replication", ROOT / "genomes" /
-                                      "screen") if r["key"] == "TN dimension, 16 goals")
+    item = next(p for p in PLAN if p.key == "TN dimension, 16 goals")
+    d = study_tn_dimension(ROOT / "genomes" / "replication" / "depth=4", estimate=False)
+    return d, list(item.kinds)
+
+
+def _all_estimated(kind: dict) -> bool:
+    return kind["estimated"] == kind["champions"]
+
+
+def test_the_16_goal_tn_dimensions_are_reported_per_network_once_it_is_all_estimated():
+    """The 16-goal study's TN dimensions are pre-registered: a network's are read (its test,
+    its pairs, the prose) only once all its champions are estimated. While any planned network
+    is unfinished, the bullet and the section's opening name it as under way and the summary
+    names it only so; once all are in, "under way" must go, so that the finished study gets
+    its prose (and a check like the ones here)."""
+    d, kinds = _depth4_dimensions()
+    waiting = [k for k in kinds if not _all_estimated(d["kinds"][k])]
     bullet = _between("- **Is the TN map fractal?**", "<!-- tn-dimension-table -->")
     opening = _between("## Beyond the paper", "<!-- beyond-table -->")
-    waiting = (f"The 16-goal study's {row['planned']} champions (bottleneck, full, "
-               "three-level) are under way")
-    if row["finished"] < row["planned"]:
-        assert waiting in bullet
-        assert "the 16-goal champions' estimates are under way" in opening
-        assert "16-goal" not in _top().split("task-neuron map")[1]  # the summary: 8 goals only
+    if waiting:
+        names = " and ".join(waiting)
+        assert f"The 16-goal study's {names} champions are under way" in bullet
+        assert f"the 16-goal study's {names} champions' estimates are under way" in opening
+        tail = _top().split("task-neuron map")[1]
+        assert f"the {names} champions' estimates are under way" in tail
+        for k in waiting:  # named only as under way
+            assert tail.count(k) == 1 and bullet.count(f" {k} ") <= 1, k
     else:
         assert "under way" not in bullet and "under way" not in opening
+
+
+def test_the_16_goal_tn_dimension_prose_quotes_the_finished_networks():
+    """Once the 16-goal study's bottleneck and full champions are all estimated, the bullet
+    quotes their cache at the precision quoted, as the default study's prose does above."""
+    d, _ = _depth4_dimensions()
+    b, f = d["kinds"]["bottleneck"], d["kinds"]["full"]
+    assert _all_estimated(b) and _all_estimated(f)  # the prose says "all"
+    bullet = _between("- **Is the TN map fractal?**", "<!-- tn-dimension-table -->")
+    nf = {k: x["boundary_dimension_fine"]["n"] for k, x in (("b", b), ("f", f))}
+
+    def diff(x):
+        return (f"{x['mean']:+.3f} [{x['ci95'][0]:+.3f}, {x['ci95'][1]:+.3f}], "
+                f"p {x['p']:.2g}")
+
+    pair = d["pairs"]["bottleneck-full"]
+    assert f["no_fit"] == 1 and b["no_fit"] == 0  # "one full champion gives no fit at all"
+    assert b["no_fine_fit"] == 3 and f["no_fine_fit"] == f["no_fit"]
+    for phrase in (
+            "**On the 16-goal maze the bottleneck and full champions are all estimated too",
+            f"median dimension at fine scales {b['boundary_dimension_fine']['median']:.3f} "
+            f"(bottleneck) and {f['boundary_dimension_fine']['median']:.3f} (full)",
+            f"(one-sided Wilcoxon p {b['fine_above_one_wilcoxon_p']:.2g} and "
+            f"{f['fine_above_one_wilcoxon_p']:.2g})",
+            f"rough beyond twice its own error in {b['rough_at_fine_scales']} of {nf['b']} and "
+            f"{f['rough_at_fine_scales']} of {nf['f']}",
+            f"over the whole range {b['boundary_dimension']['median']:.3f} and "
+            f"{f['boundary_dimension']['median']:.3f}, with {b['bends']} of {nf['b']} and "
+            f"{f['bends']} of {nf['f']} bending",
+            f"Bottleneck - full, paired by seed: {diff(pair)}, over the whole range "
+            f"({pair['n']} seeds); {diff(pair['fine'])}, at fine scales "
+            f"({pair['fine']['n']} seeds)"):
+        assert phrase in bullet, phrase
+    assert pair["ci95"][0] < 0 < pair["ci95"][1]  # "its interval holds 0"
+    default = bullet.split("**On the 16-goal maze")[0]  # the paper's maze's pair
+    assert "Bottleneck - full, paired by seed: -0.071 [" in default and f"({pair['mean']:.3f} against -0.071)" in bullet
+    fine = {f"{x['boundary_dimension_fine']['median']:.2f}" for x in (b, f)}
+    assert fine == {"1.04"}  # the summary's "1.04 for both networks ... on each maze"
+    assert "(median dimension 1.04 for both networks, 40 champions, on each maze;" in _top()
+
 
 def _pair(study: dict, a: str, b: str) -> tuple[dict, int]:
     """The study's paired difference in goals of ``a`` and ``b`` and the sign that makes it
