@@ -235,7 +235,8 @@ def test_the_16_goal_tn_dimension_prose_quotes_the_finished_networks():
         assert phrase in bullet, phrase
     assert pair["ci95"][0] < 0 < pair["ci95"][1]  # "its interval holds 0"
     default = bullet.split("**On the 16-goal maze")[0]  # the paper's maze's pair
-    assert "Bottleneck - full, paired by seed: -0.071 [" in default and f"({pair['mean']:.3f} against -0.071)" in bullet
+    assert "Bottleneck - full, paired by seed: -0.071 [" in default
+    assert f"({pair['mean']:.3f} against -0.071)" in bullet
     fine = {f"{x['boundary_dimension_fine']['median']:.2f}" for x in (b, f)}
     assert fine == {"1.04"}  # the summary's "1.04 for both networks ... on each maze"
     assert "(median dimension 1.04 for both networks, 40 champions, on each maze;" in _top()
