@@ -297,9 +297,26 @@ def _estimate_cpu_seconds(per_genome: dict) -> list[float]:
                   if "seconds" in x)
 
 
+def _analysis_seconds_left(study: PlannedStudy, r: dict) -> float | None:
+    """CPU seconds left for a planned analysis: each network's champions not yet estimated at
+    the median CPU seconds of that network's estimates so far (``_estimate_cpu_seconds``), or
+    of all the study's estimates for a network not yet begun. Networks differ: a three-level
+    champion of the 16-goal maze took 1.6 M trials of 1750 steps, a full one 0.7 M of 1000.
+    None before any estimate."""
+    overall = _estimate_cpu_seconds(r["per_genome"])
+    if not overall:
+        return None
+    total = 0.0
+    for kind in study.kinds:
+        seconds = _estimate_cpu_seconds({kind: r["per_genome"].get(kind, {})}) or overall
+        done = r["kinds"].get(kind, {}).get("estimated", 0)
+        total += max(study.runs - done, 0) * seconds[len(seconds) // 2]
+    return round(total, 1)
+
+
 def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
     """The status of a planned analysis: champions estimated of those planned, and the time
-    left at the median CPU seconds of the estimates so far (``_estimate_cpu_seconds``)."""
+    left (``_analysis_seconds_left``)."""
     from .genome_file import GenomeFileError
     from .study_dimension import study_tn_dimension
 
@@ -313,10 +330,7 @@ def _analysis_row(study: PlannedStudy, row: dict, studies_root: Path) -> dict:
                    state=f"a champion is unreadable: {e}")
         return row
     estimated = sum(k["estimated"] for k in r["kinds"].values())
-    seconds = _estimate_cpu_seconds(r["per_genome"])
-    left = None
-    if seconds:
-        left = round((planned - estimated) * seconds[len(seconds) // 2], 1)
+    left = _analysis_seconds_left(study, r)
     waits = not runs_finished(folder, study.kinds, study.runs)
     row.update(analysis=study.analysis, folder=str(folder), finished=estimated,
                planned=planned,
@@ -363,8 +377,9 @@ def plan_markdown(rows: list[dict], cores: int | None = None) -> str:
               "of a generation during which the process was stopped); + at the screen's, for a "
               "study whose conditions the screen has run (the same seconds per generation); and "
               "* at the default study's, for work not yet measured (the 16-goal maze and "
-              "network sub-steps run slower); an analysis at the median CPU seconds of its "
-              "estimates so far (their wall time times their threads where none kept its CPU "
+              "network sub-steps run slower); an analysis at the median CPU seconds of each "
+              "network's estimates so far, or all its networks' for one not yet begun (their "
+              "wall time times their threads where none kept its CPU "
               "time: an upper bound when other work shared the cores). An estimate: a "
               "machine's speed varies with the day "
               "and its load (this one ran the defaults at 0.66 s per generation in one study "

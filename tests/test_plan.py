@@ -243,3 +243,25 @@ def test_an_analysis_is_estimated_at_the_cpu_time_its_estimates_kept():
         [400.0, 500.0]
     assert plan._estimate_cpu_seconds({"bottleneck": {"b1": {**old, "cpu_seconds": None}}}) \
         == [3000.0]
+
+
+def test_an_analysis_left_goes_at_each_networks_own_rate():
+    """A network's champions left go at its own estimates' median CPU seconds (a three-level
+    champion's trials are longer and more), a network not yet begun at the whole study's."""
+    study = plan.PlannedStudy("T", "10.4", "t", kinds=("bottleneck", "full", "three-level"),
+                              runs=4, analysis="tn-dimension")
+
+    def est(cpu):
+        return {"seconds": cpu, "threads": 2, "cpu_seconds": cpu}
+
+    r = {"per_genome": {"bottleneck": {f"b{i}": est(100.0) for i in range(4)},
+                        "full": {"f1": est(200.0), "f2": est(300.0), "f3": est(400.0)}},
+         "kinds": {"bottleneck": {"estimated": 4}, "full": {"estimated": 3},
+                   "three-level": {"estimated": 0}}}
+    # full: 1 left at its median 300; three-level: 4 at the study's (upper) median, 100 of
+    # [100 x 4, 200, 300, 400]
+    assert plan._analysis_seconds_left(study, r) == 1 * 300.0 + 4 * 100.0
+    r["per_genome"]["three-level"] = {"t1": est(1000.0)}
+    r["kinds"]["three-level"]["estimated"] = 1
+    assert plan._analysis_seconds_left(study, r) == 300.0 + 3 * 1000.0
+    assert plan._analysis_seconds_left(study, {"per_genome": {}, "kinds": {}}) is None
