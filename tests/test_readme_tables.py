@@ -196,8 +196,19 @@ def test_the_16_goal_tn_dimensions_are_reported_per_network_once_it_is_all_estim
         assert f"the 16-goal study's {names} champions' estimates are under way" in opening
         tail = _top().split("task-neuron map")[1]
         assert f"the {names} champions' estimates are under way" in tail
-        for k in waiting:  # named only as under way
-            assert tail.count(k) == 1 and bullet.count(f" {k} ") <= 1, k
+        finished = {f"{x[key][q]:.3f}" for k, x in d["kinds"].items() if k not in waiting
+                    for key in ("boundary_dimension", "boundary_dimension_fine")
+                    if x[key].get("n") for q in ("median", "min", "max")}
+        for k in waiting:  # named only as under way, none of its figures so far quoted
+            assert tail.count(k) == 1, k
+            x = d["kinds"][k]
+            interim = {f"{x[key][q]:.3f}" for key in ("boundary_dimension",
+                                                       "boundary_dimension_fine")
+                       if x[key].get("n") for q in ("median", "min", "max")}
+            interim |= {f"{v:.3f}" for key in ("boundary_dimension", "boundary_dimension_fine")
+                        if x[key].get("n") for v in x[key]["iqr"]}
+            for figure in interim - finished:
+                assert figure not in bullet, (k, figure)
     else:
         assert "under way" not in bullet and "under way" not in opening
 
