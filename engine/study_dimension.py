@@ -35,6 +35,7 @@ from .tn_dimension import (
     DEFAULT_MAX_POINTS,
     DEFAULT_SEED,
     FINE_EPS,
+    TARGET_UNCERTAIN,
     OutcomeJournal,
     scale_fits,
     tn_dimension,
@@ -148,9 +149,10 @@ def study_tn_dimension(folder: str | Path, *, kinds=None, max_points: int = DEFA
     """Per kind: every champion's alpha and dimension, their distribution, the paired difference.
 
     ``kinds`` limits the kinds estimated (default: every kind with champions). ``progress`` is
-    told the champion about to be estimated. With ``estimate`` false nothing is estimated: the
-    statistics are those of the champions the cache holds (``estimated`` of ``champions``), and
-    the cache file is left as it is.
+    told the champion about to be estimated, each of its levels as it is done (its points and
+    uncertain points: a champion takes minutes) and its result. With ``estimate`` false
+    nothing is estimated: the statistics are those of the champions the cache holds
+    (``estimated`` of ``champions``), and the cache file is left as it is.
     """
     folder = Path(folder)
     champions = _champions(folder, kinds)
@@ -199,7 +201,11 @@ def _estimate(folder, champions, wanted, rows, keys, write, max_points, seed, th
                            else "")
                 progress(f"{folder.name}/{name}{resumed}")
             d = tn_dimension(g.params, g.conditions, max_points=max_points, seed=seed,
-                             threads=threads, journal=journal).to_dict()
+                             threads=threads, journal=journal,
+                             progress=_level_done(progress, max_points,
+                                                  f"{folder.name}/{name}")).to_dict()
+            if progress:
+                progress(f"{folder.name}/{name}: {_result_text(d)}")
             rows[kind][name] = {k: d[k] for k in KEPT}
             # the threads it ran on: its seconds are wall time, and the plan counts CPU time
             # (cpu_seconds where it is known; wall time x threads for an older estimate)
@@ -207,6 +213,28 @@ def _estimate(folder, champions, wanted, rows, keys, write, max_points, seed, th
             keys[kind][name] = gk
             write()  # after every champion: an interrupted study resumes here
             journal.discard()  # only once the estimate is in the cache
+
+
+def _level_done(progress, max_points: int, who: str):
+    """A level callback for ``tn_dimension`` that tells ``progress`` each level once it is
+    done (it holds its target of uncertain points or the cap), None without ``progress``."""
+    if not progress:
+        return None
+
+    def level(i: int, n_levels: int, n: int, u: int) -> None:
+        if u >= TARGET_UNCERTAIN or n >= max_points:
+            progress(f"{who} level {i + 1}/{n_levels}: {u} uncertain of {n:,} points")
+    return level
+
+
+def _result_text(d: dict) -> str:
+    """One line for a champion's estimate: its fits, trials and time."""
+    fine = fine_scale(d)
+    parts = [f"dimension {d['boundary_dimension']:.3f} over the whole range"
+             if _finite(d["boundary_dimension"]) else "no fit",
+             f"{fine['boundary_dimension_fine']:.3f} at fine scales"
+             if _finite(fine["boundary_dimension_fine"]) else "no fine-scale fit"]
+    return (", ".join(parts) + f" ({d['trials']:,} trials, {d['seconds']:.0f} s)")
 
 
 def _threads_used(threads: int | None) -> int:

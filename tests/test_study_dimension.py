@@ -131,6 +131,17 @@ def test_a_champion_stopped_part_way_resumes_from_its_journal(tmp_path, monkeypa
     said = []
     r = sd.study_tn_dimension(folder, max_points=POINTS, threads=1, progress=said.append)
     assert said[0].startswith("s/bottleneck-01 (resumed: 256 trials kept)")
+    # then its levels as each is done, and its result, before the next champion
+    levels = [m for m in said[1:said.index(next(m for m in said if m.startswith("s/full-01")))]
+              if m.startswith("s/bottleneck-01 level ")]
+    n_points = reference["per_genome"]["bottleneck"]["bottleneck-01"]["n_points"]
+    n_uncertain = reference["per_genome"]["bottleneck"]["bottleneck-01"]["n_uncertain"]
+    assert levels == [f"s/bottleneck-01 level {i + 1}/{len(n_points)}: {u} uncertain of "
+                      f"{n:,} points"
+                      for i, (n, u) in enumerate(zip(n_points, n_uncertain))]
+    result = next(m for m in said if m.startswith("s/bottleneck-01: "))
+    assert f"({reference['per_genome']['bottleneck']['bottleneck-01']['trials']:,} trials" \
+        in result
     assert not (folder / sd.PARTIAL_DIR).exists()  # removed once the estimates are cached
     for kind in ("bottleneck", "full"):
         for key in ("alpha", "n_points", "n_uncertain", "trials", "steps"):
