@@ -176,6 +176,17 @@ def _depth4_dimensions() -> tuple[dict, list[str]]:
     return d, list(item.kinds)
 
 
+def _dimension_figures(kind: dict) -> set[str]:
+    """A network's TN-dimension figures as the README quotes them (3 decimals): the median,
+    quartiles and extremes of both dimensions."""
+    out = set()
+    for key in ("boundary_dimension", "boundary_dimension_fine"):
+        x = kind[key]
+        if x.get("n"):
+            out |= {f"{v:.3f}" for v in (x["median"], x["min"], x["max"], *x["iqr"])}
+    return out
+
+
 def _all_estimated(kind: dict) -> bool:
     return kind["estimated"] == kind["champions"]
 
@@ -196,18 +207,18 @@ def test_the_16_goal_tn_dimensions_are_reported_per_network_once_it_is_all_estim
         assert f"the 16-goal study's {names} champions' estimates are under way" in opening
         tail = _top().split("task-neuron map")[1]
         assert f"the {names} champions' estimates are under way" in tail
-        finished = {f"{x[key][q]:.3f}" for k, x in d["kinds"].items() if k not in waiting
-                    for key in ("boundary_dimension", "boundary_dimension_fine")
-                    if x[key].get("n") for q in ("median", "min", "max")}
+        from engine.study_dimension import study_tn_dimension
+
+        default = study_tn_dimension(ROOT / "genomes" / "replication" / "default",
+                                     estimate=False)
+        # figures the bullet may quote for a finished network (an interim one equal to one of
+        # them by chance is no leak)
+        finished = {v for k, x in d["kinds"].items() if k not in waiting
+                    for v in _dimension_figures(x)}
+        finished |= {v for x in default["kinds"].values() for v in _dimension_figures(x)}
         for k in waiting:  # named only as under way, none of its figures so far quoted
             assert tail.count(k) == 1, k
-            x = d["kinds"][k]
-            interim = {f"{x[key][q]:.3f}" for key in ("boundary_dimension",
-                                                       "boundary_dimension_fine")
-                       if x[key].get("n") for q in ("median", "min", "max")}
-            interim |= {f"{v:.3f}" for key in ("boundary_dimension", "boundary_dimension_fine")
-                        if x[key].get("n") for v in x[key]["iqr"]}
-            for figure in interim - finished:
+            for figure in _dimension_figures(d["kinds"][k]) - finished:
                 assert figure not in bullet, (k, figure)
     else:
         assert "under way" not in bullet and "under way" not in opening
