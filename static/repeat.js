@@ -2,12 +2,12 @@
 // (POST /api/repeat), and what the repeats reached drawn as a histogram with the success rate.
 // A click on a bar replays one of its trials (its seed) in the scene, step for step.
 
-import {$, api} from "./api.js";
+import {$, api, fieldError} from "./api.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
-import {act} from "./store.js";
+import {act, current} from "./store.js";
 
 let pending = null;  // {id}: the repeat job asked for, until its result is drawn
-let shown = null;    // the result drawn: {id, result}
+let shown = null;    // the result drawn: {id, genome, result}
 let fetching = false;
 let adopted = false; // a page (re)loaded takes up the newest repeat the worker still lists
 
@@ -54,14 +54,22 @@ function draw(entry) {
     plot.dataset.bound = "1";
     plot.on("plotly_click", (ev) => {
       const p = ev.points && ev.points[0];
-      if (p && shown) replay(shown.result, String(p.x));
+      if (p && shown) replay(shown, String(p.x));
     });
   }
 }
 
 // Run one of the repeats again in the lab: the same setup with that repeat's seed (and its
-// noise), for this trial only: the noise and level controls stay as they are.
-function replay(r, label) {
+// noise), for this trial only: the noise and level controls stay as they are. Only under the
+// genome the repeat ran on: a seed of another genome's repeat replays nothing it counted.
+function replay(entry, label) {
+  const r = entry.result;
+  const s = current();
+  const loaded = s && s.genome ? s.genome.name : null;
+  if (entry.genome && entry.genome !== loaded) {
+    fieldError("noise-error", `these repeats ran on ${entry.genome}: load it to replay one`);
+    return;
+  }
   const row = r.repeats.find((x) => {
     const l = x.goal > 0 ? `goal ${x.goal}` : x.outcome_name === "checkpoint" ?
       (x.p_first === "L" ? "P1 (L)" : "P2 (R)") : x.outcome_name;
@@ -91,7 +99,7 @@ export async function renderRepeat(s) {
   try {
     const entry = await api("GET", `/api/jobs/${pending.id}`);
     if (entry.status === "done") {
-      shown = {id: entry.id, result: entry.result};
+      shown = {id: entry.id, genome: entry.genome, result: entry.result};
       pending = null;
       draw(entry);
     } else if (["failed", "cancelled"].includes(entry.status)) {

@@ -305,6 +305,20 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
     assert not pg.is_checked("#sensor-noise") and not pg.is_checked("#motor-noise")
     finish(user)
     wait_js(pg, "document.getElementById('noise-oneoff').hidden")
+    # under another genome a bar replays nothing (its seed is of the champion's repeats): the
+    # page says which genome they ran on
+    pg.select_option("#genome", "full-best")
+    user.wait(lambda: user.state()["genome"]["name"] == "full-best", what="full-best")
+    before = trial(user)["setup"]
+    pg.locator("#repeat-plot").scroll_into_view_if_needed()  # the panels above changed
+    pg.mouse.click(*user.wait(hover_bar, what="the first bar hovered again"))
+    wait_js(pg, "document.getElementById('noise-error').textContent.length > 0")
+    assert pg.text_content("#noise-error") == (
+        "these repeats ran on bottleneck-best: load it to replay one")
+    pg.wait_for_timeout(500)
+    assert trial(user)["setup"] == before
+    pg.select_option("#genome", "bottleneck-best")
+    user.wait(lambda: user.state()["genome"]["name"] == "bottleneck-best", what="back")
     user.assert_clean(user.refusals)
 
 
