@@ -300,9 +300,9 @@ def _estimate_cpu_seconds(per_genome: dict) -> list[float]:
 def _analysis_seconds_left(study: PlannedStudy, r: dict) -> float | None:
     """CPU seconds left for a planned analysis: each network's champions not yet estimated at
     the median CPU seconds of that network's estimates so far (``_estimate_cpu_seconds``), or
-    of all the study's estimates for a network not yet begun. Networks differ: the first
+    of all the study's estimates for a network not yet begun. Networks may differ: the first
     three-level champion of the 16-goal maze took 2.6 times the full ones' median CPU seconds
-    (1.6 M trials against 0.7 M). None before any estimate."""
+    (the median of the first 14, 1.2 times). None before any estimate."""
     overall = _estimate_cpu_seconds(r["per_genome"])
     if not overall:
         return None
