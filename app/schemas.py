@@ -33,7 +33,7 @@ from pydantic import (
     model_validator,
 )
 
-from app.lab.pacing import check_speed
+from app.lab.pacing import check_speed, speed_shape_message
 from app.library import check_name
 from app.limits import (
     DIMENSION_LEVELS_RANGE,
@@ -123,7 +123,7 @@ def _speed_shape(value):
     each tagged with its type)."""
     if value == "max" or (isinstance(value, (int, float)) and not isinstance(value, bool)):
         return value
-    raise ValueError(f"speed must be a number or 'max' (as fast as possible), got {value!r}")
+    raise ValueError(speed_shape_message(value))
 
 
 Speed = Annotated[Union[Number, Literal["max"]], BeforeValidator(_speed_shape),

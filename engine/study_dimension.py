@@ -35,8 +35,8 @@ from .tn_dimension import (
     DEFAULT_MAX_POINTS,
     DEFAULT_SEED,
     FINE_EPS,
-    TARGET_UNCERTAIN,
     OutcomeJournal,
+    level_done,
     scale_fits,
     tn_dimension,
 )
@@ -222,7 +222,7 @@ def _level_done(progress, max_points: int, who: str):
         return None
 
     def level(i: int, n_levels: int, n: int, u: int) -> None:
-        if u >= TARGET_UNCERTAIN or n >= max_points:
+        if level_done(n, u, cap=max_points):
             progress(f"{who} level {i + 1}/{n_levels}: {u} uncertain of {n:,} points")
     return level
 

@@ -262,6 +262,12 @@ def _uncertain(stream: _PointStream, f: _Counter, lo: int, hi: int, eps: float) 
     return n_unc
 
 
+def level_done(n: int, n_unc: int, target: int = TARGET_UNCERTAIN,
+               cap: int = DEFAULT_MAX_POINTS) -> bool:
+    """A level stops growing: it holds ``target`` uncertain points, or ``cap`` points."""
+    return n_unc >= target or n >= cap
+
+
 def _next_size(n: int, n_unc: int, target: int, cap: int) -> int:
     """Points a level should hold after its next growth step: enough for ``target`` at the rate
     seen so far (10 % over), at least 1.25x and at most 10x the current count, at most ``cap``."""
@@ -328,7 +334,7 @@ def uncertainty_exponent(outcome: Outcome, window=DEFAULT_WINDOW, *,
             n = size
             if progress:
                 progress(level, n_levels, n, u)
-            if u >= target or n >= cap:
+            if level_done(n, u, target, cap):
                 break
             size = _next_size(n, u, target, cap)
         n_pts.append(n)

@@ -79,12 +79,19 @@ def test_screen_table_is_the_screens_own():
 TN_STUDIES = {s.conditions().label(): list(s.kinds) for s in PLAN if s.analysis == "tn-dimension"}
 
 
+def _cached_dimensions(study: str, kinds=None) -> dict:
+    """A shipped study's TN dimensions as its cache holds them (nothing estimated)."""
+    from engine.study_dimension import study_tn_dimension
+
+    return study_tn_dimension(ROOT / "genomes" / "replication" / study, kinds=kinds,
+                              estimate=False)
+
+
 def tn_dimension_table() -> str:
     """What ``ctrnn-lab studies --tn-dimension`` reports of the estimates cached so far."""
-    from engine.study_dimension import dimension_markdown, study_tn_dimension
+    from engine.study_dimension import dimension_markdown
 
-    return dimension_markdown({s: study_tn_dimension(ROOT / "genomes" / "replication" / s,
-                                                     kinds=kinds, estimate=False)
+    return dimension_markdown({s: _cached_dimensions(s, kinds)
                                for s, kinds in TN_STUDIES.items()})
 
 
@@ -130,9 +137,7 @@ def test_tn_dimension_prose_quotes_the_finished_study():
     """The figures the README's prose quotes for the default study's TN dimensions (the
     Beyond-the-paper bullet and the summary at the top) are its cache's, at the precision
     quoted: a re-estimate or an edit that changes one fails here, as the table does above."""
-    from engine.study_dimension import study_tn_dimension
-
-    d = study_tn_dimension(ROOT / "genomes" / "replication" / "default", estimate=False)
+    d = _cached_dimensions("default")
     b, f = d["kinds"]["bottleneck"], d["kinds"]["full"]
     n = b["champions"]
     assert b["estimated"] == f["estimated"] == n == f["champions"]  # the prose says "all"
@@ -169,11 +174,8 @@ def test_tn_dimension_prose_quotes_the_finished_study():
 
 def _depth4_dimensions() -> tuple[dict, list[str]]:
     """The 16-goal study's cached TN dimensions, and its pre-registered kinds (the plan's)."""
-    from engine.study_dimension import study_tn_dimension
-
     item = next(p for p in PLAN if p.key == "TN dimension, 16 goals")
-    d = study_tn_dimension(ROOT / "genomes" / "replication" / "depth=4", estimate=False)
-    return d, list(item.kinds)
+    return _cached_dimensions("depth=4"), list(item.kinds)
 
 
 def _dimension_figures(kind: dict) -> set[str]:
@@ -207,10 +209,7 @@ def test_the_16_goal_tn_dimensions_are_reported_per_network_once_it_is_all_estim
         assert f"the 16-goal study's {names} champions' estimates are under way" in opening
         tail = _top().split("task-neuron map")[1]
         assert f"the {names} champions' estimates are under way" in tail
-        from engine.study_dimension import study_tn_dimension
-
-        default = study_tn_dimension(ROOT / "genomes" / "replication" / "default",
-                                     estimate=False)
+        default = _cached_dimensions("default")
         # figures the bullet may quote for a finished network (an interim one equal to one of
         # them by chance is no leak)
         finished = {v for k, x in d["kinds"].items() if k not in waiting

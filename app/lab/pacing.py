@@ -22,6 +22,11 @@ from app.limits import SPEED_RANGE
 Clock = Callable[[], float]
 
 
+def speed_shape_message(value) -> str:
+    """The refusal of a speed that is neither a number nor "max"."""
+    return f"speed must be a number or 'max' (as fast as possible), got {value!r}"
+
+
 def check_speed(value) -> float | None:
     """A speed in times real time; "max" (or None) is as fast as possible (None)."""
     if value is None or value == "max":
@@ -29,8 +34,7 @@ def check_speed(value) -> float | None:
     try:
         s = float(value)
     except (TypeError, ValueError):
-        raise LabError(f"speed must be a number or 'max' (as fast as possible), got "
-                       f"{value!r}") from None
+        raise LabError(speed_shape_message(value)) from None
     if not math.isfinite(s) or not SPEED_RANGE[0] <= s <= SPEED_RANGE[1]:
         raise LabError(f"speed {value!r} is outside [{SPEED_RANGE[0]:g}, {SPEED_RANGE[1]:g}] "
                        "times real time ('max': as fast as possible)")
