@@ -302,7 +302,7 @@ def _analysis_seconds_left(study: PlannedStudy, r: dict) -> float | None:
     the median CPU seconds of that network's estimates so far (``_estimate_cpu_seconds``), or
     of all the study's estimates for a network not yet begun. Networks may differ: the first
     three-level champion of the 16-goal maze took 2.6 times the full ones' median CPU seconds
-    (the median of the first 14, 1.2 times). None before any estimate."""
+    (the median of all 20, 1.2 times). None before any estimate."""
     overall = _estimate_cpu_seconds(r["per_genome"])
     if not overall:
         return None

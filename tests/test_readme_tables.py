@@ -221,6 +221,7 @@ def test_the_16_goal_tn_dimensions_are_reported_per_network_once_it_is_all_estim
                 assert figure not in bullet, (k, figure)
     else:
         assert "under way" not in bullet and "under way" not in opening
+        assert "under way" not in _top().split("task-neuron map")[1]
 
 
 def test_the_16_goal_tn_dimension_prose_quotes_the_finished_networks():
@@ -261,6 +262,52 @@ def test_the_16_goal_tn_dimension_prose_quotes_the_finished_networks():
     fine = {f"{x['boundary_dimension_fine']['median']:.2f}" for x in (b, f)}
     assert fine == {"1.04"}  # the summary's "1.04 for both networks ... on each maze"
     assert "(median dimension 1.04 for both networks, 40 champions, on each maze;" in _top()
+
+
+
+def test_the_16_goal_three_level_tn_dimension_prose_quotes_its_cache():
+    """Once the 16-goal study's three-level champions are all estimated too, the bullet quotes
+    their figures and both of their pairs at the precision quoted, the multiple-comparison
+    sentence its p values, and the summary their median."""
+    d, kinds = _depth4_dimensions()
+    assert "three-level" in kinds
+    assert all(_all_estimated(d["kinds"][k]) for k in kinds)  # the prose says "estimated last"
+    t = d["kinds"]["three-level"]
+    bullet = _between("- **Is the TN map fractal?**", "<!-- tn-dimension-table -->")
+    fine = t["boundary_dimension_fine"]
+    n_fine = fine["n"]
+    assert t["no_fit"] == 0 and t["no_fine_fit"] == 2  # "every one gives a fit, 2 too few"
+
+    def diff(x):
+        return (f"{x['mean']:+.3f} [{x['ci95'][0]:+.3f}, {x['ci95'][1]:+.3f}], "
+                f"p {x['p']:.2g}")
+
+    bt, ft = d["pairs"]["bottleneck-three-level"], d["pairs"]["full-three-level"]
+    for phrase in (
+            f"median dimension at fine scales {fine['median']:.3f}, above 1 (one-sided "
+            f"Wilcoxon p {t['fine_above_one_wilcoxon_p']:.2g}), rough beyond twice its own "
+            f"error in {t['rough_at_fine_scales']} of {n_fine}",
+            f"over the whole range {t['boundary_dimension']['median']:.3f}, with "
+            f"{t['bends']} of {n_fine} bending",
+            f"bottleneck - three-level {diff(bt)}, over the whole range ({bt['n']} seeds), "
+            f"and {diff(bt['fine'])}, at fine scales ({bt['fine']['n']} seeds)",
+            f"full - three-level {diff(ft)} ({ft['n']} seeds), and {diff(ft['fine'])} "
+            f"({ft['fine']['n']} seeds)"):
+        assert phrase in bullet, phrase
+    pairs = [bt, ft, bt["fine"], ft["fine"]]
+    assert all(x["ci95"][0] < 0 < x["ci95"][1] for x in pairs)  # "differs from neither"
+    assert min(x["p"] for x in (*pairs, d["pairs"]["bottleneck-full"],
+                                d["pairs"]["bottleneck-full"]["fine"])) > 0.05  # "none"
+    # "room for differences of up to 0.17 over the whole range and 0.06 at fine scales"
+    reach = [max(abs(c) for x in xs for c in x["ci95"]) for xs in (pairs[:2], pairs[2:])]
+    assert (f"differences of up to {reach[0]:.2f} over the whole range and {reach[1]:.2f} "
+            f"at fine scales" in bullet)
+    above = [d["kinds"][k]["fine_above_one_wilcoxon_p"] for k in kinds]
+    assert len(above) == 3 and 3 * max(above) < 0.05  # Bonferroni for the three
+    assert (f"(the largest, {max(above):.2g}, times 3 is {3 * max(above):.2g})" in bullet)
+    assert f"{fine['median']:.2f}" == "1.04"
+    assert (f"1.04 too for the {t['champions']} three-level champions on the 16-goal maze, "
+            f"no different paired by seed)" in _top())
 
 
 def _pair(study: dict, a: str, b: str) -> tuple[dict, int]:
