@@ -90,8 +90,9 @@ def tn_dimension_per_champion(dims: dict) -> go.Figure:
     """MODEL.md section 11 across a study: every champion's TN-map boundary dimension over the
     whole range (left) and at the fine scales (right), per network kind, each with twice its
     error, the kind's median (a black bar), and D = 1, a smooth boundary. ``dims`` is
-    ``engine.study_dimension.estimated_champions``; a kind's label says how many of its
-    champions are estimated (a champion without a fit at those scales is not drawn)."""
+    ``engine.study_dimension.estimated_champions``; a kind's label in each panel says how many
+    champions it draws there (a champion without a fit at those scales is not drawn) and how
+    many of its champions are estimated."""
     import math
     import statistics
 
@@ -102,14 +103,15 @@ def tn_dimension_per_champion(dims: dict) -> go.Figure:
     fig = make_subplots(rows=1, cols=2, shared_yaxes=True,
                         subplot_titles=("whole range (every fitted level)",
                                         f"fine scales (eps <= {FINE_EPS:g})"))
-    ticks = [f"{_label(k)}<br>{len(dims[k]['estimates'])} of {dims[k]['champions']}"
-             for k in kinds]
     panels = (("boundary_dimension", "alpha_se"), ("boundary_dimension_fine", "alpha_fine_se"))
     for col, (value, error) in enumerate(panels, start=1):
+        ticks = []
         for i, kind in enumerate(kinds):
             est = dims[kind]["estimates"]
             rows = [(n, r[value], r[error]) for n, r in sorted(est.items())
                     if r[value] is not None and math.isfinite(r[value])]
+            ticks.append(f"{_label(kind)}<br>{len(rows)} fitted<br>{len(est)} of "
+                         f"{dims[kind]['champions']} estimated")
             if not rows:
                 continue
             spread = [i + 0.5 * (j / max(len(rows) - 1, 1) - 0.5) for j in range(len(rows))]
@@ -128,8 +130,8 @@ def tn_dimension_per_champion(dims: dict) -> go.Figure:
                                      hoverinfo="text", text=f"median {med:.3f}"),
                           row=1, col=col)
         fig.add_hline(y=1.0, line=dict(color="#555", dash="dot"), row=1, col=col)
-    fig.update_xaxes(tickvals=list(range(len(kinds))), ticktext=ticks,
-                     range=[-0.6, len(kinds) - 0.4])
+        fig.update_xaxes(tickvals=list(range(len(kinds))), ticktext=ticks,
+                         tickangle=0, range=[-0.6, len(kinds) - 0.4], row=1, col=col)
     fig.update_yaxes(title_text="boundary dimension D = 2 - alpha (dotted: D = 1, smooth)",
                      col=1)
     fig.update_layout(title="TN-map boundary dimension per champion (noise off, 6 levels), "

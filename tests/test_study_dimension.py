@@ -279,6 +279,20 @@ def test_the_study_figure_draws_every_estimated_champion(root, tmp_path):
     summary = json.loads((shipped / "summary.json").read_text())
     runs = json.loads((shipped / "runs.json").read_text())
     assert "TN-map boundary dimension per champion" in study_html(summary, runs, dims)
+    # each panel's labels count the champions it draws: on the 16-goal maze one full champion
+    # has no fit and three bottleneck ones no fine-scale fit, all 20 of each estimated
+    d4 = sd.estimated_champions(root / "genomes" / "replication" / "depth=4")
+    cache = json.loads((root / "genomes" / "replication" / "depth=4" /
+                        sd.DIMENSION_FILE).read_text())["kinds"]
+    fig = tn_dimension_per_champion(d4)
+    kinds = ["bottleneck", "full", "three-level"]
+    for axis, key in ((fig.layout.xaxis, "boundary_dimension"),
+                      (fig.layout.xaxis2, "boundary_dimension_fine")):
+        want = [[f"{cache[k][key]['n']} fitted",
+                 f"{cache[k]['estimated']} of {cache[k]['champions']} estimated"] for k in kinds]
+        assert [tick.split("<br>")[1:] for tick in axis.ticktext] == want
+    assert fig.layout.xaxis.ticktext[1].endswith("19 fitted<br>20 of 20 estimated")
+    assert fig.layout.xaxis2.ticktext[0].endswith("17 fitted<br>20 of 20 estimated")
     assert "TN-map boundary dimension per champion" not in study_html(summary, runs)
 
 
