@@ -308,6 +308,15 @@ def test_the_16_goal_three_level_tn_dimension_prose_quotes_its_cache():
     assert f"{fine['median']:.2f}" == "1.04"
     assert (f"1.04 too for the {t['champions']} three-level champions on the 16-goal maze, "
             f"no different paired by seed)" in _top())
+    # the bullet's answer: "median dimension 1.04 for every network on both mazes ... at fine
+    # scales no network's is rougher than another's"
+    default = _cached_dimensions("default")
+    medians = {f"{x['boundary_dimension_fine']['median']:.2f}"
+               for s, ks in ((default, ("bottleneck", "full")), (d, kinds)) for x in
+               (s["kinds"][k] for k in ks)}
+    assert medians == {"1.04"}
+    assert all(x["fine"]["p"] > 0.05 for s in (default, d) for x in s["pairs"].values())
+    assert "(median dimension 1.04 for every network on both mazes)" in bullet
 
 
 def _pair(study: dict, a: str, b: str) -> tuple[dict, int]:
