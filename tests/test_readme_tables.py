@@ -317,6 +317,12 @@ def test_the_16_goal_three_level_tn_dimension_prose_quotes_its_cache():
     assert medians == {"1.04"}
     assert all(x["fine"]["p"] > 0.05 for s in (default, d) for x in s["pairs"].values())
     assert "(median dimension 1.04 for every network on both mazes)" in bullet
+    every = [s["kinds"][k] for s, ks in ((default, ("bottleneck", "full")), (d, kinds))
+             for k in ks]
+    rough = sum(x["rough_at_fine_scales"] for x in every)
+    fitted = sum(x["boundary_dimension_fine"]["n"] for x in every)
+    assert (f"both mazes), {rough} of the {fitted} with a fine-scale fit are rough beyond twice "
+            f"their error" in bullet)
 
 
 def _pair(study: dict, a: str, b: str) -> tuple[dict, int]:
