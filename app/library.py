@@ -46,9 +46,9 @@ from engine.genome_file import (
 )
 
 MAX_UPLOAD_BYTES = MAX_FILE_BYTES  # the loader's own limit: an upload is a file to load
-NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}\Z")
 # run:RUN:GEN or run:RUN:champion; RUN follows the engine's one rule for run names
-RUN_GENOME_RE = re.compile(r"^run:([^:]+):(\d{1,6}|champion)$")
+RUN_GENOME_RE = re.compile(r"^run:([^:]+):([0-9]{1,6}|champion)\Z")
 STALE_TMP_S = 60.0
 STUDY_MARKER = "experiment.json"  # what ctrnn-lab experiment writes at a study's top
 
@@ -125,6 +125,11 @@ def check_name(name: str, what: str | None = None) -> str:
         raise BadRequest(f"{what}: a genome name is 1-100 letters, digits, '.', '_' or '-', "
                          "starting with a letter or digit (no '..')")
     return name
+
+
+def _taken(name: str) -> Conflict:
+    return Conflict(f"a saved genome named {name!r} is already in the library: delete it "
+                    "first or choose another name")
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -289,8 +294,7 @@ class GenomeLibrary:
         if hit is not None:
             path, source = hit
             if source == "saved":
-                raise Conflict(f"a saved genome named {name!r} is already in the library: "
-                               "delete it first or choose another name")
+                raise _taken(name)
             raise Conflict(f"{name!r} is the name of a {source} genome (read-only); choose "
                            "another name")
 
@@ -307,7 +311,11 @@ class GenomeLibrary:
             genome_from_bytes(data, where=filename, name=name)
         except GenomeFileError as e:
             raise LabError(f"refused: {e}") from None
-        self._write(folder / f"{name}.json", data.decode("utf-8"))
+        path = folder / f"{name}.json"
+        try:  # exclusive: of two uploads under one name at once, the second is refused
+            self._write(path, data.decode("utf-8"), exclusive=True)
+        except FileExistsError:
+            raise _taken(name) from None
         return self.entry(name)
 
     def save(self, name: str, source: Path) -> dict:
@@ -318,9 +326,11 @@ class GenomeLibrary:
             raise NotFound(f"cannot read {source}: {e.strerror or e}") from None
         return self.add(f"{name}.json", data)
 
-    def _write(self, path: Path, text: str) -> None:
+    def _write(self, path: Path, text: str, exclusive: bool = False) -> None:
         try:
-            atomic_write_text(path, text)
+            atomic_write_text(path, text, exclusive=exclusive)
+        except FileExistsError:
+            raise
         except OSError as e:
             raise LabError(f"cannot write {path.name} into {path.parent}: {e.strerror or e}",
                            status=507) from None

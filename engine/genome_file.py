@@ -24,6 +24,7 @@ write leaves the old file; the file gets the permissions the umask gives a new f
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -228,10 +229,12 @@ def new_file_mode() -> int:
     return 0o666 & ~UMASK
 
 
-def atomic_write_text(path: Path, text: str) -> None:
+def atomic_write_text(path: Path, text: str, exclusive: bool = False) -> None:
     """Write ``text`` via a temporary file, fsync and rename: a cut write leaves the old file.
     The file gets the permissions a plainly created file would (``new_file_mode``), not the
-    temporary file's owner-only 0600."""
+    temporary file's owner-only 0600. ``exclusive``: never replace a file already at ``path``
+    (``FileExistsError``), even one another process puts there while this one writes: the
+    finished file is hard-linked into place, which fails where a name is taken."""
     path = Path(path)
     if not path.parent.exists():
         raise OSError(f"folder {path.parent} does not exist")
@@ -242,13 +245,34 @@ def atomic_write_text(path: Path, text: str) -> None:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, path)
+        if exclusive:
+            _link_new(tmp, path)
+        else:
+            os.replace(tmp, path)
     except BaseException:
         try:
             os.unlink(tmp)
         except OSError:
             pass
         raise
+
+
+def _link_new(tmp: str, path: Path) -> None:
+    """Put the finished ``tmp`` at ``path`` only if nothing is there (``FileExistsError``),
+    and remove ``tmp``. A file system without hard links falls back to a check and a rename,
+    exclusive only against this process's own writers."""
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise
+    except OSError as e:
+        if e.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EXDEV):
+            raise
+        if path.exists():
+            raise FileExistsError(errno.EEXIST, "file exists", str(path)) from None
+        os.replace(tmp, path)
+        return
+    os.unlink(tmp)
 
 
 def genome_from_dict(d, expect_network: str | None = None, where: str = "genome") -> Genome:

@@ -76,7 +76,9 @@ def test_library_uploads_and_saves_on_a_full_or_read_only_folder_are_507(
     saved = client.app.state.data_dir / "genomes"
     before = sorted(saved.iterdir())
     data = (client.app.state.library.folder / "rand-b.json").read_bytes()
+    # the last step of a write: a rename, or for an upload (which never replaces a file) a link
     monkeypatch.setattr(genome_file.os, "replace", raising(error))
+    monkeypatch.setattr(genome_file.os, "link", raising(error))
     r = client.post("/api/library", params={"filename": "kept.json"}, content=data,
                     headers={"content-type": "application/json"})
     assert r.status_code == 507 and error.strerror in r.json()["error"], r.text

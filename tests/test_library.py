@@ -162,6 +162,8 @@ REFUSED = [
     ("empty-name", ".json", genome_bytes(5), 400, ["letters, digits"]),
     ("shipped-name", "rand-b.json", genome_bytes(5), 409, ["rand-b", "read-only"]),
     ("run-name", "run:x:3.json", genome_bytes(5), 400, ["letters, digits"]),
+    ("newline-name", "evil\n.json", genome_bytes(5), 400, ["letters, digits"]),
+    ("unicode-digit-name", "g\u0663.json", genome_bytes(5), 400, ["letters, digits"]),
 ]
 
 
@@ -185,6 +187,67 @@ def test_a_second_upload_of_a_saved_name_is_refused(lib, data_dir):
     r = upload(lib, "twice.json", genome_bytes(2))
     assert r.status_code == 409 and "already in the library" in r.json()["error"]
     assert library_state(lib, data_dir) == before
+
+
+def test_two_uploads_of_one_name_at_once_keep_exactly_one(tmp_path, genome_dir, monkeypatch):
+    """Both uploads pass the name check and validation before either writes (held there
+    together): one is stored and answered with its own genome, the other is refused with 409,
+    and the file is the stored one's, whole."""
+    import threading
+
+    import app.library as library
+
+    lib = GenomeLibrary(genome_dir, saved=tmp_path / "saved")
+    both_checked = threading.Barrier(2, timeout=30)
+    check = library.genome_from_bytes
+
+    def held(*a, **kw):
+        g = check(*a, **kw)
+        both_checked.wait()
+        return g
+
+    monkeypatch.setattr(library, "genome_from_bytes", held)
+    data = {"bottleneck": genome_bytes(1, "bottleneck"), "full": genome_bytes(2, "full")}
+    answers = {}
+
+    def add(network):
+        try:
+            answers[network] = lib.add("same.json", data[network])
+        except Exception as e:  # noqa: BLE001 - the test reports what each got
+            answers[network] = e
+
+    threads = [threading.Thread(target=add, args=(n,)) for n in data]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(60)
+    stored = [n for n, a in answers.items() if isinstance(a, dict)]
+    refused = [a for a in answers.values() if not isinstance(a, dict)]
+    assert len(stored) == 1 and len(refused) == 1, answers
+    assert isinstance(refused[0], library.Conflict) and "already in the library" in str(
+        refused[0])
+    assert answers[stored[0]]["network"] == stored[0]
+    assert (tmp_path / "saved" / "same.json").read_bytes() == data[stored[0]]
+    assert sorted(p.name for p in (tmp_path / "saved").iterdir()) == ["same.json"]
+
+
+def test_a_genome_replaced_under_its_name_is_loaded_again_for_a_trial(lib):
+    """A saved genome deleted and uploaded again under the same name, as another network: a
+    trial started by that name (the library's load, a shared URL) runs the file now there,
+    never the one loaded before."""
+    assert upload(lib, "swap.json", genome_bytes(1, "bottleneck")).status_code == 201
+    assert lib.post("/api/genome", json={"name": "swap"}).status_code == 200
+    assert lib.get("/api/state").json()["genome"]["network"] == "bottleneck"
+    assert lib.delete("/api/library/swap").status_code in (200, 204)
+    assert upload(lib, "swap.json", genome_bytes(2, "full")).status_code == 201
+    r = lib.post("/api/trial", json={"genome": "swap", "session": 1})
+    assert r.status_code == 200, r.text
+    shown = lib.get("/api/state").json()["genome"]
+    assert shown["name"] == "swap" and shown["network"] == "full"
+    # the same file again: nothing reloads, the trial is simply restarted
+    load = lib.get("/api/state").json()["genome"]["load"]
+    assert lib.post("/api/trial", json={"genome": "swap", "session": 1}).status_code == 200
+    assert lib.get("/api/state").json()["genome"]["load"] == load
 
 
 def test_a_100_mb_upload_is_refused_with_413(lib, data_dir):
@@ -235,7 +298,9 @@ def test_a_failed_write_leaves_no_file_behind(lib, data_dir, monkeypatch):
     def broken_replace(src, dst):
         raise OSError(28, "No space left on device")
 
+    # an upload is linked into place (it never replaces a file); a save elsewhere renames
     monkeypatch.setattr(gf.os, "replace", broken_replace)
+    monkeypatch.setattr(gf.os, "link", broken_replace)
     r = upload(lib, "nospace.json", genome_bytes(1))
     assert r.status_code == 507 and "No space left" in r.json()["error"]
     monkeypatch.undo()
@@ -343,3 +408,14 @@ def test_a_study_folder_offers_its_runs_champions_each_under_its_own_conditions(
             study / "full-01" / "champion.json").read_bytes()
     # the project's genomes/ folder is not a study's: its files are the genomes
     assert not is_study_folder(ROOT / "genomes")
+
+
+def test_a_run_genome_name_is_ascii_digits_with_nothing_after():
+    from app.library import parse_run_genome_name
+
+    assert parse_run_genome_name("run:bottleneck-s1-x:3") == ("bottleneck-s1-x", "3")
+    assert parse_run_genome_name("run:bottleneck-s1-x:champion") == ("bottleneck-s1-x",
+                                                                      "champion")
+    for name in ("run:bottleneck-s1-x:\u0663", "run:bottleneck-s1-x:3\n",
+                 "run:bottleneck-s1-x\n:3", "run:bottleneck-s1-x:champion\n"):
+        assert parse_run_genome_name(name) is None, name

@@ -52,7 +52,7 @@ def register(sub) -> None:
     p.set_defaults(func=run_serve)
 
 
-_TOKEN_RE = re.compile(r"^[A-Za-z0-9_-]{16,200}$")
+_TOKEN_RE = re.compile(r"^[A-Za-z0-9_-]{16,200}\Z")
 
 
 def _page_url(host: str, port: int, token: str | None) -> str:

@@ -398,8 +398,9 @@ class Lab:
             before = (self.genome, self.params, self.genome_name, self.maps.copy(), self._frames,
                       self.run, replace(self.controls), self.standing)
             try:
-                if genome is not None and genome != self.genome_name:
-                    self.select_genome(genome)
+                if genome is not None and (genome != self.genome_name or
+                                           self.library.get(genome) is not self.genome):
+                    self.select_genome(genome)  # another genome, or its file replaced since
                 setup = self._setup_from_controls(
                     session=session, tn0=tn0, bn_clamp=bn_clamp, cut_upper=cut_upper,
                     cut_lower=cut_lower, stop_at_checkpoint=stop_at_checkpoint,
