@@ -42,6 +42,7 @@ from app.worker.kinds import EvolveJob
 from engine.evolution import (
     CHAMPION,
     RunConfig,
+    RunError,
     RunNameError,
     best_generations,
     check_run_name,
@@ -97,7 +98,9 @@ class EvolutionManager:
         return out
 
     def _adopt_newest_run(self) -> None:
-        runs = self._runs()
+        """Show the newest run that can be read whole (one with a bad config or checkpoint is
+        listed by ``runs`` with its error, never shown as the lab's run)."""
+        runs = [r for r in self._runs() if r.error is None]
         if not runs:
             return
         r = runs[0]
@@ -183,7 +186,10 @@ class EvolutionManager:
 
     def _submit(self, run_id: str, config: dict, resume: bool, from_config: bool = False) -> dict:
         folder = self.runs_dir / run_id
-        history = read_history(folder) if resume else []
+        try:
+            history = read_history(folder) if resume else []
+        except RunError as e:  # changed since it was read: the run shown stays the one it was
+            raise LabError(f"run {run_id} cannot resume: {e}") from None
         previous = self.current
         self.current = {"run": run_id, "job": None, "config": config, "status": "queued",
                         "history": history, "generations": config["generations"],
@@ -217,6 +223,8 @@ class EvolutionManager:
             info = read_run(find_run(self.runs_dir, run_id))
             if info is None:
                 raise LabError(f"run {run_id} has no readable config.json; it cannot resume")
+            if info.error is not None:
+                raise LabError(f"{info.error}; it cannot resume (its files were not changed)")
             if info.finished:
                 raise Conflict(f"run {run_id} has finished (all {info.generations} "
                                "generations and its champion): nothing to resume")
@@ -284,6 +292,8 @@ class EvolutionManager:
                     "modified": r.modified}
             if r.finished and r.result is not None:
                 item["result"] = r.result
+            if r.error is not None:
+                item["error"] = r.error
             out.append(item)
         with self.lock:
             if self.current is not None:

@@ -121,6 +121,32 @@ def _body_hash(body: dict) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
 
 
+def checkpoint_body(d, path: Path) -> dict:
+    """The body of the checkpoint ``d`` read from ``path``: its format, version and checksum
+    checked (RunError saying which is wrong; the file is not changed)."""
+    if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT:
+        raise RunError(f"{path} is not a ctrnn-lab checkpoint")
+    body = d.get("body")
+    if d.get("version") != CHECKPOINT_VERSION or not isinstance(body, dict):
+        raise RunError(f"checkpoint {path} has an unsupported version")
+    if d.get("sha256") != _body_hash(body):
+        raise RunError(f"checkpoint {path} is corrupt (checksum mismatch); it was not "
+                       "changed. Remove the run folder to start over")
+    return body
+
+
+def check_history(history) -> list[dict]:
+    """A checkpoint's generation reports as a new list, each an object whose ``generation`` is
+    its place (0, 1, 2...), as ``EvolutionRun`` writes them; ValueError otherwise."""
+    if not isinstance(history, list):
+        raise ValueError("its history is not a list of generation reports")
+    for i, h in enumerate(history):
+        g = h.get("generation") if isinstance(h, dict) else None
+        if isinstance(g, bool) or g != i:
+            raise ValueError(f"its history's entry {i} is not generation {i}'s report")
+    return list(history)
+
+
 class EvolutionRun:
     """A resumable run in ``out_dir``. ``run()`` evolves to the end and writes the champion."""
 
@@ -179,14 +205,7 @@ class EvolutionRun:
         except (json.JSONDecodeError, UnicodeDecodeError, OSError) as e:
             raise RunError(f"checkpoint {path} is corrupt ({e}); it was not changed. Remove "
                            "the run folder to start over") from None
-        if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT:
-            raise RunError(f"{path} is not a ctrnn-lab checkpoint")
-        body = d.get("body")
-        if d.get("version") != CHECKPOINT_VERSION or not isinstance(body, dict):
-            raise RunError(f"checkpoint {path} has an unsupported version")
-        if d.get("sha256") != _body_hash(body):
-            raise RunError(f"checkpoint {path} is corrupt (checksum mismatch); it was not "
-                           "changed. Remove the run folder to start over")
+        body = checkpoint_body(d, path)
         try:  # by value: a condition added later with a neutral default is the same run
             saved = RunConfig.from_dict(body.get("config") or {}).to_dict()
         except RunError:
@@ -196,7 +215,7 @@ class EvolutionRun:
         try:
             self.generation = int(body["next_generation"])
             self.motor_noise = bool(body["motor_noise"])
-            self.history = list(body["history"])
+            self.history = check_history(body["history"])
             pop = [bits_from_string(s, self.config.network) for s in body["population"]]
         except (KeyError, TypeError, ValueError) as e:
             raise RunError(f"checkpoint {path} is corrupt ({e})") from None
@@ -315,7 +334,7 @@ class EvolutionRun:
 
 #: The one rule for run names (a folder's name under the runs folder, and the RUN of a
 #: ``run:RUN:GEN`` genome name): letters, digits, '.', '_', '-', starting with a letter or digit.
-RUN_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,119}$")
+RUN_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,119}\Z")
 CHAMPION = "champion"
 
 
@@ -390,6 +409,8 @@ class RunInfo:
     finished: bool  # champion.json is written
     result: dict | None  # the champion's result, once finished
     modified: float  # the folder's mtime (seconds since the epoch)
+    error: str | None = None  # why the run cannot be shown or resumed (a bad config.json or
+    # checkpoint), None where it can
 
     @property
     def generations(self):
@@ -424,20 +445,36 @@ def _read_json(path: Path):
 
 
 def read_history(run_dir: str | Path) -> list[dict]:
-    """A run's generation reports from its checkpoint (what a resume continues from)."""
-    d = _read_json(Path(run_dir) / "checkpoint.json")
-    try:
-        return list(d["body"]["history"])
-    except (KeyError, TypeError):
+    """A run's generation reports from its checkpoint (what a resume continues from): [] where
+    it has none yet; RunError where the checkpoint is unreadable, corrupt or malformed."""
+    path = Path(run_dir) / "checkpoint.json"
+    if not path.exists():
         return []
+    d = _read_json(path)
+    if d is None:
+        raise RunError(f"checkpoint {path} cannot be read as JSON; it was not changed")
+    try:
+        return check_history(checkpoint_body(d, path).get("history"))
+    except RunError:
+        raise
+    except ValueError as e:
+        raise RunError(f"checkpoint {path} is corrupt ({e}); it was not changed") from None
 
 
 def read_run(run_dir: str | Path) -> RunInfo | None:
-    """The run in ``run_dir``; None if it is not a run folder (no readable config.json)."""
+    """The run in ``run_dir``; None if it is not a run folder (no readable config.json). A run
+    whose config.json holds no valid run config, or whose checkpoint is corrupt, comes with
+    its ``error`` (and no history): listed, never shown or resumed as if it were whole."""
     run_dir = Path(run_dir)
     config = _read_json(run_dir / "config.json") if run_dir.is_dir() else None
     if not isinstance(config, dict):
         return None
+    error, history = None, []
+    try:
+        RunConfig.from_dict(config)
+        history = read_history(run_dir)
+    except (RunError, ValueError, TypeError, AttributeError) as e:
+        error = f"run {run_dir.name} cannot be used: {e}"
     champion = run_genome_file(run_dir, CHAMPION)
     finished = champion.is_file()
     result = None
@@ -448,8 +485,7 @@ def read_run(run_dir: str | Path) -> RunInfo | None:
         modified = run_dir.stat().st_mtime
     except OSError:
         return None
-    return RunInfo(run_dir.name, run_dir, config, read_history(run_dir), finished, result,
-                   modified)
+    return RunInfo(run_dir.name, run_dir, config, history, finished, result, modified, error)
 
 
 def list_runs(runs_dir: str | Path) -> list[RunInfo]:

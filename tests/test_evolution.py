@@ -167,6 +167,32 @@ def test_existing_run_and_corrupt_checkpoint_are_errors_nothing_overwritten(tmp_
             assert (out / name).read_bytes() == data
 
 
+def test_a_checkpoint_whose_history_is_no_generation_reports_is_refused(tmp_path):
+    """The checksum guards against a cut or flipped file; a checkpoint written whole with a
+    history that is not the run's generation reports (0, 1, ... in order) is refused too, by
+    the run and by the lenient reader the lab lists runs with, and left as it was."""
+    from engine.evolution import _body_hash, read_history, read_run
+
+    out = tmp_path / "run"
+    EvolutionRun(RunConfig("full", 3, 1, population=8), out, threads=1).step()
+    ck = out / "checkpoint.json"
+    good = json.loads(ck.read_text())
+    assert [h["generation"] for h in read_history(out)] == [0] and read_run(out).error is None
+    for history in ([{}], [1], [{"generation": 1}], [{"generation": True}], {"0": {}}):
+        d = json.loads(json.dumps(good))
+        d["body"]["history"] = history
+        d["sha256"] = _body_hash(d["body"])
+        ck.write_text(json.dumps(d))
+        written = ck.read_bytes()
+        with pytest.raises(RunError, match="corrupt"):
+            EvolutionRun(RunConfig("full", 3, 1, population=8), out, resume=True, threads=1)
+        with pytest.raises(RunError, match="corrupt"):
+            read_history(out)
+        info = read_run(out)
+        assert info.history == [] and "corrupt" in info.error, history
+        assert ck.read_bytes() == written
+
+
 def test_run_config_validation(tmp_path):
     with pytest.raises(RunError, match="unknown network kind"):
         RunConfig("tree", 10, 1)

@@ -166,6 +166,61 @@ def test_a_run_stopped_with_the_server_resumes_after_a_restart(tmp_path, referen
     assert np.array_equal(champion.bits, reference["champion"].bits)
 
 
+def test_a_run_with_a_bad_config_or_checkpoint_is_listed_with_its_error_and_never_used(
+        tmp_path):
+    """A run folder whose config.json is no run config, or whose checkpoint's history is not
+    generation reports (checksum recomputed, so only its shape is wrong), is listed with why,
+    is not the run the lab shows, and is refused on resume with the state unchanged: the page
+    keeps working and the next evolution can start."""
+    import os
+    import shutil
+
+    from engine.evolution import _body_hash
+    from engine.genome_file import MODEL_VERSION
+
+    runs = tmp_path / "data" / "runs"
+    good = runs / "bottleneck-s5-good"
+    EvolutionRun(RunConfig("bottleneck", 2, 5, population=8), good, threads=1).step()
+    bad_config = runs / "bottleneck-s5-badconfig"
+    shutil.copytree(good, bad_config)
+    (bad_config / "config.json").write_text(json.dumps(
+        {"network": "bottleneck", "generations": -1, "model_version": MODEL_VERSION}))
+    bad_history = {}
+    for name, history in (("objects", [{}]), ("numbers", [1])):
+        folder = runs / f"bottleneck-s5-bad{name}"
+        shutil.copytree(good, folder)
+        d = json.loads((folder / "checkpoint.json").read_text())
+        d["body"]["history"] = history
+        d["sha256"] = _body_hash(d["body"])
+        (folder / "checkpoint.json").write_text(json.dumps(d))
+        bad_history[name] = folder
+    for i, folder in enumerate([good, bad_config, *bad_history.values()]):
+        os.utime(folder, (1e9 + i, 1e9 + i))  # the bad ones are the newest
+    genome_dir = tmp_path / "genomes"
+    genome_dir.mkdir()
+    make_genomes(genome_dir)
+    config = LabConfig(genome_dir=genome_dir, genome="rand-b", viser_port=0, worker_threads=1,
+                       data_dir=tmp_path / "data")
+    with TestClient(create_app(config), base_url="http://127.0.0.1") as c:
+        assert c.app.state.worker.ready.wait(60)
+        assert c.get("/api/state").status_code == 200
+        shown = c.get("/api/evolution").json()
+        assert shown["run"] == good.name and shown["status"] == "stopped", shown
+        listed = {r["run"]: r for r in c.get("/api/evolution/runs").json()["runs"]}
+        assert "error" not in listed[good.name]
+        assert "bad run config" in listed[bad_config.name]["error"]
+        for folder in bad_history.values():
+            assert "is not generation 0's report" in listed[folder.name]["error"]
+        for folder in (bad_config, *bad_history.values()):
+            before = (folder / "checkpoint.json").read_bytes()
+            r = c.post("/api/evolution/resume", json={"run": folder.name})
+            assert r.status_code == 422 and "cannot resume" in r.json()["error"], r.text
+            assert (folder / "checkpoint.json").read_bytes() == before
+            assert c.get("/api/evolution").json() == shown
+        assert c.post("/api/evolution/resume", json={}).status_code == 202  # the good one
+        assert wait_evolution(c)["status"] == "done"
+
+
 @pytest.mark.parametrize("body,status,words", [
     ({"network": "recurrent"}, 422, ["network"]),
     ({"generations": 0}, 422, ["generations must be at least 1"]),

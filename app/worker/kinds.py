@@ -241,13 +241,15 @@ class RunWriteFailed(ValueError):
     @classmethod
     def of(cls, e: OSError, run) -> "RunWriteFailed":
         """The error for ``run`` (an ``EvolutionRun``) whose write raised ``e``."""
-        from engine.evolution import read_history
+        from engine.evolution import RunError, read_history
 
-        kept = len(read_history(run.dir))
+        try:
+            kept = f"{len(read_history(run.dir))} of {run.config.generations} generations"
+        except RunError:  # spoilt since it was written: said so
+            kept = "unreadable now"
         return cls(f"could not write the run's files in {run.dir} "
                    f"({e.strerror or e}); the run stopped. Its last good checkpoint "
-                   f"({kept} of {run.config.generations} generations) is kept: resume it "
-                   "once the folder can be written again")
+                   f"({kept}) is kept: resume it once the folder can be written again")
 
 
 class Evolving(Background):
