@@ -99,7 +99,8 @@ def check_grid(grid) -> int:
 
 
 def check_window(window) -> tuple[float, float, float, float]:
-    """The window as (x0, x1, y0, y1) floats, finite and non-empty, else WindowError."""
+    """The window as (x0, x1, y0, y1) floats, finite, non-empty and of a finite width and
+    height, else WindowError."""
     try:
         x0, x1, y0, y1 = (float(v) for v in window)
     except (TypeError, ValueError):
@@ -109,6 +110,9 @@ def check_window(window) -> tuple[float, float, float, float]:
     if not (x0 < x1 and y0 < y1):
         raise WindowError(f"empty window: need X0 < X1 and Y0 < Y1, got X {x0}..{x1}, "
                           f"Y {y0}..{y1}")
+    if not (math.isfinite(x1 - x0) and math.isfinite(y1 - y0)):  # a grid's step would be inf
+        raise WindowError(f"window too wide: its width and height must be finite numbers, got "
+                          f"X {x0}..{x1}, Y {y0}..{y1}")
     return x0, x1, y0, y1
 
 

@@ -48,7 +48,8 @@ def test_bad_grids_are_clear_errors(grid):
 
 
 @pytest.mark.parametrize("window", [(1, 1, 0, 2), (0, 2, 3, -3), (0, math.inf, 0, 1),
-                                    (0, math.nan, 0, 1), (0, 1, 2), "abcd"])
+                                    (0, math.nan, 0, 1), (0, 1, 2), "abcd",
+                                    (-1e308, 1e308, 0, 1), (0, 1, -1.5e308, 1e308)])
 def test_bad_windows_are_clear_errors(window):
     with pytest.raises(A.WindowError, match="window"):
         A.tn_map(random_params(), 3, window)

@@ -174,6 +174,38 @@ def test_repeat_runs_the_setup_per_seed_in_the_worker_exactly_as_the_lab(lab):
     assert lab.post("/api/repeat", json={"repeats": 101}).status_code == 422
 
 
+def test_the_maps_on_arrival_are_the_loaded_genomes_even_under_a_reused_name(lab, genome_dir):
+    """A saved genome's maps are being computed when it is deleted and another genome is
+    uploaded and loaded under its name: the maps the new one opens with are its own jobs, not
+    the old genome's (whose results are not shown for it), and they are shown once done."""
+    files = {n: (genome_dir / f"{n}.json").read_bytes() for n in ("rand-b", "bottleneck-best")}
+
+    def upload(name, data):
+        r = lab.post("/api/library", params={"filename": f"{name}.json"}, content=data,
+                     headers={"content-type": "application/json"})
+        assert r.status_code == 201, r.text
+
+    upload("reused", files["rand-b"])
+    assert lab.post("/api/genome", json={"name": "reused"}).status_code == 200
+    old = lab.post("/api/maps/defaults").json()["maps"]
+    assert lab.delete("/api/library/reused").status_code in (200, 204)
+    upload("reused", files["bottleneck-best"])
+    assert lab.post("/api/genome", json={"name": "reused"}).status_code == 200
+    new = lab.post("/api/maps/defaults").json()["maps"]
+    assert [m["kind"] for m in new] == [m["kind"] for m in old] == ["tn_map", "bn_map"]
+    assert not {m["id"] for m in new} & {m["id"] for m in old}
+    try:
+        for m in new:
+            if not m.get("cached"):
+                assert wait_job(lab, m["id"])["status"] == "done"
+        for kind in ("tn", "bn"):
+            assert lab.get(f"/api/maps/{kind}").status_code == 200
+    finally:
+        for m in old:
+            wait_job(lab, m["id"])
+        lab.delete("/api/library/reused")
+
+
 def test_maps_on_arrival_are_kept_per_genome_and_zoom_is_a_window(lab, genome_dir):
     first = lab.post("/api/maps/defaults").json()["maps"]
     assert [m["kind"] for m in first] == ["tn_map", "bn_map"]

@@ -35,9 +35,10 @@ def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Wo
     common = dict(genome=genome_dict, genome_name=name, grid=body.grid, window=window,
                   sensor_noise=body.sensor_noise, motor_noise=body.motor_noise, seed=body.seed)
     job = TnMapJob(**common) if kind == "tn" else BnMapJob(**common, session=body.session)
-    # the same map of the same genome (by content: a name may be re-used) is the same job
-    key = (f"{kind}_map", _digest(genome_dict), body.grid, tuple(window), body.sensor_noise,
-           body.motor_noise, body.seed, body.session if kind == "bn" else None)
+    # the same map of the same genome (by name, whose result it is stored under, and by
+    # content: a name may be re-used) is the same job
+    key = (f"{kind}_map", name, _digest(genome_dict), body.grid, tuple(window),
+           body.sensor_noise, body.motor_noise, body.seed, body.session if kind == "bn" else None)
 
     def done(entry):
         lab.store_map(kind, name, {"job": entry["id"], "genome": name, **settings,

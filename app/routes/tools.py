@@ -20,7 +20,6 @@ from app.worker.kinds import RepeatJob
 router = APIRouter(prefix="/api", tags=["trial and controls"])
 
 DEFAULT_GRID = 21  # the paper's grid: the maps a genome opens with
-ACTIVE = ("queued", "running", "cancelling")
 
 
 @router.post("/trial/again", summary="The current trial's setup again with new noise "
@@ -75,22 +74,11 @@ def repeat(lab: LabDep, worker: WorkerDep, body: RepeatRequest | None = None):
 
 def default_maps(lab: Lab, worker: Worker) -> list[dict]:
     """Make sure the current genome's maps at the paper's grid (the TN map; the BN map where
-    the network has levels) are shown, computing those not kept and not computing already."""
-    name, genome = lab.current_genome()
+    the network has levels) are shown, computing those not kept and not computing already
+    (``submit_map`` answers with the job of the same map of the same genome, by content,
+    where one is queued or running)."""
     kinds = ["tn"] + (["bn"] if lab.lesion_unavailable() is None else [])
-    out = []
-    for kind in kinds:
-        body = MapRequest(grid=DEFAULT_GRID)
-        window = list(body.window_or_default)
-        running = [j for j in worker.listing() if j["kind"] == f"{kind}_map"
-                   and j["status"] in ACTIVE and j.get("genome") == name
-                   and j.get("grid") == DEFAULT_GRID and list(j.get("window", ())) == window]
-        if running:
-            out.append(running[-1])
-            continue
-        entry = submit_map(kind, body, lab, worker)
-        out.append(entry)
-    return out
+    return [submit_map(kind, MapRequest(grid=DEFAULT_GRID), lab, worker) for kind in kinds]
 
 
 @router.post("/maps/defaults", summary="The current genome's maps at the paper's grid (21 x 21):"
