@@ -30,8 +30,13 @@ function setRange(el, [lo, hi]) {
 }
 
 // The largest seed the page can carry exactly (a JavaScript number) within the engine's range.
-function seedRange() {
+export function seedRange() {
   return [limits.seed[0], Math.min(limits.seed[1], Number.MAX_SAFE_INTEGER)];
+}
+
+// The server's limits the page was last given (/api/state's limits).
+export function pageLimits() {
+  return limits;
 }
 
 // Slider ranges, number-field bounds and the speed menu, from the server's limits.
@@ -45,7 +50,7 @@ export function applyLimits(lim) {
   for (const id of ["tn-grid", "bn-grid"]) setRange($(id), lim.page_grid);
   setRange($("repeat-n"), lim.repeats);
   setRange($("seed"), seedRange());
-  setRange($("evo-seed"), lim.seed);
+  setRange($("evo-seed"), seedRange());
   setRange($("evo-generations"), lim.generations);
   const speed = $("speed");
   const was = speed.value;

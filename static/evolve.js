@@ -8,6 +8,7 @@
 // and files (best/gen-NNNN.json) keep the engine's 0-based index: shown, it is index + 1.
 
 import {$, api, withToken} from "./api.js";
+import {pageLimits, readField, seedRange} from "./controls.js";
 import {loadLibrary, runGenomeLabel, shownGeneration} from "./library.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
 import {refresh} from "./store.js";
@@ -179,8 +180,15 @@ export function initEvolution() {
   const studied = STUDIED_UNDER[$("evo-network").value];
   setHint(studied ? studied.hint : "");
   $("evo-start").onclick = () => {
-    const body = {network: $("evo-network").value, seed: Number($("evo-seed").value),
-                  generations: Number($("evo-generations").value),
+    // checked here as the trial's seed is: a seed past 2^53 would be sent rounded, an empty
+    // field as 0, and the run would evolve under a seed nobody typed
+    evoMessage("");
+    if (!pageLimits()) return;  // the page has not had its first state yet
+    const seed = readField("evo-seed", seedRange(), "the seed", "evo-message", true);
+    const generations = seed === null ? null :
+      readField("evo-generations", pageLimits().generations, "generations", "evo-message", true);
+    if (generations === null) return;
+    const body = {network: $("evo-network").value, seed, generations,
                   set: $("evo-set").value.split(/[\s,]+/).filter(Boolean)};
     evoAction("POST", "/api/evolution", body, (d) => { evo = d; evoMessage(""); renderEvolution(); });
   };

@@ -118,6 +118,29 @@ def test_evolve_under_other_conditions_from_the_page(page, server):
     page.assert_clean(expected_refusals=1)
 
 
+def test_a_seed_or_generations_the_page_cannot_carry_exactly_starts_nothing(page):
+    """The seed and generations fields are checked before a request is sent, as the trial's
+    seed is: a seed past 2^53 (it would be sent rounded), an empty one (it would be sent as
+    0), a fraction, or generations out of range: the reason under the form, no run started."""
+    pg = page.page
+    runs_before = page.api.get("/api/evolution/runs").json()["runs"]
+    limits = page.state()["limits"]
+    lo, hi = limits["seed"][0], min(limits["seed"][1], 2 ** 53 - 1)  # what a page carries
+    cases = [("9007199254740993", "3", f"the seed must be within [{lo}, {hi}]"),
+             ("", "3", "the seed must be a number"),
+             ("1.5", "3", "the seed must be a whole number"),
+             ("-1", "3", "the seed must be within"),
+             ("1", "", "generations must be a number"),
+             ("1", str(limits["generations"][1] + 1), "generations must be within")]
+    for seed, generations, words in cases:
+        pg.fill("#evo-seed", seed)
+        pg.fill("#evo-generations", generations)
+        pg.click("#evo-start")
+        wait_js(pg, f"document.getElementById('evo-message').textContent.includes({words!r})")
+    assert page.api.get("/api/evolution/runs").json()["runs"] == runs_before
+    page.assert_clean()
+
+
 def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     pg = page.page
     # the project's folder of genome files is "shipped" (a study's folder would say "study")
