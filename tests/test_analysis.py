@@ -385,12 +385,33 @@ def test_cli_trace(root, champion):
     assert (d["outcome"], d["steps"]) == (one.outcome, one.steps)
 
 
+def test_the_text_tn_map_gives_each_cell_one_character_on_the_16_goal_maze(root):
+    """Goals past 9 are letters (a = 10 ... g = 16), so every row is the grid's width and each
+    character is the cell's outcome in the JSON map; the legend says so."""
+    three = "genomes/three-level-best.json"
+    text = cli(root, "tn-map", three, "--grid", "15", "--quiet")
+    d = json.loads(cli(root, "tn-map", three, "--grid", "15", "--json").stdout)
+    assert text.returncode == 0, text.stderr
+    lines = text.stdout.splitlines()
+    assert "1-9 and a-g: goals 1-16, x collision, . timeout" in lines[1]
+    rows = [line.strip() for line in lines[2:17]]
+    chars = "123456789abcdefg"
+    want = ["".join({-1: "x", 0: "."}.get(v) or chars[v - 1] for v in row)
+            for row in d["outcome"][::-1]]
+    assert rows == want and all(len(r) == 15 for r in rows)
+    assert any(c in "abcdefg" for r in rows for c in r)  # goals past 9 are reached
+
+
 @pytest.mark.parametrize("args, message", [
     (["tn-map", CHAMPION, "--grid", "0"], "grid must be"),
     (["tn-map", CHAMPION, "--grid", str(A.MAX_GRID + 1)], "grid must be"),
     (["tn-map", CHAMPION, "--window", "2", "1", "0", "1"], "empty window"),
     (["bn-map", CHAMPION, "--window", "0", "1", "3", "3"], "empty window"),
     (["trace", CHAMPION, "--session", "13"], "session must be 1-12"),
+    (["trace", CHAMPION, "--session", "0"], "session must be 1-12"),
+    (["tn-map", CHAMPION, "--grid", "3", "--seed", "3"], "--seed goes with --noise"),
+    (["trace", CHAMPION, "--seed", "3"], "--seed goes with --noise"),
+    (["report", CHAMPION, "--out", "docs"], "docs is a folder"),
     (["tn-map", "no-such-genome.json"], "cannot read"),
     (["trace", CHAMPION, "--zero-neuron", "11"], "does not exist"),
 ])

@@ -167,6 +167,21 @@ def test_existing_run_and_corrupt_checkpoint_are_errors_nothing_overwritten(tmp_
             assert (out / name).read_bytes() == data
 
 
+def test_an_evolve_that_cannot_run_says_so_and_writes_nothing(tmp_path):
+    """Too many threads, or --resume where there is no run: one line, and no run folder left
+    behind (one would make the same command, corrected, refuse as 'already holds a run')."""
+    import numba
+
+    many = numba.config.NUMBA_NUM_THREADS + 1
+    for extra, words in ((["--threads", str(many)], "threads must be 1-"),
+                         (["--resume"], "holds no run to resume")):
+        out = tmp_path / "run"
+        msg = _one_line_error(cli("evolve", "--net", "full", "--generations", "1", "--out",
+                                  str(out), "--quiet", *extra))
+        assert words in msg, msg
+        assert not out.exists()
+
+
 def test_a_checkpoint_whose_history_is_no_generation_reports_is_refused(tmp_path):
     """The checksum guards against a cut or flipped file; a checkpoint written whole with a
     history that is not the run's generation reports (0, 1, ... in order) is refused too, by

@@ -161,6 +161,9 @@ def test_cli_import_and_show_json(root, tmp_path):
     again = cli(root, "genome", "import", "--net", "bottleneck", "--bits", text, "--out",
                 str(out))
     assert again.returncode == 2 and "exists" in again.stderr
+    folder = cli(root, "genome", "import", "--net", "bottleneck", "--bits", text, "--out",
+                 str(tmp_path), "--force")  # a folder is never a file to overwrite
+    assert folder.returncode == 2 and "is a folder" in folder.stderr, folder.stderr
     short = cli(root, "genome", "import", "--net", "full", "--bits", text, "--out",
                 str(tmp_path / "x.json"))
     assert short.returncode == 2 and "815 bits, got 835" in short.stderr

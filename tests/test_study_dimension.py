@@ -188,6 +188,9 @@ def test_studies_command_refuses_an_unknown_kind(root, tmp_path):
     res = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(folder), "--cached"],
                          cwd=root, capture_output=True, text=True, timeout=300)
     assert res.returncode == 2 and "--cached goes with --tn-dimension" in res.stderr
+    res = subprocess.run([sys.executable, "-m", "app.cli", "studies", str(folder), "--kinds",
+                          "bottleneck"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "--kinds goes with --tn-dimension" in res.stderr
 
 
 def test_studies_that_share_a_condition_label_keep_a_column_each():

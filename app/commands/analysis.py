@@ -26,7 +26,7 @@ def register(sub) -> None:
     _grid_args(tn)
     tn.add_argument("--noise", choices=NOISE_CHOICES, default="off",
                     help="sensor noise, sensor and motor noise, or none (default)")
-    tn.add_argument("--seed", type=int, default=0, help="noise seed (with --noise)")
+    tn.add_argument("--seed", type=int, default=None, help="noise seed (with --noise; default 0)")
     tn.set_defaults(func=run_tn_map)
 
     bn = sub.add_parser("bn-map", help="turn per clamped BN state, upper level cut (Fig. 4)")
@@ -48,7 +48,7 @@ def register(sub) -> None:
     tr.add_argument("--zero-weight", type=int, nargs=2, action="append", default=[],
                     metavar=("I", "J"), help="zero w_IJ, from neuron J into I (repeatable)")
     tr.add_argument("--noise", choices=NOISE_CHOICES, default="off")
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--seed", type=int, default=None, help="noise seed (with --noise; default 0)")
     tr.add_argument("--json", action="store_true", help="print one JSON object with the trace")
     tr.set_defaults(func=run_trace)
 
@@ -130,14 +130,22 @@ def _progress(cells: int, quiet: bool, what: str):
 
 
 def _noise(args) -> dict:
+    """The trial's noise switches and seed; a seed without noise is refused (CommandError):
+    it would seed nothing, and the user would think the trial depends on it."""
+    if args.seed is not None and args.noise == "off":
+        raise CommandError("--seed goes with --noise sensor or --noise both: with noise off "
+                           "every trial is the same and there is nothing to seed")
     return {"sensor_noise": args.noise in ("sensor", "both"), "motor_noise": args.noise == "both",
-            "seed": args.seed}
+            "seed": 0 if args.seed is None else args.seed}
 
 
 def _grid_cells(args) -> int:
     from engine.analysis import check_grid
     with engine_errors():
         return check_grid(args.grid) ** 2
+
+
+GOAL_CHARS = "123456789abcdefghijklmnopqrstuvwxyz"  # goal k is GOAL_CHARS[k - 1]
 
 
 def run_tn_map(args) -> int:
@@ -154,10 +162,14 @@ def run_tn_map(args) -> int:
     print(f"{args.genome}: TN map {m.grid}x{m.grid} over TN1 {m.window[0]:g}..{m.window[1]:g}, "
           f"TN2 {m.window[2]:g}..{m.window[3]:g} ({m.seconds:.2f} s)")
     if m.grid <= 61:
+        n = g.conditions.n_goals  # one character a cell: goals past 9 are letters
+        goals = (f"1-{n} goal" if n <= 9 else
+                 f"1-9 and {GOAL_CHARS[9]}-{GOAL_CHARS[n - 1]}: goals 1-{n}")
         print("rows: TN2 from high (top) to low; columns: TN1 low to high; "
-              "1-8 goal, x collision, . timeout")
+              f"{goals}, x collision, . timeout")
         for row in m.outcome[::-1]:
-            print("  " + "".join({-1: "x", 0: "."}.get(int(v), str(int(v))) for v in row))
+            print("  " + "".join({-1: "x", 0: "."}.get(int(v)) or GOAL_CHARS[int(v) - 1]
+                                 for v in row))
     seqs = m.goal_sequences()
     counts = {gl: int((m.outcome == gl).sum()) for gl in m.goals_found}
     print(f"goals found: {len(m.goals_found)}: " + ", ".join(
@@ -197,7 +209,8 @@ def run_trace(args) -> int:
     g = load_genome_arg(args.genome)
     p = g.params
     top = p.topology
-    where = {"tn0": tuple(args.tn)} if args.tn else {"session": args.session or 1}
+    where = ({"tn0": tuple(args.tn)} if args.tn else
+             {"session": 1 if args.session is None else args.session})
     with engine_errors():
         lesion = Lesion(cut_upper=args.cut_upper, cut_lower=args.cut_lower,
                         neurons=tuple(args.zero_neuron),
@@ -257,6 +270,8 @@ def run_report(args) -> int:
     out = Path(args.out)
     if not out.parent.exists():
         raise CommandError(f"folder {out.parent} does not exist")
+    if out.is_dir():  # said before the report is computed, not after
+        raise CommandError(f"{out} is a folder: --out names the HTML file to write")
     with engine_errors():
         cells = check_grid(args.grid) ** 2
         check_grid(args.bn_grid)

@@ -50,8 +50,10 @@ def register(sub) -> None:
 
     p = sub.add_parser("evolve", help="evolve a controller with the paper's GA (resumable)")
     p.add_argument("--net", required=True, choices=list(NETWORK_KINDS))
-    p.add_argument("--generations", type=positive_int, default=200)
-    p.add_argument("--seed", type=non_negative_int, default=1)
+    p.add_argument("--generations", type=positive_int, default=200,
+                   help="generations to evolve (default 200, the paper's)")
+    p.add_argument("--seed", type=non_negative_int, default=1,
+                   help="the run's seed: the same seed evolves the same champion (default 1)")
     p.add_argument("--out", required=True, help="run folder (config, checkpoint, history, "
                                                 "best genomes, champion)")
     p.add_argument("--resume", action="store_true",
@@ -65,12 +67,20 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Evolve (or resume) one run with a progress bar; the exit status."""
+    from pathlib import Path
+
     from tqdm import tqdm
 
     from engine.evolution import EvolutionRun, RunConfig, RunError
+    from engine.trial import resolve_threads
 
     cond = parse_conditions(args.assignments)
+    out = Path(args.out)
+    if args.resume and not ((out / "config.json").exists() or (out / "checkpoint.json").exists()):
+        raise CommandError(f"--resume: {out} holds no run to resume (no config.json or "
+                           "checkpoint.json); leave out --resume to start one there")
     try:
+        resolve_threads(args.threads)  # before the run folder is written
         config = RunConfig(args.net, args.generations, args.seed, cond)
         er = EvolutionRun(config, args.out, resume=args.resume, threads=args.threads)
     except (RunError, ValueError) as e:

@@ -57,6 +57,8 @@ def run_import(args) -> int:
     except ConditionError as e:
         raise CommandError(str(e)) from None
     out = Path(args.out)
+    if out.is_dir():
+        raise CommandError(f"{out} is a folder: --out names the genome file to write")
     if out.exists() and not args.force:
         raise CommandError(f"{out} exists (use --force to overwrite)")
     try:

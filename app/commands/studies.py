@@ -97,6 +97,10 @@ def run(args) -> int:
     kinds = _kinds(args.kinds)
     if args.cached and not args.tn_dimension:
         raise CommandError("--cached goes with --tn-dimension")
+    if args.kinds is not None and not args.tn_dimension:
+        raise CommandError("--kinds goes with --tn-dimension (the networks whose champions' "
+                           "TN-map dimensions are estimated); the studies table shows every "
+                           "network")
     if args.per_champion and not args.claims:
         raise CommandError("--per-champion goes with --claims")
     studies = []
