@@ -141,6 +141,21 @@ def test_experiment_command_writes_summary_figures_and_ships(tmp_path):
     assert table.returncode == 0 and "| default | 1 x 1 |" in table.stdout
 
 
+def test_a_ship_folder_outside_a_replication_folder_is_refused_before_any_run(tmp_path):
+    """--ship writes the best champions two levels above its folder: anywhere but a study
+    folder under GENOMES/replication/ is refused at once, with nothing run or written."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "study"
+    r = subprocess.run([sys.executable, "-m", "app.cli", "experiment", "--runs", "1",
+                        "--generations", "1", "--out", str(out), "--ship",
+                        str(tmp_path / "a" / "b" / "mystudy")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "replication/" in r.stderr, r.stderr
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == []
+
+
 def test_studies_figures_are_made_on_demand_and_not_tracked(root, tmp_path):
     import shutil
     import subprocess

@@ -29,8 +29,9 @@ def register(sub) -> None:
     p.add_argument("--summarise-only", action="store_true",
                    help="run nothing: summarise the seeds whose runs of both kinds are finished")
     p.add_argument("--ship", default=None, metavar="DIR",
-                   help="when done, copy every champion and the summary into DIR (e.g. "
-                        "genomes/replication/default) and refresh genomes/*-best.json")
+                   help="when done, copy every champion and the summary into DIR, a study "
+                        "folder under GENOMES/replication/ (e.g. genomes/replication/default), "
+                        "and refresh GENOMES/*-best.json from the studies there")
     add_condition_args(p)
     p.set_defaults(func=run)
 
@@ -45,6 +46,18 @@ def write_outputs(out: Path, summary: dict) -> None:
     runs = json.loads((out / "runs.json").read_text())
     dims = estimated_champions(out) if (out / DIMENSION_FILE).exists() else None
     atomic_write_text(out / "figures.html", study_html(summary, runs, dims))
+
+
+def check_ship_folder(dest: Path) -> None:
+    """A ``--ship`` folder is a study's under a genomes folder's ``replication`` (e.g.
+    ``genomes/replication/default``): the shipped champions are picked over the studies beside
+    it and written two levels up, so anywhere else is refused (CommandError) before anything
+    runs or is written."""
+    if dest.resolve().parent.name != "replication":
+        raise CommandError(f"--ship {dest}: ship into a study folder under a genomes folder's "
+                           "replication/ (e.g. genomes/replication/default): the best of each "
+                           "network over the studies there is written to that genomes folder's "
+                           "<kind>-best.json")
 
 
 def ship(out: Path, dest: Path, genomes_dir: Path | None = None) -> list[Path]:
@@ -148,6 +161,8 @@ def run(args) -> int:
 
     cond = parse_conditions(args.assignments)
     out = Path(args.out)
+    if args.ship:
+        check_ship_folder(Path(args.ship))  # before hours of runs, not after
     bar = tqdm(total=2 * args.runs, desc=f"study {cond.label()}", unit="run", file=sys.stderr,
                dynamic_ncols=True)
 
