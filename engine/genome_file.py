@@ -282,7 +282,8 @@ def genome_from_dict(d, expect_network: str | None = None, where: str = "genome"
     if d.get("format") != FORMAT:
         raise GenomeFileError(f"{where}: not a ctrnn-lab genome file (format is "
                               f"{d.get('format')!r}, expected {FORMAT!r})")
-    if d.get("format_version") != FORMAT_VERSION:
+    version = d.get("format_version")
+    if type(version) is not int or version != FORMAT_VERSION:  # 1.0 and true are not 1
         raise GenomeFileError(f"{where}: format version {d.get('format_version')!r} is not "
                               f"supported (this lab reads version {FORMAT_VERSION})")
     if d.get("model_version") != MODEL_VERSION:

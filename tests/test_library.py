@@ -163,6 +163,12 @@ REFUSED = [
     ("shipped-name", "rand-b.json", genome_bytes(5), 409, ["rand-b", "read-only"]),
     ("run-name", "run:x:3.json", genome_bytes(5), 400, ["letters, digits"]),
     ("newline-name", "evil\n.json", genome_bytes(5), 400, ["letters, digits"]),
+    ("float-format-version", "v.json",
+     json.dumps({**json.loads(genome_bytes(4)), "format_version": 1.0}).encode(), 422,
+     ["format version 1.0"]),
+    ("bool-format-version", "v.json",
+     json.dumps({**json.loads(genome_bytes(4)), "format_version": True}).encode(), 422,
+     ["format version True"]),
     ("unicode-digit-name", "g\u0663.json", genome_bytes(5), 400, ["letters, digits"]),
 ]
 
