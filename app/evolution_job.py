@@ -98,16 +98,16 @@ class EvolutionManager:
         return out
 
     def _adopt_newest_run(self) -> None:
-        """Show the newest run that can be read whole (one with a bad config or checkpoint is
-        listed by ``runs`` with its error, never shown as the lab's run)."""
-        runs = [r for r in self._runs() if r.error is None]
+        """Show the newest run; one whose config or checkpoint is bad as failed, with why (and
+        no history: nothing of it is replayed, saved or resumed)."""
+        runs = self._runs()
         if not runs:
             return
         r = runs[0]
-        self.current = {"run": r.name, "job": None, "config": r.config,
-                        "status": "done" if r.finished else "stopped",
+        status = "failed" if r.error is not None else "done" if r.finished else "stopped"
+        self.current = {"run": r.name, "job": None, "config": r.config, "status": status,
                         "history": list(r.history), "generations": r.generations,
-                        "error": None, "result": r.result, "notes": [], "started": None}
+                        "error": r.error, "result": r.result, "notes": [], "started": None}
 
     def _active(self) -> bool:
         return self.current is not None and self.current["status"] in ACTIVE

@@ -169,9 +169,9 @@ def test_a_run_stopped_with_the_server_resumes_after_a_restart(tmp_path, referen
 def test_a_run_with_a_bad_config_or_checkpoint_is_listed_with_its_error_and_never_used(
         tmp_path):
     """A run folder whose config.json is no run config, or whose checkpoint's history is not
-    generation reports (checksum recomputed, so only its shape is wrong), is listed with why,
-    is not the run the lab shows, and is refused on resume with the state unchanged: the page
-    keeps working and the next evolution can start."""
+    generation reports (checksum recomputed, so only its shape is wrong), is listed with why;
+    the newest is shown as failed with why and no history, and each is refused on resume with
+    the state unchanged: the page keeps working, and a good run resumes."""
     import os
     import shutil
 
@@ -205,7 +205,10 @@ def test_a_run_with_a_bad_config_or_checkpoint_is_listed_with_its_error_and_neve
         assert c.app.state.worker.ready.wait(60)
         assert c.get("/api/state").status_code == 200
         shown = c.get("/api/evolution").json()
-        assert shown["run"] == good.name and shown["status"] == "stopped", shown
+        newest = bad_history["numbers"].name
+        assert shown["run"] == newest and shown["status"] == "failed", shown
+        assert shown["history"] == [] and shown["best"] is None
+        assert "is not generation 0's report" in shown["error"]
         listed = {r["run"]: r for r in c.get("/api/evolution/runs").json()["runs"]}
         assert "error" not in listed[good.name]
         assert "bad run config" in listed[bad_config.name]["error"]
@@ -217,7 +220,9 @@ def test_a_run_with_a_bad_config_or_checkpoint_is_listed_with_its_error_and_neve
             assert r.status_code == 422 and "cannot resume" in r.json()["error"], r.text
             assert (folder / "checkpoint.json").read_bytes() == before
             assert c.get("/api/evolution").json() == shown
-        assert c.post("/api/evolution/resume", json={}).status_code == 202  # the good one
+        assert c.post("/api/evolution/resume", json={}).status_code == 422  # the one shown
+        assert c.get("/api/evolution").json() == shown
+        assert c.post("/api/evolution/resume", json={"run": good.name}).status_code == 202
         assert wait_evolution(c)["status"] == "done"
 
 
