@@ -42,7 +42,6 @@ from app.worker.kinds import EvolveJob
 from engine.evolution import (
     CHAMPION,
     RunConfig,
-    RunError,
     RunNameError,
     best_generations,
     check_run_name,
@@ -50,7 +49,6 @@ from engine.evolution import (
     create_run_folder,
     find_run,
     list_runs,
-    read_history,
     read_run,
     run_genome_file,
 )
@@ -184,12 +182,11 @@ class EvolutionManager:
             raise disk_error(e, f"write the new run's files in {self.runs_dir}") from None
         return folder
 
-    def _submit(self, run_id: str, config: dict, resume: bool, from_config: bool = False) -> dict:
+    def _submit(self, run_id: str, config: dict, resume: bool, from_config: bool = False,
+                history: list | None = None) -> dict:
+        """Queue the run; ``history``: a resumed run's checkpointed reports (read with it)."""
         folder = self.runs_dir / run_id
-        try:
-            history = read_history(folder) if resume else []
-        except RunError as e:  # changed since it was read: the run shown stays the one it was
-            raise LabError(f"run {run_id} cannot resume: {e}") from None
+        history = list(history or [])
         previous = self.current
         self.current = {"run": run_id, "job": None, "config": config, "status": "queued",
                         "history": history, "generations": config["generations"],
@@ -228,7 +225,7 @@ class EvolutionManager:
             if info.finished:
                 raise Conflict(f"run {run_id} has finished (all {info.generations} "
                                "generations and its champion): nothing to resume")
-            return self._submit(run_id, info.config, resume=True)
+            return self._submit(run_id, info.config, resume=True, history=info.history)
 
     def cancel(self) -> dict:
         """Cancel the running evolution after the generation it is evaluating."""

@@ -453,10 +453,9 @@ def read_history(run_dir: str | Path) -> list[dict]:
     d = _read_json(path)
     if d is None:
         raise RunError(f"checkpoint {path} cannot be read as JSON; it was not changed")
+    body = checkpoint_body(d, path)
     try:
-        return check_history(checkpoint_body(d, path).get("history"))
-    except RunError:
-        raise
+        return check_history(body.get("history"))
     except ValueError as e:
         raise RunError(f"checkpoint {path} is corrupt ({e}); it was not changed") from None
 
@@ -473,7 +472,7 @@ def read_run(run_dir: str | Path) -> RunInfo | None:
     try:
         RunConfig.from_dict(config)
         history = read_history(run_dir)
-    except (RunError, ValueError, TypeError, AttributeError) as e:
+    except (ValueError, TypeError, AttributeError) as e:  # RunError is a ValueError
         error = f"run {run_dir.name} cannot be used: {e}"
     champion = run_genome_file(run_dir, CHAMPION)
     finished = champion.is_file()

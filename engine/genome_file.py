@@ -31,6 +31,7 @@ import os
 import re
 import stat
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -259,8 +260,8 @@ def atomic_write_text(path: Path, text: str, exclusive: bool = False) -> None:
 
 def _link_new(tmp: str, path: Path) -> None:
     """Put the finished ``tmp`` at ``path`` only if nothing is there (``FileExistsError``),
-    and remove ``tmp``. A file system without hard links falls back to a check and a rename,
-    exclusive only against this process's own writers."""
+    and remove ``tmp``. A file system without hard links falls back to a check and a rename
+    under a lock, exclusive only against this process's own writers."""
     try:
         os.link(tmp, path)
     except FileExistsError:
@@ -268,11 +269,15 @@ def _link_new(tmp: str, path: Path) -> None:
     except OSError as e:
         if e.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EXDEV):
             raise
-        if path.exists():
-            raise FileExistsError(errno.EEXIST, "file exists", str(path)) from None
-        os.replace(tmp, path)
+        with _NO_LINK_LOCK:
+            if path.exists():
+                raise FileExistsError(errno.EEXIST, "file exists", str(path)) from None
+            os.replace(tmp, path)
         return
     os.unlink(tmp)
+
+
+_NO_LINK_LOCK = threading.Lock()  # _link_new's fallback: check and rename as one step
 
 
 def genome_from_dict(d, expect_network: str | None = None, where: str = "genome") -> Genome:
