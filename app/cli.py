@@ -42,10 +42,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _subparser(parser: argparse.ArgumentParser, args) -> argparse.ArgumentParser:
+    """The innermost parser ``args`` was parsed with (``ctrnn-lab genome show``'s, say)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            chosen = action.choices.get(getattr(args, action.dest, None) or "")
+            if chosen is not None:
+                return _subparser(chosen, args)
+    return parser
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one ``ctrnn-lab`` command; the exit status (2: a usage error or a CommandError)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        # an option the sub-command does not know: say so in the sub-command's name, with a
+        # pointer to its own --help (the top-level parser's message pointed at ctrnn-lab --help)
+        _subparser(parser, args).error(f"unrecognized arguments: {' '.join(extra)}")
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
