@@ -86,6 +86,19 @@ def test_per_champion_goes_with_claims(capsys):
     assert "--per-champion goes with --claims" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["--threads", "1"], "--threads goes with --claims or --tn-dimension"),
+    (["--claims", "--threads", "0"], "threads must be 1-"),
+    (["--claims", "--threads", "999"], "threads must be 1-"),  # refused though all is cached
+])
+def test_threads_are_checked_before_anything_runs(argv, message, capsys):
+    from app.cli import main
+
+    assert main(["studies", "genomes/replication/default", *argv]) == 2
+    captured = capsys.readouterr()
+    assert message in captured.err and captured.out == ""
+
+
 def test_claims_judge_only_the_runs_the_last_summary_covers(tmp_path):
     """A kind being added to a study run by run (masked on the default study) is not judged
     until the study is summarised again: its claims never appear apart from its goals."""

@@ -103,6 +103,16 @@ def run(args) -> int:
                            "network")
     if args.per_champion and not args.claims:
         raise CommandError("--per-champion goes with --claims")
+    if args.threads is not None:
+        if not (args.claims or args.tn_dimension):
+            raise CommandError("--threads goes with --claims or --tn-dimension (the studies "
+                               "table is read from the studies' files; nothing runs)")
+        from engine.trial import resolve_threads
+
+        try:  # checked before anything is read or run, even where the results are cached
+            resolve_threads(args.threads)
+        except ValueError as e:
+            raise CommandError(str(e)) from None
     studies = []
     for path in map(Path, args.paths):
         f = path / "summary.json" if path.is_dir() else path
