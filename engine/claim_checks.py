@@ -469,10 +469,9 @@ def bottleneck_beats_full(paired: dict, alpha: float = 0.05) -> dict:
 def learning_faster(gens_a: dict[str, list[int]], gens_b: dict[str, list[int]],
                     alpha: float = 0.05) -> dict:
     """4.6: a learns faster than b if, for some k, its generations to first reach k goals are
-    fewer (paired Wilcoxon, Holm-corrected over the k values, p < 0.05, the median of the
-    paired differences below 0) and for no k more."""
-    from scipy import stats
-
+    fewer (paired Wilcoxon, Holm-corrected over the k values, p < 0.05, the larger rank sum
+    on a's side: ``engine.rank_tests``) and for no k more."""
+    from .rank_tests import signed_rank_p, signed_rank_side
     from .screen import holm
 
     rows, ps = {}, []
@@ -484,28 +483,30 @@ def learning_faster(gens_a: dict[str, list[int]], gens_b: dict[str, list[int]],
                        "median_b": float(np.median(b)) if b.size else math.nan, "p": None}
             ps.append(None)
             continue
-        p = float(stats.wilcoxon(a, b).pvalue)
+        p = signed_rank_p(a - b)
         rows[k] = {"median_a": float(np.median(a)), "median_b": float(np.median(b)),
                    "mean_difference": float(np.mean(a - b)),
-                   "median_difference": float(np.median(a - b)), "p": p}
+                   "median_difference": float(np.median(a - b)),
+                   "side": signed_rank_side(a - b), "p": p}
         ps.append(p)
     adjusted = holm(ps)
     faster = slower = False
     for (k, row), q in zip(rows.items(), adjusted):
         row["p_holm"] = q
-        # the side of a signed-rank test is that of the paired differences' median, as in
-        # ``interference`` (a zero median: neither side)
+        # the side is the signed-rank test's own (the larger rank sum; equal: neither), as in
+        # ``interference``: the median difference is 0 where most pairs tie at "never"
         if q is not None and q < alpha:
-            faster |= row["median_difference"] < 0
-            slower |= row["median_difference"] > 0
+            faster |= row["side"] < 0
+            slower |= row["side"] > 0
     testable = any(q is not None for q in adjusted)
     return {"holds": (bool(faster and not slower) if testable else None), "per_k": rows}
 
 
 def interference(independence_a, independence_b, alpha: float = 0.05) -> dict:
     """3.2.4: TN independence of a (bottleneck) higher than of b (full), paired over runs
-    (per run the mean over its sessions): Wilcoxon signed-rank p < 0.05 and a > b."""
-    from scipy import stats
+    (per run the mean over its sessions): Wilcoxon signed-rank p < 0.05 and a > b (the larger
+    rank sum is the positive differences')."""
+    from .rank_tests import signed_rank_p, signed_rank_side
 
     a = np.asarray(independence_a, dtype=np.float64)
     b = np.asarray(independence_b, dtype=np.float64)
@@ -514,6 +515,6 @@ def interference(independence_a, independence_b, alpha: float = 0.05) -> dict:
     out = {"n": int(a.size), "mean_a": float(a.mean()) if a.size else math.nan,
            "mean_b": float(b.mean()) if b.size else math.nan, "p": None, "holds": None}
     if a.size >= 3 and np.any(a != b):
-        p = float(stats.wilcoxon(a, b).pvalue)
-        out.update(p=p, holds=bool(p < alpha and np.median(a - b) > 0))
+        p = signed_rank_p(a - b)
+        out.update(p=p, holds=bool(p < alpha and signed_rank_side(a - b) > 0))
     return out

@@ -36,7 +36,9 @@ CLAIMS_VERSION = 3
 #: The version of the study-level claims: a change to them is recomputed from the cached
 #: per-champion results (seconds), without analysing a champion again (CLAIMS_VERSION would).
 #: 3: time constants judged one value per genome.
-STUDY_CLAIMS_VERSION = 3
+#: 4: a signed-rank test's side is its larger rank sum (``engine.rank_tests``), not the
+#: median difference.
+STUDY_CLAIMS_VERSION = 4
 
 #: The paper's figure beside each claim, where it gives one.
 PAPER_FIGURES = {

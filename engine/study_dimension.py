@@ -29,6 +29,7 @@ from .constants import MODEL_VERSION
 from .genome import bits_to_string
 from .genome_file import atomic_write_text, load_genome
 from .network import NETWORK_KINDS
+from .rank_tests import signed_rank_p
 from .study_stats import paired_difference
 from .tn_dimension import (
     DEFAULT_LEVELS,
@@ -270,8 +271,6 @@ def _distributions(current: dict, wanted: dict) -> dict:
     and *bends* (the whole range's dimension above the fine scales' by more than twice their
     combined error: roughness that the fine scales do not show); and the one-sided Wilcoxon p
     of the fine-scale dimensions above 1."""
-    from scipy import stats
-
     out = {}
     for kind, cur in current.items():  # a kind none of whose champions is estimated yet too
         alpha = [r["alpha"] for r in cur.values()]
@@ -287,7 +286,7 @@ def _distributions(current: dict, wanted: dict) -> dict:
                 bends += (r["boundary_dimension"] - f["boundary_dimension_fine"]
                           > 2.0 * math.hypot(r["alpha_se"], f["alpha_fine_se"]))
         excess = [d - 1.0 for d in dim_fine if _finite(d)]
-        p_rough = (float(stats.wilcoxon(excess, alternative="greater").pvalue)
+        p_rough = (signed_rank_p(excess, alternative="greater")
                    if len(excess) >= 2 and any(excess) else None)
         out[kind] = {"champions": len(wanted[kind]), "estimated": len(cur),
                      "no_fit": sum(1 for a in alpha if a is None),

@@ -17,6 +17,7 @@ import numpy as np
 from .conditions import Conditions
 from .constants import MODEL_VERSION
 from .network import NETWORK_KINDS, topology
+from .rank_tests import signed_rank_p
 from .study_measures import (
     _ms,
     _stats,
@@ -63,7 +64,7 @@ def paired_difference(a, b) -> dict:
         if np.any(d != 0):
             r = stats.ttest_rel(a, b)
             out["t"], out["p"] = float(r.statistic), float(r.pvalue)
-            out["wilcoxon_p"] = float(stats.wilcoxon(a, b).pvalue)
+            out["wilcoxon_p"] = signed_rank_p(d)
     return out
 
 
