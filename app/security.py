@@ -27,6 +27,13 @@ this order, and answers a refused one with ``{"error": reason}``:
    ``MAX_UPLOAD_BYTES``, checked by its route as it streams) and nests at most
    ``MAX_JSON_DEPTH`` levels, so no request reaches the JSON parser that could exhaust it.
 
+Every answer of the lab (a refusal included) says that no other page may frame it
+(``X-Frame-Options: DENY``, ``Content-Security-Policy: frame-ancestors 'none'``): inside another
+site's invisible frame the page's own requests would carry the lab's Origin and pass check 3,
+and the page acts on a shared link's query as it loads (and on any click the framing page tricks
+out of the user). It also sends ``X-Content-Type-Options: nosniff`` and ``Referrer-Policy:
+no-referrer`` (the page's address may hold its token; the scene's frame is another origin).
+
 What the token does not cover: the 3-D scene (viser) listens on its own port and shows the
 maze and the robot; it takes no command that changes the lab, and anyone who can reach that
 port can watch it (``serve`` says so when the lab is not on loopback).
@@ -54,6 +61,11 @@ TOKEN_HEADER = "X-Lab-Token"
 # no data of the lab; /docs then sends the token its *Authorize* button was given)
 OPEN_PATHS = ("/", "/favicon.ico", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json")
 OPEN_PREFIXES = ("/static/", "/vendor/")
+# sent with every answer (see the module docstring); a route's own value of one is kept
+RESPONSE_HEADERS = ((b"x-frame-options", b"DENY"),
+                    (b"content-security-policy", b"frame-ancestors 'none'"),
+                    (b"x-content-type-options", b"nosniff"),
+                    (b"referrer-policy", b"no-referrer"))
 
 
 def is_loopback(host: str) -> bool:
@@ -148,6 +160,18 @@ def _query_token(scope) -> str | None:
     return values[0] if values else None
 
 
+def _with_headers(send):
+    """``send`` that adds ``RESPONSE_HEADERS`` to the start of the answer."""
+    async def sending(message):
+        if message["type"] == "http.response.start":
+            headers = list(message.get("headers", ()))
+            have = {k.lower() for k, _ in headers}
+            headers += [(k, v) for k, v in RESPONSE_HEADERS if k not in have]
+            message = {**message, "headers": headers}
+        await send(message)
+    return sending
+
+
 class LabGuard:
     """ASGI middleware: every HTTP request passes the door (see the module) or is answered
     with the refusal's status and reason; nothing behind it runs."""
@@ -160,6 +184,7 @@ class LabGuard:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        send = _with_headers(send)
         try:
             headers = _headers(scope)
             host = self._check_host(scope, headers)

@@ -20,17 +20,23 @@ export function fieldError(id, text) {
 // The lab's token, where it requires one (served beyond loopback: app/security.py): the
 // address ctrnn-lab serve prints holds it (?token=...); the page keeps it for this tab and
 // takes it out of the address bar, so a shared link never carries it.
+// A browser that denies the page its storage (a privacy setting) keeps the token for this
+// page only: it works until reloaded.
 const TOKEN_KEY = "ctrnn-lab-token";
+function tabStorage() {
+  try { return sessionStorage; } catch (e) { return null; }
+}
 function readToken() {
   const q = new URLSearchParams(location.search);
   const given = q.get("token");
+  const store = tabStorage();
   if (given) {
-    sessionStorage.setItem(TOKEN_KEY, given);
+    if (store) store.setItem(TOKEN_KEY, given);
     q.delete("token");
     const rest = q.toString();
     history.replaceState(null, "", location.pathname + (rest ? "?" + rest : "") + location.hash);
   }
-  return sessionStorage.getItem(TOKEN_KEY);
+  return given || (store ? store.getItem(TOKEN_KEY) : null);
 }
 const token = readToken();
 

@@ -147,14 +147,24 @@ export function trialFromQuery(q) {
 }
 
 // The TN map window of a shared URL: {window, grid}, or null (none); throws with what is wrong.
-export function tnWindowFromQuery(q) {
+// The window lies within the TN range and the grid within the page's own (limits: the
+// server's, /api/state's), as for a window dragged and a grid typed on the page: a link
+// asks for no more than the page's controls could.
+export function tnWindowFromQuery(q, limits) {
   if (!q.has("tnwin")) return null;
   const v = String(q.get("tnwin")).split(",").map(Number);
   if (v.length !== 4 || v.some((x) => !Number.isFinite(x))) {
     throw new Error(`tnwin must be four numbers 'x0,x1,y0,y1', not '${q.get("tnwin")}'`);
   }
+  const [lo, hi] = limits.tn0;
+  if (!(v[0] < v[1] && v[2] < v[3]) || Math.min(v[0], v[2]) < lo || Math.max(v[1], v[3]) > hi) {
+    throw new Error(`tnwin must be x0 < x1 and y0 < y1 within [${lo}, ${hi}], not '${q.get("tnwin")}'`);
+  }
   const grid = q.has("tngrid") ? Number(q.get("tngrid")) : 21;
-  if (!Number.isInteger(grid)) throw new Error(`tngrid must be a whole number, not '${q.get("tngrid")}'`);
+  const [gmin, gmax] = limits.page_grid;
+  if (!Number.isInteger(grid) || grid < gmin || grid > gmax) {
+    throw new Error(`tngrid must be a whole number ${gmin}-${gmax}, not '${q.get("tngrid")}'`);
+  }
   return {window: v, grid};
 }
 
@@ -164,7 +174,9 @@ export async function applySharedUrl() {
   const q = new URLSearchParams(location.search);
   try {
     let zoom = null;
-    try { zoom = tnWindowFromQuery(q); } catch (e) {
+    try {
+      if (q.has("tnwin")) zoom = tnWindowFromQuery(q, (await api("GET", "/api/state")).limits);
+    } catch (e) {
       showMessage(`this link's TN map window cannot be shown: ${e.message}`);
     }
     if (q.has("genome")) {

@@ -144,6 +144,23 @@ def test_reads_from_another_origin_are_answered_without_cors_headers(client):
     assert not any(k.lower().startswith("access-control-") for k in r.headers)
 
 
+@pytest.mark.parametrize("method, path, headers, status", [
+    ("get", "/", {}, 200), ("get", "/static/lab.js", {}, 200), ("get", "/api/state", {}, 200),
+    ("get", "/vendor/plotly.min.js", {}, 200), ("get", "/docs", {}, 200),
+    ("get", "/api/state", {"host": "evil.example"}, 400),  # a refusal says it too
+    ("post", "/api/trial", {"origin": EVIL}, 403),
+])
+def test_no_other_page_may_frame_the_lab(client, method, path, headers, status):
+    """Framed invisibly by another site, the page's own requests would carry the lab's Origin;
+    so every answer forbids framing (both headers: old and new browsers)."""
+    r = getattr(client, method)(path, headers=headers)
+    assert r.status_code == status, (path, r.status_code)
+    assert r.headers["x-frame-options"] == "DENY", (path, r.status_code)
+    assert r.headers["content-security-policy"] == "frame-ancestors 'none'"
+    assert r.headers["x-content-type-options"] == "nosniff"
+    assert r.headers["referrer-policy"] == "no-referrer"
+
+
 # --- content type, size, nesting ------------------------------------------------------------------
 
 @pytest.mark.parametrize("ctype", ["text/plain", "application/x-www-form-urlencoded",

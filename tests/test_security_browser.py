@@ -4,7 +4,9 @@
   host name and port) sends every kind of state-changing request a page can send without
   asking: no-cors fetch POSTs with ``text/plain`` and form bodies, an upload, body-less POSTs
   (reset, play, cancel, save), a form posted into a frame, and the CORS requests (JSON,
-  DELETE) whose preflight the lab never grants. Nothing changes in the lab.
+  DELETE) whose preflight the lab never grants, and the lab's own page opened on a shared
+  link inside an invisible frame (whose requests would carry the lab's Origin): the lab
+  refuses to be framed. Nothing changes in the lab.
 - **DNS rebinding is refused.** Chromium resolves another name to 127.0.0.1 (as a rebound DNS
   name would) and opens the lab by that name: the lab answers 400 to every request.
 - **The token.** A lab with a token works from the address it prints (``?token=``), which the
@@ -162,6 +164,7 @@ def lab_state(lab) -> dict:
 
 ATTACK = """<!doctype html><html><body>
 <iframe name="sink"></iframe>
+<iframe id="framed" style="opacity: 0.01"></iframe>
 <form id="f" method="POST" target="sink" enctype="text/plain">
 <input name='{"session": 7, "x' value='": 1}'></form>
 <script>
@@ -201,7 +204,16 @@ async function attack() {
   const f = document.getElementById("f");
   f.action = LAB + "/api/trial";
   f.submit();
-  await new Promise((ok) => setTimeout(ok, 500));
+  // the lab's own page in an invisible frame, opened on a shared link: its requests would carry
+  // the lab's Origin, so the lab must refuse to be framed at all
+  const framed = document.getElementById("framed");
+  const loaded = new Promise((ok) => framed.addEventListener("load", ok, {once: true}));
+  framed.src = LAB + "/?genome=rand-f&session=3&tnwin=-10,10,-10,9.99&tngrid=31";
+  await loaded;
+  await new Promise((ok) => setTimeout(ok, 4000));  // what the framed page would have done
+  let reached = "no";
+  try { reached = String(framed.contentWindow.location.href); } catch (e) { reached = "cross"; }
+  window.__framed = reached;
   window.__outcomes = outcomes;
   window.__done = true;
 }

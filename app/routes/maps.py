@@ -12,10 +12,13 @@ from typing import Literal
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 
+from app.errors import LabError
 from app.lab import Lab
 from app.routes.deps import JobsDep, LabDep, MaybeWorkerDep, WorkerDep, need_worker
 from app.schemas import BatchRequest, MapRequest, TnDimensionRequest
 from app.worker import BatchJob, BnMapJob, TnDimensionJob, TnMapJob, Worker
+from engine.constants import BN_CLAMP_RANGE
+from engine.live import tn0_range
 
 router = APIRouter(prefix="/api", tags=["maps and jobs"])
 
@@ -25,6 +28,7 @@ def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Wo
     ``"cached": true``), else submit it to the worker (its job entry)."""
     name, genome = lab.current_genome("a BN clamp map" if kind == "bn" else None)
     window = body.window_or_default
+    _check_replayable(kind, window)
     settings = dict(grid=body.grid, window=list(window), sensor_noise=body.sensor_noise,
                     motor_noise=body.motor_noise, seed=body.seed, session=body.session)
     kept = lab.show_cached_map(kind, **settings)
@@ -47,6 +51,19 @@ def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Wo
 
     return worker.submit(job, {"genome": name, "grid": body.grid, "window": list(window)},
                          on_result=done, key=key)
+
+
+def _check_replayable(kind: Literal["tn", "bn"], window) -> None:
+    """A map of the lab lies within the range its cells are replayed in (a click on a cell
+    starts a trial from its TN pair, or with its BN clamp): a cell outside would be shown and
+    then refused when clicked; ``ctrnn-lab tn-map`` takes any window."""
+    lo, hi = tn0_range() if kind == "tn" else BN_CLAMP_RANGE
+    x0, x1, y0, y1 = window
+    if min(x0, y0) < lo or max(x1, y1) > hi:
+        what = "TN" if kind == "tn" else "BN clamp"
+        raise LabError(f"window must lie within the {what} range [{lo:g}, {hi:g}] on both "
+                       f"axes (a cell is replayed from its values), got {x0:g}..{x1:g}, "
+                       f"{y0:g}..{y1:g}")
 
 
 def _digest(genome_dict: dict) -> str:
