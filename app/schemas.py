@@ -102,6 +102,8 @@ BnPair = Annotated[tuple[Annotated[Number, _number_in(*BN_CLAMP_RANGE)],
                    Strict(False), AfterValidator(check_bn_clamp)]
 # a genome's name (a name the library does not hold: 404 with the names it holds)
 GenomeName = Annotated[str, Field(min_length=1, max_length=MAX_GENOME_REF)]
+# a genome's behaviour (network, bits, conditions): app.lab.maps.fingerprint
+Fingerprint = Annotated[str, Field(pattern=r"^[0-9a-f]{40}$")]  # Rust regex: $ ends the text
 # a run's name: at most MAX_NAME characters here, then the engine's rule as the request is
 # answered (RunNameError: 400)
 RunName = Annotated[str, Field(max_length=MAX_NAME)]
@@ -267,6 +269,10 @@ class TrialStart(_Body):
     origin: Literal["controls", "session", "tn-map", "bn-map", "repeat", "url", "script"] = "script"
     genome: Optional[GenomeName] = Field(None, description="load this genome first (a shared "
                                                           "URL)")
+    genome_fingerprint: Optional[Fingerprint] = Field(
+        None, description="run only if the genome (``genome``, else the current one) is still "
+                          "the one of this fingerprint (/api/state's genome.fingerprint), else "
+                          "409: a repeat's seed replayed under a genome replaced under its name")
     sensor_noise: Optional[bool] = Field(None, description="sensor noise of this trial and "
                                          "the next ones (absent: the lab's control)")
     motor_noise: Optional[bool] = None
@@ -291,7 +297,7 @@ class TrialStart(_Body):
         kw = {k: getattr(self, k) for k in (
             "session", "tn0", "cut_upper", "cut_lower", "stop_at_checkpoint", "play", "origin",
             "genome", "sensor_noise", "motor_noise", "seed", "schedule", "cut_bottlenecks",
-            "clamp_bottleneck")}
+            "clamp_bottleneck", "genome_fingerprint")}
         if "bn_clamp" in self.model_fields_set:
             kw["bn_clamp"] = self.bn_clamp
         return kw

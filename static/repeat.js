@@ -7,7 +7,7 @@ import {PLOT_CONFIG, Plotly} from "./plot.js";
 import {act, current} from "./store.js";
 
 let pending = null;  // {id}: the repeat job asked for, until its result is drawn
-let shown = null;    // the result drawn: {id, genome, result}
+let shown = null;    // the result drawn: {id, genome, fingerprint, result}
 let fetching = false;
 let adopted = false; // a page (re)loaded takes up the newest repeat the worker still lists
 
@@ -61,13 +61,20 @@ function draw(entry) {
 
 // Run one of the repeats again in the lab: the same setup with that repeat's seed (and its
 // noise), for this trial only: the noise and level controls stay as they are. Only under the
-// genome the repeat ran on: a seed of another genome's repeat replays nothing it counted.
+// genome the repeat ran on: a seed of another genome's repeat replays nothing it counted, and
+// neither does one of another genome under the same name (the fingerprint: the server checks
+// it again as it starts the trial).
 function replay(entry, label) {
   const r = entry.result;
   const s = current();
   const loaded = s && s.genome ? s.genome.name : null;
   if (entry.genome && entry.genome !== loaded) {
     fieldError("noise-error", `these repeats ran on ${entry.genome}: load it to replay one`);
+    return;
+  }
+  if (entry.fingerprint && s.genome.fingerprint !== entry.fingerprint) {
+    fieldError("noise-error", `these repeats ran on another genome named ${entry.genome} ` +
+               "(replaced since): repeat again to replay one");
     return;
   }
   const row = r.repeats.find((x) => {
@@ -82,6 +89,7 @@ function replay(entry, label) {
                 sensor_noise: su.sensor_noise, motor_noise: su.motor_noise, seed: row.seed,
                 stop_at_checkpoint: su.stop_at_checkpoint, schedule: su.schedule,
                 origin: "repeat", play: true};
+  if (entry.fingerprint) body.genome_fingerprint = entry.fingerprint;
   if (su.session !== null) body.session = su.session; else body.tn0 = su.tn0;
   act("POST", "/api/trial", body, "noise-error");
 }
@@ -99,7 +107,8 @@ export async function renderRepeat(s) {
   try {
     const entry = await api("GET", `/api/jobs/${pending.id}`);
     if (entry.status === "done") {
-      shown = {id: entry.id, genome: entry.genome, result: entry.result};
+      shown = {id: entry.id, genome: entry.genome, fingerprint: entry.genome_fingerprint,
+               result: entry.result};
       pending = null;
       draw(entry);
     } else if (["failed", "cancelled"].includes(entry.status)) {

@@ -206,6 +206,45 @@ def test_the_maps_on_arrival_are_the_loaded_genomes_even_under_a_reused_name(lab
         lab.delete("/api/library/reused")
 
 
+def test_a_repeats_seed_is_replayed_only_under_the_genome_it_ran_on(lab, genome_dir):
+    """A repeat records the fingerprint of its genome; a trial that names a fingerprint runs
+    only under that genome: not under another genome uploaded under the same name."""
+    files = {n: (genome_dir / f"{n}.json").read_bytes() for n in ("rand-b", "bottleneck-best")}
+
+    def upload(name, data):
+        r = lab.post("/api/library", params={"filename": f"{name}.json"}, content=data,
+                     headers={"content-type": "application/json"})
+        assert r.status_code == 201, r.text
+
+    upload("swap", files["bottleneck-best"])
+    try:
+        assert lab.post("/api/genome", json={"name": "swap"}).status_code == 200
+        mine = lab.get("/api/state").json()["genome"]["fingerprint"]
+        job = wait_job(lab, lab.post("/api/repeat", json={"repeats": 2}).json()["id"])
+        assert job["status"] == "done" and job["genome_fingerprint"] == mine
+        seed = job["result"]["repeats"][0]["seed"]
+        ok = lab.post("/api/trial", json={"session": 1, "seed": seed, "origin": "repeat",
+                                          "genome_fingerprint": mine, "play": False})
+        assert ok.status_code == 200, ok.text
+        assert lab.delete("/api/library/swap").status_code in (200, 204)
+        upload("swap", files["rand-b"])  # another genome under the name
+        before = lab.get("/api/state").json()
+        r = lab.post("/api/trial", json={"genome": "swap", "session": 1, "seed": seed,
+                                         "origin": "repeat", "genome_fingerprint": mine})
+        assert r.status_code == 409 and "not the genome this trial was made with" in r.text
+        after = lab.get("/api/state").json()
+        assert after["trial"]["id"] == before["trial"]["id"]
+        assert after["genome"]["fingerprint"] == mine  # the loaded one stays as it was
+        assert lab.post("/api/genome", json={"name": "swap"}).status_code == 200
+        r = lab.post("/api/trial", json={"session": 1, "seed": seed, "origin": "repeat",
+                                         "genome_fingerprint": mine})
+        assert r.status_code == 409
+        assert lab.post("/api/trial", json={"genome_fingerprint": "x" * 40}).status_code == 422
+    finally:
+        lab.post("/api/genome", json={"name": "bottleneck-best"})
+        lab.delete("/api/library/swap")
+
+
 def test_maps_on_arrival_are_kept_per_genome_and_zoom_is_a_window(lab, genome_dir):
     first = lab.post("/api/maps/defaults").json()["maps"]
     assert [m["kind"] for m in first] == ["tn_map", "bn_map"]

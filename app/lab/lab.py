@@ -34,7 +34,7 @@ from pathlib import Path
 from app.errors import Conflict, LabError, NotFound
 from app.lab import views
 from app.lab.frames import Frame, FrameBuilder
-from app.lab.maps import MapCache
+from app.lab.maps import MapCache, fingerprint
 from app.lab.pacing import Clock, Pacer, check_speed, steps_to_show
 from app.library import GenomeLibrary
 from app.limits import MAX_STEP_REQUEST
@@ -381,7 +381,8 @@ class Lab:
     def start_trial(self, *, session=None, tn0=None, bn_clamp=..., cut_upper=None,
                     cut_lower=None, stop_at_checkpoint=False, play=True, origin="controls",
                     genome=None, sensor_noise=None, motor_noise=None, seed=None,
-                    schedule=None, cut_bottlenecks=None, clamp_bottleneck=None) -> int:
+                    schedule=None, cut_bottlenecks=None, clamp_bottleneck=None,
+                    genome_fingerprint=None) -> int:
         """A new trial from home (it replaces the current one); returns its id.
 
         Absent arguments come from the controls (levels: ``levels()``, the standing ones; no
@@ -391,7 +392,9 @@ class Lab:
         the controls (a shared URL starts its trial in one step), except for a trial from a
         map cell or a repeat's histogram (``ONE_OFF_ORIGINS``), which is the cell's or that
         repeat's trial and changes no control.
-        ``genome`` loads that genome first; a refusal anywhere changes nothing. ``schedule``
+        ``genome`` loads that genome first; ``genome_fingerprint`` (``app.lab.maps.fingerprint``)
+        refuses (409) a genome that is not that one, as a name re-used by another genome is
+        not; a refusal anywhere changes nothing. ``schedule``
         lists cuts and clamps at given steps (``engine.live`` events or their JSON form).
         """
         with self.lock:
@@ -401,6 +404,10 @@ class Lab:
                 if genome is not None and (genome != self.genome_name or
                                            self.library.get(genome) is not self.genome):
                     self.select_genome(genome)  # another genome, or its file replaced since
+                if genome_fingerprint is not None and self.genome is not None \
+                        and fingerprint(self.genome) != genome_fingerprint:
+                    raise Conflict(f"{self.genome_name} is not the genome this trial was made "
+                                   "with (a genome of that name replaced it since)")
                 setup = self._setup_from_controls(
                     session=session, tn0=tn0, bn_clamp=bn_clamp, cut_upper=cut_upper,
                     cut_lower=cut_lower, stop_at_checkpoint=stop_at_checkpoint,

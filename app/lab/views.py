@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from app.lab.maps import fingerprint
 from app.limits import page_limits
 from engine.constants import N_MOTOR_INPUT_NEURONS
 from engine.graph import against_null, graph_measures
@@ -93,8 +94,8 @@ def genome_view(name: str, g, p) -> dict:
     """A loaded genome (``g``, its decoded parameters ``p``): network, conditions, sessions,
     neurons and bottlenecks (what the level controls offer)."""
     top = p.topology
-    return {"name": name, "network": g.network, "has_levels": top.has_levels,
-            "masked": top.masked, "bottlenecks": bottlenecks(top),
+    return {"name": name, "network": g.network, "fingerprint": fingerprint(g),
+            "has_levels": top.has_levels, "masked": top.masked, "bottlenecks": bottlenecks(top),
             "conditions": g.conditions.to_dict(), "dt_ms": g.conditions.dt_ms,
             "origin": g.origin, "result": g.result,
             "sessions": [{"session": i + 1, "tn0": [float(v) for v in p.tn0[i]]}

@@ -5,8 +5,6 @@ that job)."""
 
 from __future__ import annotations
 
-import hashlib
-import json
 from typing import Literal
 
 from fastapi import APIRouter
@@ -14,6 +12,7 @@ from fastapi.responses import JSONResponse
 
 from app.errors import LabError
 from app.lab import Lab
+from app.lab.maps import fingerprint
 from app.routes.deps import JobsDep, LabDep, MaybeWorkerDep, WorkerDep, need_worker
 from app.schemas import BatchRequest, MapRequest, TnDimensionRequest
 from app.worker import BatchJob, BnMapJob, TnDimensionJob, TnMapJob, Worker
@@ -40,8 +39,8 @@ def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Wo
                   sensor_noise=body.sensor_noise, motor_noise=body.motor_noise, seed=body.seed)
     job = TnMapJob(**common) if kind == "tn" else BnMapJob(**common, session=body.session)
     # the same map of the same genome (by name, whose result it is stored under, and by
-    # content: a name may be re-used) is the same job
-    key = (f"{kind}_map", name, _digest(genome_dict), body.grid, tuple(window),
+    # behaviour, its fingerprint: a name may be re-used) is the same job
+    key = (f"{kind}_map", name, fingerprint(genome), body.grid, tuple(window),
            body.sensor_noise, body.motor_noise, body.seed, body.session if kind == "bn" else None)
 
     def done(entry):
@@ -64,11 +63,6 @@ def _check_replayable(kind: Literal["tn", "bn"], window) -> None:
         raise LabError(f"window must lie within the {what} range [{lo:g}, {hi:g}] on both "
                        f"axes (a cell is replayed from its values), got {x0:g}..{x1:g}, "
                        f"{y0:g}..{y1:g}")
-
-
-def _digest(genome_dict: dict) -> str:
-    """A genome by its content (a name may be re-used for another genome)."""
-    return hashlib.sha256(json.dumps(genome_dict, sort_keys=True).encode()).hexdigest()
 
 
 def _submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker):
@@ -120,7 +114,7 @@ def tn_dimension(body: TnDimensionRequest, lab: LabDep, worker: MaybeWorkerDep):
                                  {"job": entry["id"], "result": entry["result"]}, genome)
 
     entry = worker.submit(job, describe, on_result=done,
-                          key=("tn_dimension", _digest(genome_dict), *settings))
+                          key=("tn_dimension", name, fingerprint(genome), *settings))
     return JSONResponse(status_code=202, content=entry)
 
 

@@ -11,6 +11,7 @@ from fastapi.responses import JSONResponse
 
 from app.lab import Lab
 from app.lab.lab import fresh_seed
+from app.lab.maps import fingerprint
 from app.routes.deps import LabDep, SceneDep, WorkerDep
 from app.routes.maps import submit_map
 from app.schemas import AgainRequest, MapRequest, MarkerRequest, RepeatRequest
@@ -66,8 +67,8 @@ def repeat(lab: LabDep, worker: WorkerDep, body: RepeatRequest | None = None):
     setup = replace(setup, sensor_noise=sensor, motor_noise=motor)
     seeds = tuple(fresh_seed() for _ in range(body.repeats))
     job = RepeatJob(genome.to_dict(), name, setup.to_dict(), seeds)
-    entry = worker.submit(job, {"genome": name, "repeats": body.repeats,
-                                "setup": setup.to_dict()},
+    entry = worker.submit(job, {"genome": name, "genome_fingerprint": fingerprint(genome),
+                                "repeats": body.repeats, "setup": setup.to_dict()},
                           on_result=lambda _e: lab.worker_ready())
     return JSONResponse(status_code=202, content=entry)
 
