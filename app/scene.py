@@ -192,6 +192,7 @@ class LabScene:
         self._marker = None  # the ghost at a step of the trace (``mark``)
         self._marker_label = None
         self.marked = None  # what the ghost shows: {"label", "pose"} or None
+        self._marked_trial = None  # the trial whose step it marks
 
     # --- the maze ----------------------------------------------------------------------------
     def build(self, maze: MazeSpec) -> None:
@@ -281,6 +282,10 @@ class LabScene:
                 self._rays.points = pts
                 self._rays.colors = cols
                 self._update_trail(frame.trial_id, frame.path)
+                if self.marked is not None and self._marked_trial is not None \
+                        and frame.trial_id != self._marked_trial:  # the mark was another trial's
+                    self.marked = self._marked_trial = None
+                    self._hide_mark()
             # send now rather than at the end of viser's 1/60 s window: one websocket message
             # per frame, and the first frame of a trial leaves without waiting
             self.server.flush()
@@ -288,17 +293,18 @@ class LabScene:
             self._times.append(time.monotonic())
             self.last_frame = frame
 
-    def mark(self, pose, label: str = "") -> None:
+    def mark(self, pose, label: str = "", trial_id: int | None = None) -> None:
         """A ghost of the robot at ``pose`` (x_mm, y_mm, heading_rad) with ``label`` above it
-        (the step the trace points at); None removes it."""
+        (the step the trace points at) of trial ``trial_id``; None removes it. A frame of
+        another trial removes it too (``update``): whichever page drew it, the mark belongs
+        to its trial."""
         with self._lock:
             self.marked = None if pose is None else {
                 "label": label, "pose": {"x_mm": pose[0], "y_mm": pose[1], "heading_rad": pose[2]}}
+            self._marked_trial = None if pose is None else trial_id
             with self.server.atomic():
                 if pose is None:
-                    for h in (self._marker, self._marker_label):
-                        if h is not None:
-                            h.visible = False
+                    self._hide_mark()
                 else:
                     x, y, h = pose
                     if self._marker is None:
@@ -323,6 +329,11 @@ class LabScene:
                     self._marker_label.position = (x * MM, y * MM, 0.08)
                     self._marker_label.visible = True
             self.server.flush()
+
+    def _hide_mark(self) -> None:
+        for h in (self._marker, self._marker_label):
+            if h is not None:
+                h.visible = False
 
     def _update_trail(self, trial_id: int, path: np.ndarray) -> None:
         s = self.server.scene

@@ -146,6 +146,13 @@ def test_to_the_end_and_the_scene_mark_of_a_step(lab):
     assert lab.get("/api/scene").json()["marker"] is None
     assert lab.post("/api/trial/finish").status_code == 409  # it has ended
     assert lab.post("/api/scene/marker", json={"step": -1}).status_code == 422
+    # the mark belongs to its trial: the next trial's first frame removes it, whichever page
+    # (or none) drew it
+    lab.post("/api/scene/marker", json={"step": 20})
+    assert lab.get("/api/scene").json()["marker"]["label"] == "step 20"
+    lab.post("/api/trial", json={"session": 2, "play": False})
+    wait_until(lambda: lab.get("/api/scene").json()["marker"] is None,
+               what="the next trial to remove the mark")
 
 
 def test_repeat_runs_the_setup_per_seed_in_the_worker_exactly_as_the_lab(lab):

@@ -460,16 +460,17 @@ class Lab:
             self._finish_if_done(run)
             self._touch()
 
-    def pose_at_step(self, step: int) -> tuple[int, tuple[float, float, float]]:
+    def pose_at_step(self, step: int) -> tuple[int, tuple[float, float, float], int]:
         """The current trial's pose after ``step`` control steps (0: home), within the steps
-        shown; the step used and the pose (the trace's hover marks the robot there)."""
+        shown; the step used, the pose (the trace's hover marks the robot there) and the
+        trial's id."""
         with self.lock:
             run = self._need_run()
             if isinstance(step, bool) or not isinstance(step, int) or step < 0:
                 raise LabError(f"step must be a step number >= 0, got {step!r}")
             shown = min(int(run.pacer.position + 1e-9), run.trial.steps)
             k = min(step, shown)
-            return k, self._frames.pose_at(run.trial, float(k))
+            return k, self._frames.pose_at(run.trial, float(k)), run.id
 
     def _need_run(self) -> Run:
         self._need_genome()

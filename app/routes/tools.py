@@ -47,8 +47,8 @@ def scene_marker(body: MarkerRequest, lab: LabDep, scene: SceneDep):
     if body.step is None:
         scene.mark(None)
         return {"step": None, "pose": None}
-    step, pose = lab.pose_at_step(body.step)
-    scene.mark(pose, f"step {step}")
+    step, pose, trial_id = lab.pose_at_step(body.step)
+    scene.mark(pose, f"step {step}", trial_id)
     return {"step": step, "pose": {"x_mm": pose[0], "y_mm": pose[1], "heading_rad": pose[2]}}
 
 
