@@ -227,7 +227,10 @@ def _write_summary(out: Path, done: list[dict], config: dict, summary: dict) -> 
     for r in done:
         by_seed.setdefault(r["seed"], set()).add(r["kind"])
     summary["pairs_planned"] = config["runs"]
-    summary["pairs_finished"] = sum(1 for s in by_seed.values() if set(KINDS) <= s)
+    # a pair: the paper's two networks of one seed; in a study without both, every kind it
+    # plans of one seed
+    pair = set(KINDS) if set(KINDS) <= set(kinds) else set(kinds)
+    summary["pairs_finished"] = sum(1 for s in by_seed.values() if pair <= s)
     summary["kinds_planned"] = kinds
     summary["runs_finished"] = {k: sum(1 for r in done if r["kind"] == k) for k in kinds}
     from .study_claims import cached_claims, summary_claims

@@ -187,7 +187,8 @@ def summary_markdown(s: dict) -> str:
         return "n/a (no differences)" if v is None else f"{v:.3g}"
 
     lines = [
-        f"### Condition: {s['condition_label']} ({s['runs']} paired runs x {s['generations']} "
+        f"### Condition: {s['condition_label']} ({s['runs']} "
+        f"{'paired runs' if kf['seeds'] or not kb['seeds'] else 'runs'} x {s['generations']} "
         f"generations" + (f"; {s['pairs_finished']} of {s['pairs_planned']} planned pairs "
                           "finished" if s.get("pairs_finished", s["runs"]) < s.get(
                               "pairs_planned", s["runs"]) else "") + ")",
@@ -215,6 +216,9 @@ def summary_markdown(s: dict) -> str:
     if not s["runs"]:  # a study of other kinds only, with no reference study to borrow from
         lines[2:] = ["No bottleneck or fully connected runs: the paper's measures are not "
                      "compared here.", ""]
+    elif not kf["seeds"]:  # bottleneck runs without their fully connected partners
+        lines[2:] = ["No fully connected runs: the paper's measures (bottleneck against fully "
+                     "connected) are not compared here.", ""]
     if s.get("borrowed"):
         b = s["borrowed"]
         lines += [f"The {' and '.join(b['kinds'])} runs are the {b['from']} study's: {b['why']}.",
@@ -230,7 +234,8 @@ def summary_markdown(s: dict) -> str:
                   "held / testable):", "",
                   fractions_markdown({s["condition_label"]: s["claims"]})]
     if "wall_s" in s:
-        total = len(s.get("kinds", KINDS)) * s["runs"]  # every kind the study holds
+        # every run of every kind the study holds (borrowed ones too: they were run before)
+        total = sum(len(k["seeds"]) for k in s["kinds"].values())
         now = s.get("runs_run_now", total)
         if now >= total:
             lines += [f"Wall time of the study: {s['wall_s'] / 60:.1f} min.", ""]
@@ -249,13 +254,17 @@ def _pairs_markdown(s: dict) -> list[str]:
     """Per kind its primary goals; per pair of kinds the paired difference with its 95 %
     interval and the learning speed (generations to first reach k goals, medians)."""
     pairs = s.get("pairs")
-    if not pairs:
+    if pairs is None or not any(d["seeds"] for d in s["kinds"].values()):
         return []
     lines = ["| network | runs | goals, re-evaluated (primary) | >= 5 goals |",
              "|---|---|---|---|"]
     for kind, d in s["kinds"].items():
         n = len(d["seeds"])
-        lines.append(f"| {kind} | {n} | {_ms(d['goals_reevaluated'])} | {d['runs_ge5']}/{n} |")
+        if n:
+            lines.append(f"| {kind} | {n} | {_ms(d['goals_reevaluated'])} | "
+                         f"{d['runs_ge5']}/{n} |")
+    if not pairs:  # one kind only
+        return lines + [""]
     lines += ["", "| pair (a - b) | seeds | goals difference [95 % CI] | paired t p | "
               "gens to 3 / 4 / 5 / 6 goals, median a vs b (Wilcoxon p) |", "|---|---|---|---|---|"]
     for name, e in pairs.items():
@@ -265,6 +274,10 @@ def _pairs_markdown(s: dict) -> list[str]:
                           for v in e["learning"].values()) or "-"
         lines.append(f"| {name} | {d['n']} | {d['mean']:+.2f} [{ci[0]:+.2f}, {ci[1]:+.2f}] | "
                      f"{_p(d['p'])} | {learn} |")
+    if any(e["learning"] for e in pairs.values()):
+        lines += ["", f"Generations to k goals: the generation whose best first reaches k (1: "
+                      f"the initial population); a run that never does counts as "
+                      f"{s['generations'] + 1}."]
     return lines + [""]
 
 

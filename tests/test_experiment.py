@@ -53,6 +53,19 @@ def test_finished_runs_are_not_redone_and_settings_must_match(tmp_path):
         run_experiment(out, runs=1, generations=2, executor=_pool(1))
 
 
+def test_a_study_of_the_bottleneck_network_alone_is_summarised_as_one(tmp_path):
+    """No fully connected partner: no paper table of nan, no "0 of 1 pairs", no resumed-study
+    wall time; the bottleneck's goals in the per-kind table."""
+    out = tmp_path / "b"
+    summary = run_experiment(out, runs=1, generations=1, kinds=["bottleneck"])
+    assert summary["pairs_finished"] == summary["pairs_planned"] == 1
+    md = (out / "summary.md").read_text()
+    assert md.startswith("### Condition: default (1 runs x 1 generations)\n")
+    assert "No fully connected runs" in md and "nan" not in md
+    assert "| bottleneck | 1 |" in md and "| full |" not in md
+    assert "Wall time of the study:" in md and "resumed" not in md
+
+
 def test_summary_statistics():
     def run(kind, seed, goals, tau):
         return {"kind": kind, "seed": seed, "tau": tau,
