@@ -254,6 +254,8 @@ export function renderControls(s) {
   const done = !t || t.status === "done";
   $("finish").disabled = done;
   $("play").disabled = done;
+  $("step").disabled = done;
+  $("pause").disabled = !t || t.status !== "playing";
   renderHint(t, g);
   // levels: disabled (with the engine's reason) for a network without them
   buildLevels(g);

@@ -25,3 +25,33 @@ def test_a_missing_argument_points_at_the_commands_help(capsys):
         main(["tn-dimension"])
     assert exit_.value.code == 2
     assert "(see ctrnn-lab tn-dimension --help)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("steps", [1, 5, 20, 21, 606, 982, 2000])
+def test_trace_prints_about_20_evenly_spaced_rows_and_the_last_step(steps):
+    from app.commands.analysis import trace_rows
+
+    rows = trace_rows(steps)
+    assert rows[0] == 0 and rows[-1] == steps - 1 and rows == sorted(set(rows))
+    assert len(rows) == min(steps, 21) or (steps <= 20 and len(rows) == steps)
+    gaps = {b - a for a, b in zip(rows[:-2], rows[1:-1])}
+    assert len(gaps) <= 1  # evenly spaced but for the last
+
+
+def test_serve_on_a_folder_of_studies_points_at_one(tmp_path):
+    """``serve --genome-dir`` of a folder without genome files but with sub-folders that hold
+    some (the studies' parent folder) says which to give instead."""
+    import shutil
+    from pathlib import Path
+
+    from app.commands.serve import _subfolder_hint
+
+    root = Path(__file__).resolve().parents[1]
+    for name in ("a-study", "default"):
+        (tmp_path / name).mkdir()
+        shutil.copy(root / "genomes" / "bottleneck-best.json", tmp_path / name / "g.json")
+    (tmp_path / "empty").mkdir()
+    hint = _subfolder_hint(tmp_path)
+    assert hint == (f"; its sub-folders hold some: try --genome-dir {tmp_path / 'default'} "
+                    "(or one of its 1 other sub-folders)")
+    assert _subfolder_hint(tmp_path / "empty") == ""

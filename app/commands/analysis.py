@@ -153,14 +153,18 @@ def run_tn_map(args) -> int:
     from engine.analysis import DEFAULT_WINDOW, tn_map
     g = load_genome_arg(args.genome)
     cells = _grid_cells(args)
+    noise = _noise(args)
     with engine_errors(), _progress(cells, args.quiet, "TN map") as cb:
         m = tn_map(g.params, args.grid, args.window or DEFAULT_WINDOW, g.conditions,
-                   threads=args.threads, progress=cb, **_noise(args))
+                   threads=args.threads, progress=cb, **noise)
     if args.json:
         print(json.dumps(m.to_dict()))
         return 0
+    noisy = ("noise off" if args.noise == "off" else
+             f"{'sensor' if args.noise == 'sensor' else 'sensor and motor'} noise, seed "
+             f"{noise['seed']}")
     print(f"{args.genome}: TN map {m.grid}x{m.grid} over TN1 {m.window[0]:g}..{m.window[1]:g}, "
-          f"TN2 {m.window[2]:g}..{m.window[3]:g} ({m.seconds:.2f} s)")
+          f"TN2 {m.window[2]:g}..{m.window[3]:g}, {noisy} ({m.seconds:.2f} s)")
     if m.grid <= 61:
         n = g.conditions.n_goals  # one character a cell: goals past 9 are letters
         goals = (f"1-{n} goal" if n <= 9 else
@@ -200,6 +204,18 @@ def run_bn_map(args) -> int:
     c = m.counts()
     print(f"L {c['L']}, R {c['R']}, collision {c['C']}, neither {c['-']} cells")
     return 0
+
+
+TRACE_ROWS = 20
+
+
+def trace_rows(steps: int) -> list[int]:
+    """The steps (0-based) ``trace`` prints: every ``steps // 20``-th from the first, at most
+    20 of them, and the last step."""
+    rows = list(range(0, steps, max(1, steps // TRACE_ROWS)))[:TRACE_ROWS]
+    if steps and rows[-1] != steps - 1:
+        rows.append(steps - 1)
+    return rows
 
 
 def run_trace(args) -> int:
@@ -246,8 +262,7 @@ def run_trace(args) -> int:
         print(f"  step {e['step']:5d}  {detail}")
     show = list(top.task) + list(top.bottleneck) + list(top.motor)
     print("\n  step  " + "  ".join(f"{labels[i]:>7}" for i in show) + "   (activity A)")
-    stride = max(1, result.steps // 20)
-    for s in list(range(0, result.steps, stride))[:21]:
+    for s in trace_rows(result.steps):
         print(f"  {s + 1:4d}  " + "  ".join(f"{result.trace.act[s, i]:7.3f}" for i in show))
     if comparison is not None:
         c = comparison

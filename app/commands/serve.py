@@ -61,6 +61,23 @@ def _page_url(host: str, port: int, token: str | None) -> str:
     return f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
 
 
+def _subfolder_hint(folder: Path) -> str:
+    """Where a folder without genome files has sub-folders that hold some (the studies'
+    parent folder, say): the first of them to give as --genome-dir, else nothing."""
+    from app.library import is_study_folder
+
+    try:
+        holders = sorted((d for d in folder.iterdir()
+                          if d.is_dir() and (is_study_folder(d) or any(d.glob("*.json")))),
+                         key=lambda d: (d.name != "default", d.name))
+    except OSError:
+        return ""
+    if not holders:
+        return ""
+    more = f" (or one of its {len(holders) - 1} other sub-folders)" if len(holders) > 1 else ""
+    return f"; its sub-folders hold some: try --genome-dir {holders[0]}{more}"
+
+
 def _check_port(value: int, what: str) -> None:
     if not 0 <= value <= 65535:
         raise CommandError(f"{what} must be 0-65535, got {value}")
@@ -138,7 +155,8 @@ def run_serve(args) -> int:
                         print(f"ctrnn-lab: the genome's maps were not asked for: {e.message}",
                               flush=True)
                 port = self.servers[0].sockets[0].getsockname()[1] if self.servers else args.port
-                name = lab.genome_name or f"none (no genome file in {genome_dir})"
+                name = lab.genome_name or (f"none (no genome file in {genome_dir}"
+                                           f"{_subfolder_hint(genome_dir)})")
                 print(f"ctrnn-lab: the lab is at {_page_url(args.host, port, config.token)}  "
                       f"(3-D scene on port {app.state.viser.get_port()}, genome {name}; "
                       "Ctrl-C stops)", flush=True)
