@@ -461,6 +461,8 @@ def test_time_scales_prose_quotes_the_study_claims():
     """The time constants the README's prose quotes (Fig. 7: motor neurons selected fast but
     not memoryless, BN and TN time constants against unselected genes, the order of the
     medians) are the study claims' values, at the precision quoted."""
+    from engine.screen import holm
+
     seven = STUDIES[:7]
     assert seven[-1] == "depth=4"
     claims = {s: _study_claims_by_key(s) for s in STUDIES}
@@ -504,6 +506,13 @@ def test_time_scales_prose_quotes_the_study_claims():
                   for k in ("bottleneck", "full", "masked")]
     assert all(mvg[f"tn_slower_than_motor_{k}"]["values"]["holds"]
                for k in ("bottleneck", "full", "masked"))
+    largest_p = [claims[st][f"tn_largest_{k}"]["values"]["p"] for st, k in both]
+    tn_all = {s: claims[s]["tau_tn_selected_slow"]["values"]["p"] for s in STUDIES
+              if s != "connection_cost=0.1"}  # its bottleneck runs are the default study's
+    assert len(tn_all) == 8
+    tn_holm = dict(zip(tn_all, holm(list(tn_all.values()))))
+    assert f"{tn_holm['dt_ms=64']:.2g}" == f"{tn_holm['depth=4']:.2g}"  # "0.012 each"
+    assert [s for s, q in tn_holm.items() if q < 0.05] == ["dt_ms=64", "depth=4"]
     prose = _between("### What the studies show, as measured",
                       "### Where might hierarchy pay")
     for phrase in (
@@ -537,7 +546,13 @@ def test_time_scales_prose_quotes_the_study_claims():
             f"{_at_most(max(v['p'] for v in slower))}; per champion in {span(per_champion)} of "
             f"20)",
             f"more often than chance only in one of fourteen cases (dt_ms=64, "
-            f"bottleneck: {largest[0]['count']} of 20, p = {largest[0]['p']:.1g})",
+            f"bottleneck: {largest[0]['count']} of 20, p = {largest[0]['p']:.1g}), about what "
+            f"chance gives in fourteen tests (Holm's correction over them: "
+            f"{min(holm(largest_p)):.2f})",
+            f"over the eight 20-run studies (modularly varying goals: p = "
+            f"{tn_all['goal_schedule=mvg:20']:.2f}), Holm's correction keeps dt_ms=64 and the "
+            f"16-goal maze ({tn_holm['dt_ms=64']:.2g} each), not sensor_noise=0.1 "
+            f"({tn_holm['sensor_noise=0.1']:.2g})",
             f"(paired p <= {_at_most(max(mvg_slower))} for bottleneck, full and masked)"):
         assert phrase in prose, phrase
 
@@ -625,6 +640,49 @@ def test_screen_prose_quotes_the_screen():
     assert screen["confirm"] == ["dt_ms=64,slip=0.1", "sensor_noise=0.3", "depth=4"]
 
 
+def test_the_confirmations_overlap_with_the_screen_and_are_also_given_on_fresh_seeds():
+    """A full study's seeds 1-8 are its screen reading's runs carried on (the README says so):
+    every screen run's best goals per generation are the first of the full run's; and the
+    differences on the seeds the screen never saw are the runs' own."""
+    from engine.study_stats import paired_difference
+
+    prose = _between("- **Where hierarchy pays, the screen", "The shipped champions are chosen")
+    quoted = []
+    for label in ("dt_ms=64,slip=0.1", "sensor_noise=0.3", "depth=4"):
+        full = json.loads((ROOT / "genomes" / "replication" / label / "runs.json").read_text())
+        screen = json.loads((ROOT / "genomes" / "screen" / label / "runs.json").read_text())
+        by = {(r["kind"], r["seed"]): r for r in full}
+        assert len(screen) == 16 and {r["seed"] for r in screen} == set(range(1, 9))
+        for r in screen:
+            assert by[r["kind"], r["seed"]]["best_goals"][:100] == r["best_goals"]
+        fresh = [s for s in range(9, 21)]
+        d = paired_difference(
+            [by["bottleneck", s]["result"]["goals_reevaluated_mean"] for s in fresh],
+            [by["full", s]["result"]["goals_reevaluated_mean"] for s in fresh])
+        quoted.append(f"{d['mean']:+.2f} [{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}] "
+                      f"(p = {d['p']:.2g})")
+    assert (f"the differences are {quoted[0]} for `dt_ms=64,slip=0.1`, {quoted[1]} for "
+            f"`sensor_noise=0.3` and {quoted[2]} on the 16-goal maze") in prose
+    assert "for all 16 runs of each of the three" in prose
+
+
+def test_model_md_quotes_how_little_pairing_by_seed_correlates():
+    import numpy as np
+
+    rs = []
+    for name in STUDIES:
+        if name == "connection_cost=0.1":  # its bottleneck and full runs are the default's
+            continue
+        runs = json.loads((ROOT / "genomes" / "replication" / name / "runs.json").read_text())
+        by = {(r["kind"], r["seed"]): r["result"]["goals_reevaluated_mean"] for r in runs}
+        rs.append(np.corrcoef([by["bottleneck", s] for s in range(1, 21)],
+                              [by["full", s] for s in range(1, 21)])[0, 1])
+    assert len(rs) == 8
+    model = _flat((ROOT / "docs" / "MODEL.md").read_text())
+    assert (f"(r from {min(rs):+.2f} to {max(rs):+.2f} over the eight 20-run studies of the "
+            f"README, {np.mean(rs):.2f} on average)") in model
+
+
 def test_shipped_champions_prose_names_the_shipped_files():
     """The README's paragraph on the shipped champions names, for every genomes/*-best.json,
     the study and seed it was shipped from and its goals on re-evaluation."""
@@ -671,6 +729,15 @@ def test_goal_differences_prose_quotes_the_studies():
                    f"full - full11 {_diff(d, 'full', 'full11', then=' (')})")
     for phrase in phrases:
         assert phrase in prose, phrase
+    # the summary at the top: every interval holds 0 and excludes +2.8; the largest upper
+    # bounds on the 8-goal maze and on the 16-goal one
+    eight = [n for n in STUDIES if n != "connection_cost=0.1"]  # its B and F: the default's
+    ci = {n: _pair(st[n], "bottleneck", "full")[0]["ci95"] for n in eight}
+    assert len(ci) == 8 and all(lo < 0 < hi < 2.8 for lo, hi in ci.values())
+    top8 = max(hi for n, (lo, hi) in ci.items() if n != "depth=4")
+    assert (f"every 95 % interval of the difference holds 0 and excludes the paper's +2.8 "
+            f"goals, though an advantage of up to {top8:.2f} goals ({ci['depth=4'][1]:.2f} of "
+            f"16 on the 16-goal maze) is not excluded") in _top()
 
 
 def test_evolvable_connections_prose_quotes_its_three_studies():
@@ -740,6 +807,8 @@ def test_three_level_prose_quotes_the_16_goal_study():
     adjusted = holm([pairs[f"{tl}-{b15}"]["goals_reevaluated"]["p"],
                      pairs[f"{f11}-{tl}"]["goals_reevaluated"]["p"],
                      pairs[f"bottleneck-{tl}"]["goals_reevaluated"]["p"]])
+    holm_b15 = holm([learn_b15[k]["wilcoxon_p"] for k in ("3", "4", "5", "6")])
+    holm_f11 = holm([learn_f11[k]["wilcoxon_p"] for k in ("3", "4", "5", "6")])
     bullet = _between("- **Do three levels carry longer sequences?**",
                        "- **Is the TN map fractal?**")
     for phrase in (
@@ -756,6 +825,9 @@ def test_three_level_prose_quotes_the_16_goal_study():
             f"{learn_b15['6']['wilcoxon_p']:.2g}) and {learn_f11['5']['median_a']:g} and "
             f"{learn_f11['6']['median_a']:g} for full11 (p = {learn_f11['5']['wilcoxon_p']:.3f} "
             f"and {learn_f11['6']['wilcoxon_p']:.2g})",
+            "Holm's correction over the four thresholds (3-6 goals) gives "
+            f"{holm_b15[2]:.1g} and {holm_b15[3]:.1g} against bottleneck15, "
+            f"{holm_f11[2]:.2g} and {holm_f11[3]:.2g} against full11",
             f"bottleneck15 - bottleneck {_diff(s, b15, 'bottleneck')}",
             f"full11 - bottleneck15 {_diff(s, f11, b15)}"):
         assert phrase in bullet, phrase
