@@ -25,7 +25,9 @@ this order, and answers a refused one with ``{"error": reason}``:
    bodies another site can send without asking are refused.
 5. **Size** (413) and **nesting** (400). A JSON body holds at most ``MAX_JSON_BYTES`` (an upload
    ``MAX_UPLOAD_BYTES``, checked by its route as it streams) and nests at most
-   ``MAX_JSON_DEPTH`` levels, so no request reaches the JSON parser that could exhaust it.
+   ``MAX_JSON_DEPTH`` levels, so no request reaches the JSON parser that could exhaust it; one
+   that Python's parser refuses for a reason of its own (an integer of more than 4300 digits)
+   is answered like any other body that is not JSON (422).
 
 Every answer of the lab (a refusal included) says that no other page may frame it
 (``X-Frame-Options: DENY``, ``Content-Security-Policy: frame-ancestors 'none'``): inside another
@@ -312,6 +314,13 @@ class LabGuard:
         if depth > MAX_JSON_DEPTH:
             raise Refusal(400, f"the body nests {depth} levels deep; a request nests at most "
                                f"{MAX_JSON_DEPTH}")
+        try:
+            json.loads(body)
+        except json.JSONDecodeError:
+            pass  # the route's parser says where (422, "the body is not valid JSON (...)")
+        except (ValueError, RecursionError):  # an integer of more than 4300 digits
+            raise Refusal(422, "body: the body is not valid JSON (it holds a number too long "
+                               "to read)") from None
         return body
 
     @staticmethod

@@ -222,6 +222,21 @@ def test_deeply_nested_json_is_refused_with_400(client, depth):
         assert "nests" in r.json()["error"]
 
 
+def test_a_number_too_long_to_read_is_a_body_that_is_not_json(client):
+    """Python refuses to read an integer of more than 4300 digits: the lab answers as for any
+    body that is not JSON (422 and why), not with the framework's bare 400."""
+    before = lab_state(client)
+    r = client.post("/api/trial", content='{"seed": ' + "9" * 5000 + "}",
+                    headers={"content-type": "application/json"})
+    assert r.status_code == 422
+    assert r.json()["error"] == ("body: the body is not valid JSON (it holds a number too "
+                                 "long to read)")
+    bad = client.post("/api/trial", content='{"seed": 9', headers={"content-type":
+                                                                    "application/json"})
+    assert bad.status_code == 422 and "not valid JSON" in bad.json()["error"]
+    assert lab_state(client) == before
+
+
 def test_nesting_within_the_bound_reaches_the_schema(client):
     body = '{"schedule": [{"step": 1, "kind": "clamp", "bn": [1, 2]}]}'
     r = client.post("/api/trial", content=body.encode(),

@@ -129,6 +129,47 @@ def test_dense_smooth_stripes_are_smooth_at_the_fine_scales():
             "local_slopes", "local_slopes_se"} <= set(d)
 
 
+def test_smooth_maps_matched_to_the_champions_read_smooth_at_the_studies_settings():
+    """At the studies' settings (200,000 points per level, seed 0), smooth stripes as dense
+    as each champion's map at eps = 1e-4 (the same fraction of uncertain points there) give a
+    fine-scale dimension near 1 and no excess the studies' one-sided test detects: the
+    champions' 1.04 is theirs, not a saturation of the estimator's finest levels. Quoted in
+    the README."""
+    from pathlib import Path
+
+    from engine.rank_tests import signed_rank_p
+    from engine.tn_dimension import DEFAULT_MAX_POINTS, DEFAULT_SEED
+
+    root = Path(__file__).resolve().parents[1]
+    assert (DEFAULT_MAX_POINTS, DEFAULT_SEED) == (200_000, 0)
+    medians, ps = [], []
+    for study in ("default", "depth=4"):
+        cache = json.loads((root / "genomes" / "replication" / study / "tn_dimension.json")
+                           .read_text())
+        assert cache["settings"]["max_points"] == DEFAULT_MAX_POINTS
+        for kind in ("bottleneck", "full"):
+            dims = []
+            for v in cache["per_genome"][kind].values():
+                f4 = v["fraction_uncertain"][3] if len(v["fraction_uncertain"]) > 3 else 0.0
+                if f4 <= 0:
+                    continue
+                # vertical stripes of width w: f(eps) = 4 eps / (pi w) for eps << w
+                w = 4 * 1e-4 / (math.pi * f4)
+                r = uncertainty_exponent(lambda p, w=w: (np.floor(p[:, 0] / w) % 2)
+                                         .astype(np.int64), (0.0, 1.0, 0.0, 1.0),
+                                         max_points=DEFAULT_MAX_POINTS, seed=DEFAULT_SEED)
+                if np.isfinite(r.boundary_dimension_fine):
+                    dims.append(r.boundary_dimension_fine)
+            assert len(dims) >= 15
+            medians.append(float(np.median(dims)))
+            ps.append(signed_rank_p(np.array(dims) - 1.0, alternative="greater"))
+    assert all(abs(m - 1.0) < 0.02 for m in medians) and min(ps) > 0.05
+    readme = " ".join((root / "README.md").read_text().split())
+    assert (f"give a median fine-scale dimension of {min(medians):.3f} to {max(medians):.3f} "
+            f"for the bottleneck and full champions of either maze (one-sided p "
+            f"{min(ps):.2f} to {max(ps):.2f};") in readme
+
+
 def test_scale_fits_need_two_fine_levels_and_read_cached_levels():
     from engine.tn_dimension import scale_fits
 
