@@ -135,6 +135,17 @@ def checkpoint_body(d, path: Path) -> dict:
     return body
 
 
+def check_checkpoint_config(body: dict, config: "RunConfig", path: Path) -> None:
+    """RunError unless the checkpoint ``body`` (read from ``path``) is of the run ``config``
+    (compared by value: a condition added later with a neutral default is the same run)."""
+    try:
+        saved = RunConfig.from_dict(body.get("config") or {}).to_dict()
+    except (RunError, TypeError, AttributeError):
+        saved = None
+    if saved != config.to_dict():
+        raise RunError(f"checkpoint {path} belongs to another run config")
+
+
 def check_history(history) -> list[dict]:
     """A checkpoint's generation reports as a new list, each an object whose ``generation`` is
     its place (0, 1, 2...), as ``EvolutionRun`` writes them; ValueError otherwise."""
@@ -206,12 +217,7 @@ class EvolutionRun:
             raise RunError(f"checkpoint {path} is corrupt ({e}); it was not changed. Remove "
                            "the run folder to start over") from None
         body = checkpoint_body(d, path)
-        try:  # by value: a condition added later with a neutral default is the same run
-            saved = RunConfig.from_dict(body.get("config") or {}).to_dict()
-        except RunError:
-            saved = None
-        if saved != self.config.to_dict():
-            raise RunError(f"checkpoint {path} belongs to another run config")
+        check_checkpoint_config(body, self.config, path)
         try:
             self.generation = int(body["next_generation"])
             self.motor_noise = bool(body["motor_noise"])
@@ -444,9 +450,10 @@ def _read_json(path: Path):
         return None
 
 
-def read_history(run_dir: str | Path) -> list[dict]:
+def read_history(run_dir: str | Path, config: "RunConfig | None" = None) -> list[dict]:
     """A run's generation reports from its checkpoint (what a resume continues from): [] where
-    it has none yet; RunError where the checkpoint is unreadable, corrupt or malformed."""
+    it has none yet; RunError where the checkpoint is unreadable, corrupt or malformed, or not
+    of the run ``config`` (where given: the run's config.json, as a resume checks it)."""
     path = Path(run_dir) / "checkpoint.json"
     if not path.exists():
         return []
@@ -454,6 +461,8 @@ def read_history(run_dir: str | Path) -> list[dict]:
     if d is None:
         raise RunError(f"checkpoint {path} cannot be read as JSON; it was not changed")
     body = checkpoint_body(d, path)
+    if config is not None:
+        check_checkpoint_config(body, config, path)
     try:
         return check_history(body.get("history"))
     except ValueError as e:
@@ -470,8 +479,7 @@ def read_run(run_dir: str | Path) -> RunInfo | None:
         return None
     error, history = None, []
     try:
-        RunConfig.from_dict(config)
-        history = read_history(run_dir)
+        history = read_history(run_dir, RunConfig.from_dict(config))
     except (ValueError, TypeError, AttributeError) as e:  # RunError is a ValueError
         error = f"run {run_dir.name} cannot be used: {e}"
     champion = run_genome_file(run_dir, CHAMPION)

@@ -168,8 +168,9 @@ def test_a_run_stopped_with_the_server_resumes_after_a_restart(tmp_path, referen
 
 def test_a_run_with_a_bad_config_or_checkpoint_is_listed_with_its_error_and_never_used(
         tmp_path):
-    """A run folder whose config.json is no run config, or whose checkpoint's history is not
-    generation reports (checksum recomputed, so only its shape is wrong), is listed with why;
+    """A run folder whose config.json is no run config, whose checkpoint's history is not
+    generation reports (checksum recomputed, so only its shape is wrong), or whose checkpoint
+    is another run's (whole and valid, of another seed), is listed with why;
     the newest is shown as failed with why and no history, and each is refused on resume with
     the state unchanged: the page keeps working, and a good run resumes."""
     import os
@@ -194,7 +195,13 @@ def test_a_run_with_a_bad_config_or_checkpoint_is_listed_with_its_error_and_neve
         d["sha256"] = _body_hash(d["body"])
         (folder / "checkpoint.json").write_text(json.dumps(d))
         bad_history[name] = folder
-    for i, folder in enumerate([good, bad_config, *bad_history.values()]):
+    # a whole, valid checkpoint of another run (another seed) in a run's folder
+    other = tmp_path / "other"
+    EvolutionRun(RunConfig("bottleneck", 2, 6, population=8), other, threads=1).step()
+    foreign = runs / "bottleneck-s5-foreign"
+    shutil.copytree(good, foreign)
+    shutil.copy(other / "checkpoint.json", foreign / "checkpoint.json")
+    for i, folder in enumerate([good, bad_config, foreign, *bad_history.values()]):
         os.utime(folder, (1e9 + i, 1e9 + i))  # the bad ones are the newest
     genome_dir = tmp_path / "genomes"
     genome_dir.mkdir()
@@ -214,7 +221,8 @@ def test_a_run_with_a_bad_config_or_checkpoint_is_listed_with_its_error_and_neve
         assert "bad run config" in listed[bad_config.name]["error"]
         for folder in bad_history.values():
             assert "is not generation 0's report" in listed[folder.name]["error"]
-        for folder in (bad_config, *bad_history.values()):
+        assert "belongs to another run config" in listed[foreign.name]["error"]
+        for folder in (bad_config, foreign, *bad_history.values()):
             before = (folder / "checkpoint.json").read_bytes()
             r = c.post("/api/evolution/resume", json={"run": folder.name})
             assert r.status_code == 422 and "cannot resume" in r.json()["error"], r.text
