@@ -873,3 +873,25 @@ if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         raise SystemExit("usage: python tests/test_readme_tables.py --write")
     write()
+
+
+def test_the_shipped_champions_tn_dimensions_are_their_kept_estimates():
+    """The README's figures for the shipped bottleneck and full champions' TN-map dimension are
+    the kept estimates in docs/tn-dimension/, each of the genome file shipped today (its
+    SHA-256): a champion shipped anew must be estimated anew."""
+    import hashlib
+
+    prose = _flat((ROOT / "README.md").read_text())
+    for kind in ("bottleneck", "full"):
+        rec = json.loads((ROOT / "docs" / "tn-dimension" / f"{kind}-best.json").read_text())
+        genome = ROOT / "genomes" / f"{kind}-best.json"
+        assert rec["genome_sha256"] == hashlib.sha256(genome.read_bytes()).hexdigest(), kind
+        r = rec["result"]
+        assert (r["max_points"], r["seed"], len(r["eps"]), r["window"]) == (
+            200_000, 0, 6, [-10.0, 10.0, -10.0, 10.0])
+        slopes = ", ".join(f"{v:.2f}" for v in r["local_slopes"])
+        phrase = (f"{r['alpha']:.3f} +- {r['alpha_se']:.3f} over the whole range (dimension "
+                  f"{r['boundary_dimension']:.2f}), {r['alpha_fine']:.3f} +- "
+                  f"{r['alpha_fine_se']:.3f} at fine scales (dimension "
+                  f"{r['boundary_dimension_fine']:.2f}), local slopes {slopes}")
+        assert phrase in prose, (kind, phrase)
