@@ -254,7 +254,11 @@ class GenomeLibrary:
     def entry(self, name: str) -> dict:
         """One genome's metadata (network, goals, seed, generation...) or why it is unusable."""
         path, source = self.locate(name)
-        g = self._load_path(path)
+        return self._entry_of(name, source, self._load_path(path))
+
+    @staticmethod
+    def _entry_of(name: str, source: str, g) -> dict:
+        """The entry of genome ``g`` (or the GenomeFileError it is) of ``source``."""
         base = {"name": name, "source": source, "read_only": source != "saved"}
         if isinstance(g, GenomeFileError):
             return {**base, "usable": False, "error": str(g)}
@@ -308,7 +312,7 @@ class GenomeLibrary:
             raise TooLarge(f"{filename}: {len(data)} bytes is more than a genome file may hold "
                            f"({MAX_UPLOAD_BYTES} bytes)")
         try:
-            genome_from_bytes(data, where=filename, name=name)
+            genome = genome_from_bytes(data, where=filename, name=name)
         except GenomeFileError as e:
             raise LabError(f"refused: {e}") from None
         path = folder / f"{name}.json"
@@ -316,7 +320,9 @@ class GenomeLibrary:
             self._write(path, data.decode("utf-8"), exclusive=True)
         except FileExistsError:
             raise _taken(name) from None
-        return self.entry(name)
+        # the entry of what was written, not of the file read back: a delete of the name at
+        # the same moment must not turn a stored upload into a 404
+        return self._entry_of(name, "saved", genome)
 
     def save(self, name: str, source: Path) -> dict:
         """Copy a genome file (a run's best or champion) into the saved folder as ``name``."""

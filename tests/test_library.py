@@ -237,6 +237,29 @@ def test_two_uploads_of_one_name_at_once_keep_exactly_one(tmp_path, genome_dir, 
     assert sorted(p.name for p in (tmp_path / "saved").iterdir()) == ["same.json"]
 
 
+def test_an_upload_deleted_as_it_is_stored_is_still_answered_with_its_entry(
+        tmp_path, genome_dir, monkeypatch):
+    """A delete of the name lands between the upload's write and its answer: the upload is
+    answered 201 with the entry of what it stored (as a lone upload is), not 404."""
+    import app.library as library
+
+    lib = GenomeLibrary(genome_dir, saved=tmp_path / "saved")
+    write = library.GenomeLibrary._write
+
+    def write_then_deleted(self, path, text, exclusive=False):
+        write(self, path, text, exclusive)
+        path.unlink()  # the other request's delete
+
+    monkeypatch.setattr(library.GenomeLibrary, "_write", write_then_deleted)
+    entry = lib.add("gone.json", genome_bytes(1, seed=11, generation=42, goals=3))
+    monkeypatch.undo()
+    assert (entry["name"], entry["source"], entry["usable"], entry["seed"]) == (
+        "gone", "saved", True, 11)
+    lib.add("kept.json", genome_bytes(1, seed=11, generation=42, goals=3))
+    assert {k: v for k, v in lib.entry("kept").items() if k != "name"} == \
+        {k: v for k, v in entry.items() if k != "name"}  # the same entry as one read back
+
+
 def test_a_genome_replaced_under_its_name_is_loaded_again_for_a_trial(lib):
     """A saved genome deleted and uploaded again under the same name, as another network: a
     trial started by that name (the library's load, a shared URL) runs the file now there,
