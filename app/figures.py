@@ -23,7 +23,7 @@ from engine.analysis import (
     CutLowerComparison,
     TnMap,
 )
-from engine.maze import MazeSpec
+from engine.maze import GOAL_CHARS, MazeSpec, goal_char
 from engine.network import Topology
 from engine.tn_dimension import UncertaintyExponent
 from engine.trial import TrialResult
@@ -46,6 +46,7 @@ BN_MAP_COLOURS = {BN_COLLISION: ("collision", "#000000"), BN_LEFT: ("left turn (
                   BN_RIGHT: ("right turn (P2)", "#ffffff"),
                   BN_NONE: ("neither (no turn, no collision)", "#f2d16b")}
 MAX_LABELLED_GRID = 41  # goal numbers are written into cells up to this grid size
+
 
 _LAYOUT = dict(template="plotly_white", font=dict(size=12), margin=dict(l=60, r=20, t=60, b=50))
 
@@ -302,7 +303,8 @@ def tn_map_figure(tm: TnMap, points: np.ndarray | None = None, title: str = "",
     colours = [COLLISION_COLOUR, TIMEOUT_COLOUR] + [
         GOAL_COLOURS[(g - 1) % len(GOAL_COLOURS)] for g in range(1, n_goal_colours + 1)]
     z = tm.outcome + 1  # collision -1 -> 0, timeout 0 -> 1, goal g -> g + 1
-    text = np.where(tm.outcome > 0, tm.outcome.astype(str), "")
+    chars = np.array([""] + list(GOAL_CHARS), dtype=object)
+    text = chars[np.clip(tm.outcome, 0, len(GOAL_CHARS))]
     label = np.where(tm.outcome > 0, np.char.add("goal ", tm.outcome.astype(str)),
                      np.where(tm.outcome == 0, "timeout", "collision"))
     seq = np.array(tm.sequence, dtype=object)
@@ -316,7 +318,9 @@ def tn_map_figure(tm: TnMap, points: np.ndarray | None = None, title: str = "",
                     xgap=1, ygap=1)
     fig = go.Figure(go.Heatmap(**heat))
     for g in goals:
-        fig.add_trace(_legend_square(f"{g}: {seqs[g]}", GOAL_COLOURS[(g - 1) % len(GOAL_COLOURS)]))
+        shown = f"{g}" if goal_char(g) == str(g) else f"{g} ({goal_char(g)})"
+        fig.add_trace(_legend_square(f"{shown}: {seqs[g]}",
+                                     GOAL_COLOURS[(g - 1) % len(GOAL_COLOURS)]))
     if np.any(tm.outcome == -1):
         fig.add_trace(_legend_square("collision", COLLISION_COLOUR))
     if np.any(tm.outcome == 0):

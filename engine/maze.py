@@ -28,6 +28,14 @@ from .conditions import Conditions
 from .constants import BODY_RADIUS_MM, CHECKPOINT_MM, GOAL_DEPTH_MM, SENSOR_ORIGIN_MAX_MM
 
 CULL_CELL_MM = 20.0
+#: one character a goal, as a map's cell shows it (the lab's TN map, ``ctrnn-lab tn-map``'s
+#: text): goal k is GOAL_CHARS[k - 1], so goals 10-16 of the 16-goal maze are a-g
+GOAL_CHARS = "123456789abcdefghijklmnopqrstuvwxyz"
+
+
+def goal_char(goal: int) -> str:
+    """Goal ``goal``'s one character in a map's cell."""
+    return GOAL_CHARS[goal - 1]
 
 
 @dataclass(frozen=True)

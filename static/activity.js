@@ -41,7 +41,7 @@ function newActivityPlot(neurons, colours) {
   }
   // Fig. 3's rows: task and bottleneck neurons, motor neurons, IR inputs
   const layout = {
-    margin: {l: 50, r: 10, t: LABEL_MARGIN + LABEL_ROW, b: 34},  // one row of labels
+    margin: {l: 50, r: 10, t: LABEL_MARGIN + MODEBAR_BAND + LABEL_ROW, b: 34},  // one label row
     showlegend: true, legend: {x: 1.0, font: {size: 10}},
     hovermode: "x unified",  // pointing anywhere at a step names it (and marks it in the scene)
     grid: {rows: 3, columns: 1, pattern: "coupled", roworder: "top to bottom"},
@@ -150,7 +150,8 @@ const LABEL_GROUPS = {turn: 0, P1: 0, P2: 0, lesion: 1, clamp: 1, goal: 2, colli
 const LABEL_FONT = 10;     // px
 const LABEL_ROW = 15;      // px from one row to the next (a label is about 14 px high)
 const LABEL_GAP = 6;       // px at least between two labels of one row
-const LABEL_MARGIN = 10;   // px of the top margin besides the rows
+const LABEL_MARGIN = 10;   // px of the top margin besides the rows ...
+const MODEBAR_BAND = 24;   // ... and plotly's mode bar above them (its buttons hid a label)
 
 let measure = null;  // a canvas context measuring text as the plot's font draws it
 
@@ -208,7 +209,7 @@ function drawEvents(events) {
     x: l.x, y: 1, xref: "x", yref: "paper", text: l.text, showarrow: false,
     xanchor: "center", yanchor: "bottom", yshift: 2 + LABEL_ROW * rows[i],
     font: {size: LABEL_FONT, color: l.color}}));
-  const top = LABEL_MARGIN + LABEL_ROW * Math.max(used, 1);
+  const top = LABEL_MARGIN + MODEBAR_BAND + LABEL_ROW * Math.max(used, 1);
   const el = $("activity");
   const key = JSON.stringify([shapes, annotations, top]);
   if (el.dataset.events === key) return;

@@ -61,6 +61,19 @@ def test_tn_map_figure_labels_cells_with_goals_and_legend_with_sequences():
     assert len(first) == 1 and list(first[0].x[:2]) == [1.5, 1.5]
 
 
+def test_a_16_goal_tn_map_writes_one_character_a_cell():
+    """Goals 10-16 are a-g in their cells (two digits overflow a 21 x 21 map's cells), as in
+    ``ctrnn-lab tn-map``'s text, and the legend names both."""
+    outcome = np.array([[9, 10, 16], [-1, 0, 12]])
+    seq = [["LLRR", "RLLL", "RRRR"], ["L", "", "RLRR"]]
+    tm = A.TnMap(np.array([0.0, 1.0, 2.0]), np.array([0.0, 1.0]), (0, 2, 0, 1), outcome,
+                 np.zeros((2, 3), int), seq)
+    fig = F.tn_map_figure(tm, n_goals=16)
+    assert np.asarray(fig.data[0].text).tolist() == [["9", "a", "g"], ["", "", "c"]]
+    names = [t.name for t in fig.data]
+    assert {"9: LLRR", "10 (a): RLLL", "12 (c): RLRR", "16 (g): RRRR"} <= set(names)
+
+
 def test_bn_map_figure_has_the_three_regions_of_fig_4():
     out = np.array([[A.BN_LEFT, A.BN_RIGHT], [A.BN_COLLISION, A.BN_NONE]])
     bn = A.BnMap(np.array([-1.0, 1.0]), np.array([-1.0, 1.0]), (-1, 1, -1, 1), out,

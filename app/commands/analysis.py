@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from app.commands import CommandError
+from engine.maze import GOAL_CHARS
 
 PROGRESS_MIN_CELLS = 2000
 NOISE_CHOICES = ("off", "sensor", "both")
@@ -145,7 +146,6 @@ def _grid_cells(args) -> int:
         return check_grid(args.grid) ** 2
 
 
-GOAL_CHARS = "123456789abcdefghijklmnopqrstuvwxyz"  # goal k is GOAL_CHARS[k - 1]
 
 
 def run_tn_map(args) -> int:
