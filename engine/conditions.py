@@ -18,8 +18,8 @@ from typing import Any
 
 #: Default segment lengths per maze depth (home-J1, J1-J2, ..., last junction-goal centre).
 #: Depth 3 is MODEL.md section 1; depth 4 (16 goals, the paper's proposed extension) is this
-#: project's choice: the same H-tree with the lower levels halved every two levels, leaving
-#: at least 190 mm of wall between corridors.
+#: project's choice: the depth-3 tree's last two levels (400, 250) below a new level of 600,
+#: with the level-1 cross doubled to 1200, leaving at least 190 mm of wall between corridors.
 DEFAULT_SEGMENT_LENGTHS_MM = {
     1: (450.0, 250.0),
     2: (450.0, 600.0, 250.0),
