@@ -287,6 +287,13 @@ def bn_map_figure(bn: BnMap, paths: dict[str, tuple[np.ndarray, np.ndarray]] | N
     return fig
 
 
+def goal_legend(goal: int, sequence: str) -> str:
+    """Goal ``goal``'s entry in a TN map's legend: its number (and the character its cells
+    show, where that is a letter) and its turn sequence: "6: RLR", "10 (a): RLLR"."""
+    shown = f"{goal}" if goal_char(goal) == str(goal) else f"{goal} ({goal_char(goal)})"
+    return f"{shown}: {sequence}"
+
+
 def tn_map_figure(tm: TnMap, points: np.ndarray | None = None, title: str = "",
                   boundaries: bool = True, n_goals: int | None = None) -> go.Figure:
     """Paper Fig. 6: the goal reached from each (TN1, TN2) initial state, cells labelled with
@@ -318,8 +325,7 @@ def tn_map_figure(tm: TnMap, points: np.ndarray | None = None, title: str = "",
                     xgap=1, ygap=1)
     fig = go.Figure(go.Heatmap(**heat))
     for g in goals:
-        shown = f"{g}" if goal_char(g) == str(g) else f"{g} ({goal_char(g)})"
-        fig.add_trace(_legend_square(f"{shown}: {seqs[g]}",
+        fig.add_trace(_legend_square(goal_legend(g, seqs[g]),
                                      GOAL_COLOURS[(g - 1) % len(GOAL_COLOURS)]))
     if np.any(tm.outcome == -1):
         fig.add_trace(_legend_square("collision", COLLISION_COLOUR))

@@ -12,6 +12,7 @@ import shutil
 
 import pytest
 
+from app.figures import goal_legend
 from engine.genome_file import Genome, load_genome, save_genome
 from lab_browser import WatchedPage, hover_cell
 from lab_server import ROOT, make_genomes, serving
@@ -107,7 +108,7 @@ def test_a_16_goal_map_names_its_4_turn_sequences_and_a_click_replays_the_cell(p
     assert max(tn["goals_found"]) > 8
     legend = pg.evaluate("document.getElementById('tn-map').data.map((t) => t.name)")
     for g, s in tn["goal_sequences"].items():
-        assert f"{g}: {s}" in legend and len(s) == 4
+        assert goal_legend(int(g), s) in legend and len(s) == 4  # JSON keys are text
     r, c = next((r, c) for r in range(21) for c in range(21) if tn["outcome"][r][c] > 8)
     x, y = tn["x"][c], tn["y"][r]
     px, py = hover_cell(pg, "tn", x, y)

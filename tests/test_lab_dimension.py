@@ -22,7 +22,13 @@ import pytest
 from fastapi.testclient import TestClient
 from plotly.colors import convert_colors_to_same_type, qualitative
 
-from app.figures import COLLISION_COLOUR, GOAL_COLOURS, TIMEOUT_COLOUR, tn_map_figure
+from app.figures import (
+    COLLISION_COLOUR,
+    GOAL_COLOURS,
+    TIMEOUT_COLOUR,
+    goal_legend,
+    tn_map_figure,
+)
 from app.limits import DIMENSION_LEVELS_RANGE, DIMENSION_POINTS, DIMENSION_POINTS_RANGE
 from app.server import LabConfig, create_app
 from engine.analysis import TnMap
@@ -236,7 +242,7 @@ def test_a_16_goal_map_colours_every_goal_and_names_its_4_turn_sequence():
     colours = _colours(fig)
     assert len(colours) == 18 and len({_rgb(c) for c in colours[2:]}) == 16
     legend = {t.name: t.marker.color for t in fig.data[1:] if t.name and t.name[0].isdigit()}
-    assert sorted(legend) == sorted(f"{g}: {s}" for g, s in seq.items())
+    assert sorted(legend) == sorted(goal_legend(g, s) for g, s in seq.items())
     assert len(set(legend.values())) == 16
     cell = fig.data[0].customdata[1][2]  # row 1, column 2: goal 7
     assert list(cell) == ["goal 7", "LRRL"]
@@ -266,7 +272,7 @@ def test_the_lab_maps_a_16_goal_genome_and_a_click_replays_the_cell(client):
     colours = _colours(fig)
     assert len(colours) == 18 and len({_rgb(c) for c in colours[2:]}) == 16
     names = {t["name"] for t in fig["data"][1:]}
-    assert {f"{g}: {canonical[g]}" for g in found} <= names
+    assert {goal_legend(g, canonical[g]) for g in found} <= names
     # the cell clicked: the trial the page starts (maps.js CLICKS.tn), run to its end
     r_, c_ = next((r_, c_) for r_ in range(11) for c_ in range(11)
                   if m["outcome"][r_][c_] > 8)
