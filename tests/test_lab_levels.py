@@ -80,6 +80,16 @@ def test_a_three_level_genome_lists_its_two_bottlenecks_and_its_graph(client, ge
     assert graph["levels_unavailable"] is None
 
 
+def test_the_graph_is_of_the_current_load_when_a_genome_is_loaded_again(client):
+    """Loading the genome already loaded is a new load: its graph says so (the page draws a
+    graph only of the state's load, and asked again and again for one of the last load)."""
+    first = load(client, "three-a").get("/api/state").json()["genome"]["load"]
+    assert client.get("/api/genome/graph").json()["load"] == first
+    again = load(client, "three-a").get("/api/state").json()["genome"]["load"]
+    assert again != first
+    assert client.get("/api/genome/graph").json()["load"] == again
+
+
 def test_a_masked_genome_is_drawn_from_its_enabled_connections(client, genome_dir):
     load(client, "masked-bn")
     graph = client.get("/api/genome/graph").json()

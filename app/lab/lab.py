@@ -199,9 +199,12 @@ class Lab:
         connections, graph measures, bottlenecks), built once per load."""
         with self.lock:
             genome = self._need_genome()
-            if self._graph is None or self._graph[0] is not genome:
-                self._graph = (genome, views.graph_view(self.genome_name, genome, self.params,
-                                                        self.genome_load))
+            # once per load: the same genome loaded again is a new load, whose number the
+            # page compares with the state's (a graph of the last load is never current)
+            if self._graph is None or self._graph[0] != self.genome_load:
+                self._graph = (self.genome_load,
+                               views.graph_view(self.genome_name, genome, self.params,
+                                                self.genome_load))
             return self._graph[1]
 
     def levels(self) -> Levels:
