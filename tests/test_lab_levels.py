@@ -246,13 +246,20 @@ def test_levels_given_to_a_trial_are_its_whole_levels(client):
     assert t["setup"]["cut_bottlenecks"] == [] and t["lesion"] == {"cut_upper": False,
                                                                    "cut_lower": False}
     assert lab.get("/api/state").json()["controls"]["cut_bottlenecks"] == CUT2
-    # another genome keeps what it has of the standing levels: BN1-BN2 from above is the
-    # bottleneck network's upper cut; it has no second bottleneck
+    # a genome of another network starts intact (three-level BN1-BN2 from above would be the
+    # bottleneck network's upper level: a lesion must not follow unseen and change meaning)
     lab.post("/api/lesion", json={"cut_bottlenecks": [[0, "above"], [1, "below"]]})
     s = lab.post("/api/genome", json={"name": "rand-b"}).json()
     c = s["controls"]
-    assert c["cut_upper"] and not c["cut_lower"] and c["cut_bottlenecks"] == []
-    assert s["trial"]["setup"]["cut_upper"]
+    assert not c["cut_upper"] and not c["cut_lower"] and c["cut_bottlenecks"] == []
+    assert not s["trial"]["setup"]["cut_upper"] and c["bn_clamp"] is None
+    # ... and one of the same network keeps the standing levels (one lesion across champions)
+    lab.post("/api/lesion", json={"cut_upper": True})
+    lab.post("/api/clamp", json={"bn": [1.0, -2.0]})
+    s = lab.post("/api/genome", json={"name": "rand-b"}).json()
+    assert s["controls"]["cut_upper"] and s["controls"]["bn_clamp"] == [1.0, -2.0]
+    lab.post("/api/lesion", json={"cut_upper": False})
+    lab.post("/api/clamp", json={"bn": None})
     load(client, "rand-b")
 
 

@@ -249,11 +249,16 @@ class Lab:
         genome = self.library.get(name)  # outside the lock: file I/O
         params = genome.params
         with self.lock:
+            same_kind = self.genome is not None and self.genome.network == genome.network
             self.genome, self.params = genome, params
             self.genome_name = name
             self.genome_load += 1
             self.maps.select(name, genome)  # maps of it computed before are shown again
-            self.standing = self.standing.fitted(params.topology)
+            # the standing cuts and clamp go on with another genome of the same network (one
+            # lesion across champions); a genome of another network starts intact: there a
+            # cut of the same name is another cut (three-level BN1-BN2 from above would be the
+            # bottleneck network's upper level), and a lesion must never follow unseen
+            self.standing = self.standing.fitted(params.topology) if same_kind else Levels()
             c = self.controls
             c.session = 1
             c.tn0 = tuple(float(v) for v in params.tn0[0])
