@@ -291,9 +291,20 @@ export function renderControls(s) {
 
 function bnValue() { return [Number($("bn1").value), Number($("bn2").value)]; }
 
+// A slider sends its value when a drag ends; arrow keys send one change per press, so those
+// are gathered and sent once the keys have rested KEYS_REST_MS (fifteen presses on a running
+// trial's clamp were fifteen clamp events in its record).
+const KEYS_REST_MS = 400;
 function slider(k, onChange) {
+  let keyed = false, timer = null;
+  const send = () => { timer = null; keyed = false; editing = null; onChange(); };
+  $(k).onkeydown = () => { keyed = true; };
   $(k).oninput = () => { editing = $(k); $(k + "-out").textContent = Number($(k).value).toFixed(2); };
-  $(k).onchange = () => { editing = null; onChange(); };
+  $(k).onchange = () => {
+    clearTimeout(timer);
+    if (keyed) timer = setTimeout(send, KEYS_REST_MS);
+    else send();
+  };
 }
 
 // The TN pair of the exact number fields (null, with the reason beside them, if out of range).

@@ -255,6 +255,31 @@ def test_cut_lower_level_mid_trial_reaches_the_running_trial(lab):
     lab.assert_clean()
 
 
+def test_arrow_keys_on_a_clamp_slider_are_one_clamp_change(lab):
+    """Fifteen presses of an arrow key on BN1's slider while the clamp holds a running trial
+    reach the trial as one clamp change (they were fifteen, each in the trace's labels, the
+    trial list and the address), at the value the keys left."""
+    lab.open()
+    lab.api.post("/api/controls", json={"speed": 0.25})
+    lab.page.select_option("#session", "1")
+    lab.wait(lambda: lab.trial()["status"] == "playing", what="the trial to play")
+    lab.page.check("#clamp")
+    lab.wait(lambda: any(e["kind"] == "clamp" for e in lab.trial()["live_events"]),
+             what="the clamp")
+    lab.page.focus("#bn1")
+    for _ in range(15):
+        lab.page.keyboard.press("ArrowRight")
+    want = float(lab.page.input_value("#bn1"))
+    lab.wait(lambda: (t := lab.trial())["bn_clamp"] is not None
+             and t["bn_clamp"][0] == pytest.approx(want), what="the keys' clamp")
+    lab.pump(1.0)  # nothing more follows
+    clamps = [e for e in lab.trial()["live_events"] if e["kind"] == "clamp"]
+    assert len(clamps) == 2, clamps  # the tick, then the keys' one change
+    lab.page.uncheck("#clamp")
+    lab.api.post("/api/controls", json={"speed": 1})
+    lab.assert_clean()
+
+
 def test_clamping_the_bns_gives_the_outcome_the_bn_map_shows(lab):
     lab.open()
     m = lab.compute_map("bn", 9)
