@@ -173,12 +173,14 @@ export function tnWindowFromQuery(q, limits) {
 export async function applySharedUrl() {
   const q = new URLSearchParams(location.search);
   try {
-    let zoom = null;
+    let zoom = null, zoomError = null;
     try {
       if (q.has("tnwin")) zoom = tnWindowFromQuery(q, (await api("GET", "/api/state")).limits);
     } catch (e) {
-      showMessage(`this link's TN map window cannot be shown: ${e.message}`);
+      zoomError = `this link's TN map window cannot be shown: ${e.message}`;
     }
+    // said after the trial starts: a successful request clears the message line
+    const sayZoomError = () => { if (zoomError) showMessage(zoomError); };
     if (q.has("genome")) {
       let body;
       try { body = trialFromQuery(q); } catch (e) {
@@ -190,6 +192,7 @@ export async function applySharedUrl() {
         return;
       }
     }
+    sayZoomError();
     if (zoom) {
       try {
         await api("POST", "/api/maps/tn", {grid: zoom.grid, window: zoom.window,

@@ -169,13 +169,17 @@ def test_a_bad_link_says_why_and_leaves_the_lab_alone(browser, server):
         jobs = len(page.api.get("/api/jobs").json()["jobs"])
         for query, why in (("tnwin=-10,10,-10,9.99&tngrid=1001", "a whole number 2-201"),
                            ("tnwin=20,30,20,30", "within [-10, 10]"),
-                           ("tnwin=0,1e308,-1e308,1&tngrid=5", "within [-10, 10]")):
+                           ("tnwin=0,1e308,-1e308,1&tngrid=5", "within [-10, 10]"),
+                           # with a trial, whose start must not clear the window's message
+                           (f"genome={server.genome}&session=2&tnwin=0,50,0,5",
+                            "within [-10, 10]")):
             page.goto(server.url + "/?" + query)
             wait_js(page.page, "document.getElementById('message').textContent"
                                f".includes({why!r})")
+            page.page.wait_for_timeout(1000)
             assert "TN map window cannot be shown" in page.page.text_content("#message")
         assert len(page.api.get("/api/jobs").json()["jobs"]) == jobs
-        assert page.state()["trial"]["id"] == before["trial"]["id"]
+        assert page.state()["trial"]["setup"]["session"] == 2  # the link's trial did start
         page.assert_clean(expected_refusals=1)
     finally:
         page.close()
