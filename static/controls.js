@@ -256,6 +256,13 @@ export function renderControls(s) {
   $("play").disabled = done;
   $("step").disabled = done;
   $("pause").disabled = !t || t.status !== "playing";
+  // new noise runs this trial's setup with another seed: with its noise off (and no slip)
+  // that is the same trial again
+  const random = t && (t.setup.sensor_noise || t.setup.motor_noise ||
+                       (g && g.conditions && g.conditions.slip > 0));
+  $("new-noise").disabled = !random;
+  $("new-noise").title = random ? "this trial's setup again with a fresh noise seed" :
+    "this trial runs without noise: another seed would give the same trial (turn noise on)";
   renderHint(t, g);
   // levels: disabled (with the engine's reason) for a network without them
   buildLevels(g);
