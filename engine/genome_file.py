@@ -285,8 +285,10 @@ def genome_from_dict(d, expect_network: str | None = None, where: str = "genome"
     if not isinstance(d, dict):
         raise GenomeFileError(f"{where}: a genome file is a JSON object")
     if d.get("format") != FORMAT:
-        raise GenomeFileError(f"{where}: not a ctrnn-lab genome file (format is "
-                              f"{d.get('format')!r}, expected {FORMAT!r})")
+        fmt = d.get("format")
+        what = 'it has no "format"' if fmt is None else f"its format is {fmt!r}"
+        raise GenomeFileError(f"{where}: not a ctrnn-lab genome file ({what}; a genome "
+                              f"file's is {FORMAT!r})")
     version = d.get("format_version")
     if type(version) is not int or version != FORMAT_VERSION:  # 1.0 and true are not 1
         raise GenomeFileError(f"{where}: format version {d.get('format_version')!r} is not "
