@@ -9,6 +9,7 @@ step for step where it matters: the lab adds no arithmetic of its own.
 import re
 import shutil
 from dataclasses import replace
+from functools import partial
 
 import pytest
 
@@ -181,16 +182,19 @@ def test_repeat_runs_the_setup_per_seed_in_the_worker_exactly_as_the_lab(lab):
     assert lab.post("/api/repeat", json={"repeats": 101}).status_code == 422
 
 
+def upload_genome(lab, name: str, data: bytes) -> None:
+    """Upload ``data`` to the library as ``name`` (201)."""
+    r = lab.post("/api/library", params={"filename": f"{name}.json"}, content=data,
+                 headers={"content-type": "application/json"})
+    assert r.status_code == 201, r.text
+
+
 def test_the_maps_on_arrival_are_the_loaded_genomes_even_under_a_reused_name(lab, genome_dir):
     """A saved genome's maps are being computed when it is deleted and another genome is
     uploaded and loaded under its name: the maps the new one opens with are its own jobs, not
     the old genome's (whose results are not shown for it), and they are shown once done."""
     files = {n: (genome_dir / f"{n}.json").read_bytes() for n in ("rand-b", "bottleneck-best")}
-
-    def upload(name, data):
-        r = lab.post("/api/library", params={"filename": f"{name}.json"}, content=data,
-                     headers={"content-type": "application/json"})
-        assert r.status_code == 201, r.text
+    upload = partial(upload_genome, lab)
 
     upload("reused", files["rand-b"])
     assert lab.post("/api/genome", json={"name": "reused"}).status_code == 200
@@ -217,11 +221,7 @@ def test_a_repeats_seed_is_replayed_only_under_the_genome_it_ran_on(lab, genome_
     """A repeat records the fingerprint of its genome; a trial that names a fingerprint runs
     only under that genome: not under another genome uploaded under the same name."""
     files = {n: (genome_dir / f"{n}.json").read_bytes() for n in ("rand-b", "bottleneck-best")}
-
-    def upload(name, data):
-        r = lab.post("/api/library", params={"filename": f"{name}.json"}, content=data,
-                     headers={"content-type": "application/json"})
-        assert r.status_code == 201, r.text
+    upload = partial(upload_genome, lab)
 
     upload("swap", files["bottleneck-best"])
     try:
