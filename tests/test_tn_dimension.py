@@ -129,6 +129,7 @@ def test_dense_smooth_stripes_are_smooth_at_the_fine_scales():
             "local_slopes", "local_slopes_se"} <= set(d)
 
 
+@pytest.mark.slow
 def test_smooth_maps_matched_to_the_champions_read_smooth_at_the_studies_settings():
     """At the studies' settings (200,000 points per level, seed 0), smooth stripes as dense
     as each champion's map at eps = 1e-4 (the same fraction of uncertain points there) give a
