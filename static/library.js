@@ -186,9 +186,11 @@ async function deleteGenome(name) {
   if (!confirm(question)) { libMessage(`${name} kept`, true); return; }
   try {
     await api("DELETE", `/api/library/${encodeURIComponent(name)}`);
-    libMessage(`${name} deleted` + (loaded && fallback ? `; the lab shows ${fallback} now` : ""), true);
+    const said = `${name} deleted` + (loaded && fallback ? `; the lab shows ${fallback} now` : "");
+    libMessage(said, true);
     if (loaded && fallback && fallback !== name) {
       await act("POST", "/api/genome", {name: fallback}, "lib-message");
+      libMessage(said, true);  // the switch's success cleared the line
     }
   } catch (e) { libMessage(e.message); }
   await loadLibrary();

@@ -182,6 +182,7 @@ def test_upload_from_the_page_good_and_malformed(page, tmp_path):
     page.wait(lambda: not pg.locator("#lib-table tr[data-name='uploaded-good']").count(),
               what="the deleted genome's row to go")
     assert asked and "uploaded-good" in asked[0]
+    assert "uploaded-good deleted" in pg.text_content("#lib-message")
     page.assert_clean(expected_refusals=1)
 
 
