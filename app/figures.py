@@ -47,7 +47,6 @@ BN_MAP_COLOURS = {BN_COLLISION: ("collision", "#000000"), BN_LEFT: ("left turn (
                   BN_NONE: ("neither (no turn, no collision)", "#f2d16b")}
 MAX_LABELLED_GRID = 41  # goal numbers are written into cells up to this grid size
 
-
 _LAYOUT = dict(template="plotly_white", font=dict(size=12), margin=dict(l=60, r=20, t=60, b=50))
 
 

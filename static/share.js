@@ -179,8 +179,6 @@ export async function applySharedUrl() {
     } catch (e) {
       zoomError = `this link's TN map window cannot be shown: ${e.message}`;
     }
-    // said after the trial starts: a successful request clears the message line
-    const sayZoomError = () => { if (zoomError) showMessage(zoomError); };
     if (q.has("genome")) {
       let body;
       try { body = trialFromQuery(q); } catch (e) {
@@ -192,7 +190,8 @@ export async function applySharedUrl() {
         return;
       }
     }
-    sayZoomError();
+    // said after the trial starts: a successful request clears the message line
+    if (zoomError) showMessage(zoomError);
     if (zoom) {
       try {
         await api("POST", "/api/maps/tn", {grid: zoom.grid, window: zoom.window,

@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from app.commands import CommandError
-from engine.maze import GOAL_CHARS
+from engine.maze import goal_char
 
 PROGRESS_MIN_CELLS = 2000
 NOISE_CHOICES = ("off", "sensor", "both")
@@ -146,8 +146,6 @@ def _grid_cells(args) -> int:
         return check_grid(args.grid) ** 2
 
 
-
-
 def run_tn_map(args) -> int:
     """Print (or write as JSON) the TN initial-state map; the exit status."""
     from engine.analysis import DEFAULT_WINDOW, tn_map
@@ -168,11 +166,11 @@ def run_tn_map(args) -> int:
     if m.grid <= 61:
         n = g.conditions.n_goals  # one character a cell: goals past 9 are letters
         goals = (f"1-{n} goal" if n <= 9 else
-                 f"1-9 and {GOAL_CHARS[9]}-{GOAL_CHARS[n - 1]}: goals 1-{n}")
+                 f"1-9 and {goal_char(10)}-{goal_char(n)}: goals 1-{n}")
         print("rows: TN2 from high (top) to low; columns: TN1 low to high; "
               f"{goals}, x collision, . timeout")
         for row in m.outcome[::-1]:
-            print("  " + "".join({-1: "x", 0: "."}.get(int(v)) or GOAL_CHARS[int(v) - 1]
+            print("  " + "".join({-1: "x", 0: "."}.get(int(v)) or goal_char(int(v))
                                  for v in row))
     seqs = m.goal_sequences()
     counts = {gl: int((m.outcome == gl).sum()) for gl in m.goals_found}
