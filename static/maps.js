@@ -2,7 +2,9 @@
 // paper's look) and kept there per genome; the page fits them to its panels, turns a click on
 // a cell into that cell's trial (and marks the cell), and a rectangle dragged on the TN map
 // into that window recomputed at the map's grid (zoom out: the whole TN range again); the
-// boundary dimension of the window shown is dimension.js's.
+// boundary dimension of the window shown is dimension.js's. Each map is one tab stop for the
+// keyboard too: the arrow keys move a dashed cell cursor (with Shift, ten cells), the readout
+// beside the map says what the cell holds, and Enter (or Space) replays it as a click does.
 // A genome whose maps were never computed gets its 21 x 21 maps when it is shown.
 
 import {$, api, userHolds} from "./api.js";
@@ -18,6 +20,9 @@ const loading = {tn: null, bn: null};  // job id of the map being fetched for ea
 const figures = {tn: null, bn: null};  // the figure drawn (its data and layout)
 const drawn = {tn: null, bn: null};    // the grid and window of the map drawn
 const clicked = {tn: null, bn: null};  // the cell clicked last: {x, y, job}
+const cursor = {tn: null, bn: null};   // the keyboard's cell: {r, c, job}
+const keyed = {tn: false, bn: false};  // the map has the focus from, or is used by, the keyboard
+const axes = {tn: null, bn: null};     // the map's cell coordinates: {x, y}, ascending
 const bound = new Set();               // panels whose handlers are installed
 const defaultsAsked = new Set();       // genomes whose default maps this page asked for
 
@@ -43,24 +48,119 @@ const CLICKS = {
     sensor_noise: false, motor_noise: false, origin: "bn-map", play: true}, "bn-error"),
 };
 
-// The clicked cell's outline: half a cell each way, a cell being the map's window over its
-// grid (the figure's own axes arrive as typed arrays, not lists).
-function cellShape(kind) {
-  const c = clicked[kind], m = drawn[kind];
-  if (!c || !m || c.job !== shown[kind]) return [];
+// A cell's outline: half a cell each way, a cell being the map's window over its grid (the
+// figure's own axes arrive as typed arrays, not lists).
+function outline(kind, x, y, line, name) {
+  const m = drawn[kind];
   const [x0, x1, y0, y1] = m.window;
   const dx = m.grid > 1 ? Math.abs(x1 - x0) / (m.grid - 1) / 2 : 0.5;
   const dy = m.grid > 1 ? Math.abs(y1 - y0) / (m.grid - 1) / 2 : 0.5;
-  return [{type: "rect", xref: "x", yref: "y", x0: c.x - dx, x1: c.x + dx, y0: c.y - dy,
-           y1: c.y + dy, line: {color: "#d62728", width: 3}, name: "clicked cell"}];
+  return {type: "rect", xref: "x", yref: "y", x0: x - dx, x1: x + dx, y0: y - dy, y1: y + dy,
+          line, name};
 }
 
-function markClicked(kind) {
+// The marks over a map: the clicked cell (solid red) and, while the keyboard uses the map,
+// the cursor's cell (dotted black; a mouse user, whose click also focuses the map, never
+// sees it).
+function marks(kind) {
+  const out = [];
+  const c = clicked[kind], k = cursor[kind];
+  if (!drawn[kind]) return out;
+  if (c && c.job === shown[kind]) {
+    out.push(outline(kind, c.x, c.y, {color: "#d62728", width: 3}, "clicked cell"));
+  }
+  if (k && k.job === shown[kind] && keyed[kind]) {
+    const [x, y] = cellAt(kind, k.r, k.c);
+    out.push(outline(kind, x, y, {color: "#111", width: 2, dash: "dot"}, "keyboard cell"));
+  }
+  return out;
+}
+
+function drawMarks(kind) {
   const fig = figures[kind];
   if (!fig) return;
-  const own = fig.layout.shapes || [];
-  Plotly.relayout(`${kind}-map`, {shapes: [...own, ...cellShape(kind)]});
+  Plotly.relayout(`${kind}-map`, {shapes: [...fig.shapes, ...marks(kind)]});
   $(`${kind}-map`).dataset.clicked = clicked[kind] ? `${clicked[kind].x},${clicked[kind].y}` : "";
+}
+
+// --- the keyboard's cell -----------------------------------------------------------------
+
+function heat(kind) {
+  const fig = figures[kind];
+  return fig ? fig.data.find((t) => t.type === "heatmap") : null;
+}
+
+// A figure's array: a list, or plotly's typed-array spec ({dtype, bdata}: base64 of the
+// array's bytes, little-endian as every browser is), decoded as plotly itself decodes it.
+const TYPED = {f8: Float64Array, f4: Float32Array, i4: Int32Array, i2: Int16Array,
+               i1: Int8Array, u4: Uint32Array, u2: Uint16Array, u1: Uint8Array};
+
+function values(v) {
+  if (Array.isArray(v) || ArrayBuffer.isView(v)) return Array.from(v, Number);
+  const bytes = Uint8Array.from(atob(v.bdata), (ch) => ch.charCodeAt(0));
+  return Array.from(new TYPED[v.dtype](bytes.buffer), Number);
+}
+
+// Cell (row r, column c) of the map drawn: its (x, y), the very values a click reports.
+function cellAt(kind, r, c) {
+  return [axes[kind].x[c], axes[kind].y[r]];
+}
+
+// What the cell holds, in the words of the map's hover text.
+function cellText(kind, r, c) {
+  const [x, y] = cellAt(kind, r, c);
+  const cd = heat(kind).customdata[r][c];
+  const f = (v) => v.toFixed(2);
+  return kind === "tn"
+    ? `TN1 ${f(x)}, TN2 ${f(y)}: ${cd[0]} ${cd[1]}`.trimEnd()
+    : `BN1 ${f(x)}, BN2 ${f(y)}: ${cd[0]} (step ${cd[1]})`;
+}
+
+function showCursor(kind) {
+  const k = cursor[kind];
+  const text = k && k.job === shown[kind] && keyed[kind]
+    ? `${cellText(kind, k.r, k.c)}; Enter ${kind === "tn" ? "replays" : "runs"} it` : "";
+  if ($(`${kind}-cursor`).textContent !== text) $(`${kind}-cursor`).textContent = text;
+  $(`${kind}-map`).dataset.cursor = k ? `${k.r},${k.c}` : "";
+  drawMarks(kind);
+}
+
+// The cursor of a newly focused map: on the cell clicked last, else the map's middle.
+function placeCursor(kind) {
+  const m = drawn[kind];
+  if (!m || (cursor[kind] && cursor[kind].job === shown[kind])) return;
+  const c = clicked[kind];
+  if (c && c.job === shown[kind]) {
+    const col = axes[kind].x.indexOf(c.x), row = axes[kind].y.indexOf(c.y);
+    if (col >= 0 && row >= 0) { cursor[kind] = {r: row, c: col, job: shown[kind]}; return; }
+  }
+  const mid = Math.floor((m.grid - 1) / 2);
+  cursor[kind] = {r: mid, c: mid, job: shown[kind]};
+}
+
+const STEPS = {ArrowLeft: [0, -1], ArrowRight: [0, 1], ArrowUp: [1, 0], ArrowDown: [-1, 0]};
+
+function replay(kind, x, y) {
+  CLICKS[kind](x, y);  // the request leaves first; then the cell is marked
+  clicked[kind] = {x, y, job: shown[kind]};
+}
+
+function onKey(kind, ev) {
+  const k = cursor[kind], m = drawn[kind];
+  if (!k || !m || k.job !== shown[kind] || ev.altKey || ev.ctrlKey || ev.metaKey) return;
+  if (ev.key in STEPS || ev.key === "Enter" || ev.key === " ") keyed[kind] = true;
+  if (ev.key in STEPS) {
+    const [dr, dc] = STEPS[ev.key].map((v) => v * (ev.shiftKey ? 10 : 1));
+    const clip = (v) => Math.min(m.grid - 1, Math.max(0, v));
+    cursor[kind] = {r: clip(k.r + dr), c: clip(k.c + dc), job: k.job};  // y ascends upwards
+  } else if (ev.key === "Enter" || ev.key === " ") {
+    if (ev.repeat) { ev.preventDefault(); return; }  // a held key is one replay
+    replay(kind, ...cellAt(kind, k.r, k.c));
+  } else {
+    return;
+  }
+  ev.preventDefault();  // the page does not scroll under the map
+  showCursor(kind);
 }
 
 async function loadMap(kind, job) {
@@ -88,13 +188,20 @@ async function loadMap(kind, job) {
     // a new map (another window) brings its own axes; the user's zoom of one map is kept
     uirevision: `${kind}:${entry.job}`,
   });
-  figures[kind] = {data: fig.data, layout};
+  // the figure's own shapes, kept apart: plotly keeps the layout it is given and its
+  // relayouts write the marks into it (read back, marks drawn before would pile up)
+  figures[kind] = {data: fig.data, layout, shapes: [...(fig.layout.shapes || [])]};
   drawn[kind] = {grid: entry.grid, window: entry.window};
-  layout.shapes = [...(fig.layout.shapes || []), ...cellShape(kind)];
+  const h = heat(kind);
+  axes[kind] = {x: values(h.x), y: values(h.y)};
+  cursor[kind] = null;  // a new map: the cursor starts again where placeCursor puts it
+  layout.shapes = [...figures[kind].shapes, ...marks(kind)];
   await Plotly.react(`${kind}-map`, fig.data, layout, MAP_CONFIG);
   $(`${kind}-map`).dataset.job = String(entry.job);
   showGrid(kind);
   bindHandlers(kind);
+  if (document.activeElement === $(`${kind}-map`)) placeCursor(kind);
+  showCursor(kind);
 }
 
 // The grid field shows the grid of the map drawn (a map another tab or a script computed, or
@@ -114,9 +221,11 @@ function bindHandlers(kind) {
     const p = ev.points && ev.points.find((q) => q.data.type === "heatmap");
     if (!p) return;
     const x = Number(p.x), y = Number(p.y);
-    CLICKS[kind](x, y);  // the request leaves first; then the cell is marked
-    clicked[kind] = {x, y, job: shown[kind]};
-    markClicked(kind);
+    replay(kind, x, y);
+    // the keyboard goes on from the cell clicked (plotly keeps a click from focusing the map)
+    if (p.pointNumber) cursor[kind] = {r: p.pointNumber[0], c: p.pointNumber[1], job: shown[kind]};
+    if (document.activeElement !== gd) gd.focus({preventScroll: true});
+    showCursor(kind);
   });
   if (kind === "tn") {
     // a rectangle dragged on the TN map: that window, recomputed at the map's grid
@@ -183,6 +292,9 @@ export function renderMaps(s) {
       shown[kind] = null;
       figures[kind] = null;
       drawn[kind] = null;
+      axes[kind] = null;
+      cursor[kind] = null;
+      $(`${kind}-cursor`).textContent = "";
       Plotly.purge($(kind + "-map"));  // and its listeners: bound again with the next map
       bound.delete(kind);
       $(`${kind}-map`).dataset.job = "";
@@ -203,7 +315,18 @@ export function renderMaps(s) {
 }
 
 export function wireMaps() {
-  for (const kind of KINDS) $(`${kind}-compute`).onclick = () => computeMap(kind);
+  for (const kind of KINDS) {
+    $(`${kind}-compute`).onclick = () => computeMap(kind);
+    // installed once: plotly's purge of a map leaves the element's own listeners in place
+    const gd = $(`${kind}-map`);
+    gd.addEventListener("keydown", (ev) => { if (ev.target === gd) onKey(kind, ev); });
+    gd.addEventListener("focus", () => {
+      keyed[kind] = gd.matches(":focus-visible");  // Tab, not a click
+      placeCursor(kind);
+      showCursor(kind);
+    });
+    gd.addEventListener("blur", () => { keyed[kind] = false; showCursor(kind); });
+  }
   $("tn-zoom-out").onclick = () => computeMap("tn", wholeWindow());
   wireDimension();
 }

@@ -231,6 +231,109 @@ def test_quick_clicks_on_the_tn_map_replay_every_cell(lab):
     lab.assert_clean()
 
 
+def _cursor(lab, kind):
+    got = lab.page.get_attribute(f"#{kind}-map", "data-cursor")
+    return tuple(int(v) for v in got.split(",")) if got else None
+
+
+def test_the_keyboard_reaches_every_tn_map_cell_and_replays_it(lab):
+    """Tab reaches the TN map; the arrow keys move a cell cursor (up: the next TN2 row, Shift:
+    ten cells, never past the edge), the readout says what the cell holds, and Enter replays
+    exactly that cell's trial, as a click does."""
+    lab.open()
+    m = lab.compute_map("tn", 11)
+    lab.api.post("/api/pause")
+    before = lab.trial()["id"]
+    lab.page.focus("#tn-compute")
+    lab.page.keyboard.press("Tab")  # the zoom-out button is hidden: next is the map
+    assert lab.page.evaluate("document.activeElement.id") == "tn-map"
+    wait_js(lab.page, "document.getElementById('tn-map').dataset.cursor === '5,5'")
+
+    def readout(r, c):
+        o = m["outcome"][r][c]
+        name = f"goal {o}" if o > 0 else ("timeout" if o == 0 else "collision")
+        return (f"TN1 {m['x'][c]:.2f}, TN2 {m['y'][r]:.2f}: {name} {m['sequence'][r][c]}"
+                .rstrip() + "; Enter replays it")
+
+    assert lab.page.text_content("#tn-cursor") == readout(5, 5)
+    for key in ("ArrowRight", "ArrowRight", "ArrowUp"):
+        lab.page.keyboard.press(key)
+    assert _cursor(lab, "tn") == (6, 7)
+    assert lab.page.text_content("#tn-cursor") == readout(6, 7)
+    shapes = lab.page.evaluate("document.getElementById('tn-map').layout.shapes"
+                               ".filter((s) => s.name === 'keyboard cell').length")
+    assert shapes == 1
+    lab.page.keyboard.press("Enter")
+    t = lab.wait(lambda: (t := lab.trial())["id"] > before and t, what="the keyboard's trial")
+    assert t["setup"]["origin"] == "tn-map"
+    assert t["setup"]["tn0"] == [m["x"][7], m["y"][6]]  # the cell's very values
+    assert t["setup"]["sensor_noise"] is False and t["setup"]["motor_noise"] is False
+    wait_js(lab.page, f"(() => {{ const c = document.getElementById('tn-map').dataset.clicked"
+                      f".split(',').map(Number); return c[0] === {m['x'][7]!r}"
+                      f" && c[1] === {m['y'][6]!r}; }})()")
+    # Shift moves ten cells and stops at the edge; the page does not scroll under the map
+    scroll = lab.page.evaluate("window.scrollY")
+    lab.page.keyboard.press("Shift+ArrowLeft")
+    lab.page.keyboard.press("Shift+ArrowDown")
+    lab.page.keyboard.press("ArrowDown")
+    assert _cursor(lab, "tn") == (0, 0)
+    lab.page.keyboard.press("Shift+ArrowUp")
+    lab.page.keyboard.press("Shift+ArrowRight")
+    lab.page.keyboard.press("ArrowRight")
+    assert _cursor(lab, "tn") == (10, 10)
+    assert lab.page.evaluate("window.scrollY") == scroll
+    assert lab.trial()["id"] == t["id"]  # moving the cursor replays nothing
+    # leaving the map takes the cursor and its readout away; the clicked cell stays marked
+    lab.page.keyboard.press("Tab")
+    wait_js(lab.page, "document.getElementById('tn-cursor').textContent === ''")
+    names = lab.page.evaluate("document.getElementById('tn-map').layout.shapes"
+                              ".map((s) => s.name).filter(Boolean)")
+    assert "keyboard cell" not in names and "clicked cell" in names
+    lab.assert_clean()
+
+
+def test_a_mouse_click_on_a_map_shows_no_keyboard_cursor(lab):
+    """A click focuses the map too; its user sees the clicked cell (the last one clicked
+    only: the outlines of cells clicked before piled up), not a keyboard cursor, and the
+    arrow keys then go on from the cell clicked."""
+    lab.open()
+    m = lab.compute_map("tn", 11)
+    lab.api.post("/api/pause")
+    before = lab.trial()["id"]
+    lab.click_cell("tn", m["x"][8], m["y"][1])
+    lab.click_cell("tn", m["x"][2], m["y"][3])
+    lab.wait(lambda: lab.trial()["id"] >= before + 2, what="the clicked trials")
+    wait_js(lab.page, "document.getElementById('tn-map').dataset.cursor === '3,2'")
+    assert lab.page.evaluate("document.activeElement.id") == "tn-map"
+    assert lab.page.text_content("#tn-cursor") == ""
+    marked = lab.page.evaluate("document.getElementById('tn-map').layout.shapes"
+                               ".filter((s) => s.name).map((s) => [s.name, s.x0 + s.x1])")
+    assert marked == [["clicked cell", pytest.approx(2 * m["x"][2])]]
+    lab.page.keyboard.press("ArrowRight")
+    assert _cursor(lab, "tn") == (3, 3)
+    assert lab.page.text_content("#tn-cursor").startswith(f"TN1 {m['x'][3]:.2f}, ")
+    lab.assert_clean()
+
+
+def test_the_keyboard_runs_a_bn_map_cell(lab):
+    lab.open()
+    if lab.state()["lesion_unavailable"]:
+        pytest.fail("the browser tests need a bottleneck genome")
+    m = lab.compute_map("bn", 9)
+    lab.api.post("/api/pause")
+    before = lab.trial()["id"]
+    lab.page.focus("#bn-map")
+    lab.page.keyboard.press("ArrowLeft")  # from the middle cell
+    assert _cursor(lab, "bn") == (4, 3)
+    assert lab.page.text_content("#bn-cursor").startswith(
+        f"BN1 {m['x'][3]:.2f}, BN2 {m['y'][4]:.2f}: ")
+    lab.page.keyboard.press(" ")
+    t = lab.wait(lambda: (t := lab.trial())["id"] > before and t, what="the keyboard's run")
+    assert t["setup"]["origin"] == "bn-map" and t["setup"]["session"] == 1
+    assert t["setup"]["bn_clamp"] == [m["x"][3], m["y"][4]] and t["setup"]["cut_upper"]
+    lab.assert_clean()
+
+
 def test_cut_lower_level_mid_trial_reaches_the_running_trial(lab):
     lab.open()
     if lab.state()["lesion_unavailable"]:
