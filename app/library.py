@@ -209,6 +209,10 @@ class GenomeLibrary:
         path = self.run_genome_path(name)
         if path is not None:
             if not path.is_file():
+                run = parse_run_genome_name(name)[0]
+                if not (self.runs / run).is_dir():
+                    raise NotFound(f"no genome {name!r}: there is no evolution run {run!r} "
+                                   f"in {self.runs}")
                 raise NotFound(f"no genome {name!r}: the run has no such generation (yet)")
             return path, "run"
         hit = self.sources().get(name)

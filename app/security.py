@@ -272,10 +272,16 @@ class LabGuard:
 
     @staticmethod
     def _has_body(headers) -> bool:
+        """Whether the request brings a body. Both framings at once are refused: the HTTP
+        parser reads a chunked body whatever Content-Length says, so a "Content-Length: 0"
+        beside it passed a body unread by the door (its size and nesting limits)."""
+        chunked = "transfer-encoding" in headers
         length = headers.get("content-length")
+        if chunked and length is not None:
+            raise Refusal(400, "a request has Content-Length or Transfer-Encoding, not both")
         if length is not None:
             return not (length.strip().isdigit() and int(length) == 0)
-        return "transfer-encoding" in headers
+        return chunked
 
     @staticmethod
     def _check_content_type(scope, headers) -> None:

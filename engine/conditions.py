@@ -156,6 +156,11 @@ class Conditions(_ConditionsFields):
                 raise ConditionError(
                     f"segment_lengths_mm[{k}] = {length} mm is shorter than a corridor width "
                     f"({self.corridor_width_mm} mm): junctions would overlap")
+        # the maze these conditions describe must exist: corridors of distant branches that
+        # touch (long segments fold the tree onto itself) are refused here, where every
+        # genome file, override and request builds its conditions, not first in a trial
+        from .maze import build_maze  # (maze imports this module; built once, cached)
+        build_maze(self)
 
     # --- derived quantities -----------------------------------------------------------
     @property
@@ -324,11 +329,18 @@ def _coerce(f: ConditionField, value: Any) -> Any:
     return v
 
 
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+
+
 def _number(f: ConditionField, value: Any, kind: type) -> Any:
     if isinstance(value, bool):
         raise ConditionError(f"{f.name} must be a number, got {value!r}")
     try:
         if isinstance(value, str):
+            # a plain decimal number as a person writes it; Python's float() takes more
+            # ("1_0" as 10, other scripts' digits), which must not pass for a value
+            if not _DECIMAL.fullmatch(value.strip()):
+                raise ValueError(value)
             value = float(value.strip())
         v = float(value)
     except (TypeError, ValueError):

@@ -414,6 +414,18 @@ def _refuse_constant(name: str):
     raise ValueError(f"{name} is not a JSON number (numbers are finite)")
 
 
+def _refuse_lone_surrogates(d, where: str) -> None:
+    """JSON's u-escapes (a backslash, u, four hex digits) can name half of a UTF-16
+    surrogate pair alone, which is no character: such a string cannot be written out again
+    as UTF-8 (every answer of the lab that shows it would fail), so the file is refused."""
+    try:
+        json.dumps(d, ensure_ascii=False).encode("utf-8")
+    except UnicodeEncodeError as e:
+        half = ord(e.object[e.start])
+        raise GenomeFileError(f"{where}: not valid text (the escape \\u{half:04x} is half of "
+                              "a UTF-16 surrogate pair, alone: no character)") from None
+
+
 def genome_from_text(text: str, expect_network: str | None = None, where: str = "genome",
                      name: str = "") -> Genome:
     """A Genome from a genome file's text, checked as ``load_genome`` checks a file."""
@@ -428,6 +440,7 @@ def genome_from_text(text: str, expect_network: str | None = None, where: str = 
                               f"{e.colno})") from None
     except ValueError as e:  # NaN / Infinity, or an integer too long to convert
         raise GenomeFileError(f"{where}: not valid JSON ({e})") from None
+    _refuse_lone_surrogates(d, where)
     g = genome_from_dict(d, expect_network, where)
     g.name = name
     return g

@@ -3,7 +3,7 @@
 // only shows its answer. Also the header's genome menu.
 
 import {$, api, authHeaders, withToken} from "./api.js";
-import {act, current, onState} from "./store.js";
+import {act, current, onState, refresh} from "./store.js";
 
 let library = null;  // the last GET /api/library
 
@@ -174,8 +174,8 @@ async function uploadGenome() {
   await loadLibrary();
 }
 
-// Delete a saved genome, after asking; if it is the one loaded, the lab (and the page's
-// address) moves to the default genome.
+// Delete a saved genome, after asking; if it is the one loaded, the server moves the lab to
+// the default genome in the same step (the page's address follows with the next state).
 async function deleteGenome(name) {
   const s = current();
   const loaded = s && s.genome && s.genome.name === name;
@@ -185,13 +185,9 @@ async function deleteGenome(name) {
     `Delete ${name} from the library?`;
   if (!confirm(question)) { libMessage(`${name} kept`, true); return; }
   try {
-    await api("DELETE", `/api/library/${encodeURIComponent(name)}`);
-    const said = `${name} deleted` + (loaded && fallback ? `; the lab shows ${fallback} now` : "");
-    libMessage(said, true);
-    if (loaded && fallback && fallback !== name) {
-      await act("POST", "/api/genome", {name: fallback}, "lib-message");
-      libMessage(said, true);  // the switch's success cleared the line
-    }
+    const d = await api("DELETE", `/api/library/${encodeURIComponent(name)}`);
+    libMessage(`${name} deleted` + (d.loaded ? `; the lab shows ${d.loaded} now` : ""), true);
+    if (d.loaded) refresh();
   } catch (e) { libMessage(e.message); }
   await loadLibrary();
 }

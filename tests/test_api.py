@@ -318,6 +318,25 @@ def test_a_map_of_another_genome_is_not_shown_for_this_one(lab):
     assert_error(lab.get("/api/maps/tn"), 404, "no TN map yet", "rand-f")
 
 
+def test_the_map_asked_for_last_is_the_one_shown(lab):
+    """A map asked for earlier that finishes later (a zoom still computing when *zoom out*
+    showed a kept map) is kept but does not replace the map asked for since."""
+    small = wait_job(lab, lab.post("/api/maps/tn", json={"grid": 4}).json()["id"])
+    assert small["status"] == "done"
+    r = lab.post("/api/maps/tn", json={"grid": 41, "window": [-5, 5, -5, 5]})
+    assert r.status_code == 202, r.text
+    again = lab.post("/api/maps/tn", json={"grid": 4})  # kept: shown at once
+    assert again.status_code == 200 and again.json()["cached"]
+    assert wait_job(lab, r.json()["id"])["status"] == "done"
+    shown = lab.get("/api/maps/tn").json()
+    assert (shown["job"], shown["grid"]) == (small["id"], 4)
+    assert lab.get("/api/state").json()["maps"]["tn"]["job"] == small["id"]
+    # the later map was kept: asked for again, it is shown at once
+    kept = lab.post("/api/maps/tn", json={"grid": 41, "window": [-5, 5, -5, 5]})
+    assert kept.status_code == 200 and kept.json()["id"] == r.json()["id"]
+    assert lab.get("/api/maps/tn").json()["grid"] == 41
+
+
 def test_cancel_a_running_map(lab):
     r = lab.post("/api/maps/tn", json={"grid": 301})
     job_id = r.json()["id"]

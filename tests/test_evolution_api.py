@@ -240,15 +240,20 @@ def test_a_run_with_a_bad_config_or_checkpoint_is_listed_with_its_error_and_neve
     ({"seed": -1}, 422, ["seed must be a non-negative"]),
     ({"set": ["slip=2"]}, 422, ["slip"]),
     ({"set": ["nonsense=1"]}, 422, ["unknown condition"]),
+    # each length within range, the maze they make folds onto itself: refused before a run
+    # folder is made (it was a run that failed in the worker and listed as resumable)
+    ({"set": ["segment_lengths_mm=10000,10000,10000,10000"]}, 422, ["maze corridors"]),
     ({"population": 8}, 422, ["population", "Extra inputs"]),
 ])
 def test_bad_evolution_requests_say_why(client, body, status, words):
     before = client.get("/api/evolution").json()
+    runs = client.get("/api/evolution/runs").json()
     r = client.post("/api/evolution", json={"generations": 2, **body})
     assert r.status_code == status, r.text
     for w in words:
         assert w in r.json()["error"], (w, r.json())
     assert client.get("/api/evolution").json()["run"] == before["run"]
+    assert client.get("/api/evolution/runs").json() == runs  # no run folder appears
 
 
 def test_the_library_counts_an_evolved_genomes_generation_from_1(client, root):
@@ -279,7 +284,11 @@ def test_picking_from_runs_that_do_not_exist(client):
     assert client.post("/api/evolution/replay", json={"run": "nope"}).status_code == 404
     assert client.post("/api/evolution/replay", json={"run": "../x"}).status_code == 400
     assert client.post("/api/evolution/resume", json={"run": "nope"}).status_code == 404
-    assert client.get("/api/library/run:nope:0/file").status_code == 404
+    r = client.get("/api/library/run:nope:0/file")
+    assert r.status_code == 404 and "no evolution run 'nope'" in r.json()["error"], r.text
+    # a name given to replay is refused, not dropped (it is save's)
+    r = client.post("/api/evolution/replay", json={"name": "mine"})
+    assert r.status_code == 422 and "name is save's" in r.json()["error"], r.text
 
 
 # --- the trial start of a shared URL ---------------------------------------------------------

@@ -81,3 +81,28 @@ def test_the_replay_tick_shows_the_pose_between_two_steps(tmp_path):
     assert poses == ref.record().pose[:10].tolist()
     np.testing.assert_allclose(frame.pose[:2], (a[:2] + b[:2]) / 2)
     assert frame.path.shape == (12, 2)
+
+
+def test_a_genome_load_refused_midway_changes_nothing(tmp_path, monkeypatch):
+    """A load that fails after its first assignments (here the scene's frame builder
+    refusing the genome's conditions) leaves the lab exactly as it was: the genome, its name,
+    the load count and the trial (it was left half-switched: the new name over the old
+    trial, which play and step then drove)."""
+    import app.lab.lab as lab_module
+
+    make_genomes(tmp_path)
+    lab = Lab(tmp_path, "rand-b", clock=FakeClock())
+    lab.start_trial(session=2, play=False)
+    before = (lab.genome, lab.genome_name, lab.genome_load, lab.run, lab.controls.session,
+              lab.standing, lab.maps.copy()._prints)
+
+    def refuse(conditions):
+        raise lab_module.LabError("these conditions cannot be drawn")
+
+    monkeypatch.setattr(lab_module, "FrameBuilder", refuse)
+    with pytest.raises(lab_module.LabError, match="cannot be drawn"):
+        lab.select_genome("rand-f")
+    after = (lab.genome, lab.genome_name, lab.genome_load, lab.run, lab.controls.session,
+             lab.standing, lab.maps.copy()._prints)
+    assert after == before
+    assert lab.run.setup.session == 2

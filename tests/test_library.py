@@ -170,6 +170,19 @@ REFUSED = [
      json.dumps({**json.loads(genome_bytes(4)), "format_version": True}).encode(), 422,
      ["format version True"]),
     ("unicode-digit-name", "g\u0663.json", genome_bytes(5), 400, ["letters, digits"]),
+    # conditions valid one by one whose maze folds onto itself (long segments make distant
+    # branches' corridors touch): refused here, not first when the lab loads it
+    ("maze-not-buildable", "maze.json",
+     json.dumps({**json.loads(genome_bytes(4)), "conditions": {
+         "segment_lengths_mm": [10000, 10000, 10000, 10000]}}).encode(), 422,
+     ["bad conditions", "maze corridors", "apart"]),
+    # a JSON escape of half a surrogate pair: no character, and no answer could show it
+    ("lone-surrogate", "half.json",
+     genome_bytes(6).replace(b'"source": "test"', b'"source": "\\udfff"', 1), 422,
+     ["\\udfff", "surrogate"]),
+    ("lone-surrogate-key", "half2.json",
+     genome_bytes(6).replace(b'"source": "test"', b'"\\ud800": 1, "source": "test"', 1), 422,
+     ["\\ud800", "surrogate"]),
 ]
 
 
@@ -258,6 +271,59 @@ def test_an_upload_deleted_as_it_is_stored_is_still_answered_with_its_entry(
     lib.add("kept.json", genome_bytes(1, seed=11, generation=42, goals=3))
     assert {k: v for k, v in lib.entry("kept").items() if k != "name"} == \
         {k: v for k, v in entry.items() if k != "name"}  # the same entry as one read back
+
+
+def test_deleting_the_loaded_genome_moves_the_lab_to_the_default_one(lib):
+    """A DELETE of the loaded genome (a script's, a second tab's) moves the lab to the
+    default genome in the same step: the name never stands for a genome that is gone, and a
+    genome uploaded under it later is not shown as the one loaded (it was: the lab stayed on
+    the deleted genome, and the listing named the new file the current one)."""
+    assert upload(lib, "gone.json", genome_bytes(1, "bottleneck")).status_code == 201
+    assert lib.post("/api/genome", json={"name": "gone"}).status_code == 200
+    before = lib.get("/api/state").json()
+    r = lib.delete("/api/library/gone")
+    assert r.status_code == 200, r.text
+    assert r.json() == {"deleted": "gone", "loaded": "rand-b"}
+    s = lib.get("/api/state").json()
+    assert s["genome"]["name"] == "rand-b" and s["default_genome"] == "rand-b"
+    assert s["trial"]["id"] > before["trial"]["id"]  # a fresh trial of the default genome
+    assert upload(lib, "gone.json", genome_bytes(2, "full")).status_code == 201
+    listing = {g["name"]: g for g in lib.get("/api/library").json()["genomes"]}
+    assert listing["gone"]["network"] == "full"
+    assert lib.get("/api/state").json()["genome"]["name"] == "rand-b"
+    # a genome not loaded is deleted without moving the lab
+    r = lib.delete("/api/library/gone")
+    assert r.json() == {"deleted": "gone", "loaded": None}
+    assert lib.get("/api/state").json()["trial"]["id"] == s["trial"]["id"]
+
+
+def test_a_refused_delete_of_the_loaded_genome_moves_nothing(lib):
+    """Deleting the loaded shipped genome is refused (read-only) and the lab stays on it."""
+    lib.post("/api/genome", json={"name": "rand-f"})
+    before = lib.get("/api/state").json()
+    r = lib.delete("/api/library/rand-f")
+    assert r.status_code == 403 and "read-only" in r.json()["error"]
+    after = lib.get("/api/state").json()
+    assert after["genome"] == before["genome"] and after["trial"]["id"] == before["trial"]["id"]
+    lib.post("/api/genome", json={"name": "rand-b"})
+
+
+def test_the_last_genome_loaded_is_kept_rather_than_deleted(tmp_path):
+    """With no other usable genome to move to, deleting the loaded one is refused (409) and
+    the file stays."""
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "broken.json").write_text("{")
+    data = tmp_path / "data"
+    app = create_app(LabConfig(genome_dir=shipped, genome=None, viser_port=0, worker=False,
+                               data_dir=data))
+    with TestClient(app, base_url="http://127.0.0.1") as c:
+        assert upload(c, "only.json", genome_bytes(3)).status_code == 201
+        assert c.post("/api/genome", json={"name": "only"}).status_code == 200
+        r = c.delete("/api/library/only")
+        assert r.status_code == 409 and "no other usable genome" in r.json()["error"]
+        assert (data / "genomes" / "only.json").exists()
+        assert c.get("/api/state").json()["genome"]["name"] == "only"
 
 
 def test_a_genome_replaced_under_its_name_is_loaded_again_for_a_trial(lib):

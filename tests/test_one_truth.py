@@ -53,3 +53,15 @@ def test_every_bound_of_the_table_is_the_one_enforced(f):
         with pytest.raises(ConditionError, match=f.name):
             Conditions().with_overrides({f.name: bad})
     assert not math.isnan(f.lo)
+
+
+@pytest.mark.parametrize("text", ["1_0", "\uff11\uff10", "\u0661\u0660", "0x10", "1e", "--5",
+                                  "inf", "nan", "10ms", ""])
+def test_a_condition_value_is_a_plain_decimal_number(text):
+    """Python's float() reads "1_0" as 10 and other scripts' digits as digits; a value on
+    the command line or in the API is a decimal number as a person writes it, or refused."""
+    with pytest.raises(ConditionError, match="dt_ms must be a number"):
+        Conditions().with_overrides([f"dt_ms={text}"])
+    for ok, want in (("10", 10.0), (" 32 ", 32.0), ("1e1", 10.0), ("5.", 5.0), ("+64", 64.0),
+                     ("62.5", 62.5)):
+        assert Conditions().with_overrides([f"dt_ms={ok}"]).dt_ms == want

@@ -212,6 +212,24 @@ def test_a_body_too_large_is_refused_with_413(client):
     assert r.status_code == 413, r.text
 
 
+def test_a_body_with_two_framings_is_refused_before_it_is_read(client):
+    """A chunked body beside "Content-Length: 0" was taken for no body by the door and read
+    by the HTTP parser all the same: its size and nesting limits never saw it."""
+    before = lab_state(client)
+
+    def chunks():
+        yield b'{"name": "'
+        for _ in range(MAX_JSON_BYTES // 65536 + 2):
+            yield b"x" * 65536
+        yield b'"}'
+
+    r = client.post("/api/step", content=chunks(),
+                    headers={"content-type": "application/json", "content-length": "0",
+                             "transfer-encoding": "chunked"})
+    assert r.status_code == 400 and "not both" in r.json()["error"], r.text
+    assert lab_state(client) == before
+
+
 @pytest.mark.parametrize("depth", [MAX_JSON_DEPTH + 1, 100, 5000, 90_000])
 def test_deeply_nested_json_is_refused_with_400(client, depth):
     for body in ("[" * depth + "]" * depth, '{"a":' * depth + "1" + "}" * depth,

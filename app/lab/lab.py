@@ -249,24 +249,82 @@ class Lab:
         genome = self.library.get(name)  # outside the lock: file I/O
         params = genome.params
         with self.lock:
-            same_kind = self.genome is not None and self.genome.network == genome.network
-            self.genome, self.params = genome, params
-            self.genome_name = name
-            self.genome_load += 1
-            self.maps.select(name, genome)  # maps of it computed before are shown again
-            # the standing cuts and clamp go on with another genome of the same network (one
-            # lesion across champions); a genome of another network starts intact: there a
-            # cut of the same name is another cut (three-level BN1-BN2 from above would be the
-            # bottleneck network's upper level), and a lesion must never follow unseen
-            self.standing = self.standing.fitted(params.topology) if same_kind else Levels()
-            c = self.controls
-            c.session = 1
-            c.tn0 = tuple(float(v) for v in params.tn0[0])
-            self._frames = FrameBuilder(genome.conditions)
-            plain = {} if params.topology.has_levels else {
-                "bn_clamp": None, "cut_upper": False, "cut_lower": False,
-                "cut_bottlenecks": ()}
-            self._new_run(self._setup_from_controls(session=1, **plain), "session", play=False)
+            before = self._snapshot()
+            try:
+                self._select(name, genome, params)
+            except Exception:  # nothing half-switched: a refused load changes nothing
+                self._restore(before)
+                raise
+
+    def delete_genome(self, name: str) -> str | None:
+        """Delete saved genome ``name`` (``GenomeLibrary.delete``'s refusals). Where it is the
+        genome loaded, the lab moves in the same step to the default genome (else the
+        library's first usable one), so that no name ever stands for a genome that is gone
+        (a genome uploaded under the name later would be another under the same name); with
+        no other genome to move to, Conflict and nothing is deleted. Returns the genome the
+        lab moved to (None: it did not move)."""
+        fallback = self._fallback(name) if name == self.genome_name else None  # file I/O
+        with self.lock:
+            if name != self.genome_name:
+                self.library.delete(name)
+                return None
+            fallback = fallback or self._fallback(name)  # loaded meanwhile: rare, under the lock
+            if fallback is None:
+                raise Conflict(f"{name!r} is the genome loaded and the library has no other "
+                               "usable genome to move to: it is kept")
+            before = self._snapshot()
+            try:
+                self._select(*fallback)
+                self.library.delete(name)  # a refusal (read-only, gone) moves nothing back
+            except Exception:
+                self._restore(before)
+                raise
+            return fallback[0]
+
+    def _fallback(self, name: str) -> tuple | None:
+        """(name, genome, params) of the genome to show instead of ``name``: the default one,
+        else the library's first usable one; None where there is no other."""
+        names = [self.default_genome] + [e["name"] for e in self.library.listing()
+                                         if e["usable"]]
+        for other in names:
+            if other is None or other == name:
+                continue
+            try:
+                g = self.library.get(other)
+            except LabError:
+                continue
+            return other, g, g.params
+        return None
+
+    def _snapshot(self) -> tuple:
+        """What loading a genome or starting a trial changes, to restore on a refusal."""
+        return (self.genome, self.params, self.genome_name, self.genome_load, self.maps.copy(),
+                self._frames, self.run, replace(self.controls), self.standing)
+
+    def _restore(self, before: tuple) -> None:
+        (self.genome, self.params, self.genome_name, self.genome_load, self.maps, self._frames,
+         self.run, self.controls, self.standing) = before
+        self._touch()
+
+    def _select(self, name: str, genome: Genome, params: NetworkParams) -> None:
+        same_kind = self.genome is not None and self.genome.network == genome.network
+        self.genome, self.params = genome, params
+        self.genome_name = name
+        self.genome_load += 1
+        self.maps.select(name, genome)  # maps of it computed before are shown again
+        # the standing cuts and clamp go on with another genome of the same network (one
+        # lesion across champions); a genome of another network starts intact: there a
+        # cut of the same name is another cut (three-level BN1-BN2 from above would be the
+        # bottleneck network's upper level), and a lesion must never follow unseen
+        self.standing = self.standing.fitted(params.topology) if same_kind else Levels()
+        c = self.controls
+        c.session = 1
+        c.tn0 = tuple(float(v) for v in params.tn0[0])
+        self._frames = FrameBuilder(genome.conditions)
+        plain = {} if params.topology.has_levels else {
+            "bn_clamp": None, "cut_upper": False, "cut_lower": False,
+            "cut_bottlenecks": ()}
+        self._new_run(self._setup_from_controls(session=1, **plain), "session", play=False)
 
     # --- controls --------------------------------------------------------------------------
     def update_controls(self, *, speed=..., sensor_noise=None, motor_noise=None, seed=None,
@@ -406,8 +464,7 @@ class Lab:
         lists cuts and clamps at given steps (``engine.live`` events or their JSON form).
         """
         with self.lock:
-            before = (self.genome, self.params, self.genome_name, self.maps.copy(), self._frames,
-                      self.run, replace(self.controls), self.standing)
+            before = self._snapshot()
             try:
                 if genome is not None and (genome != self.genome_name or
                                            self.library.get(genome) is not self.genome):
@@ -431,9 +488,7 @@ class Lab:
                         c.motor_noise = setup.motor_noise
                 return run.id
             except Exception:
-                (self.genome, self.params, self.genome_name, self.maps, self._frames, self.run,
-                 self.controls, self.standing) = before
-                self._touch()
+                self._restore(before)
                 raise
 
     def reset(self) -> int:
@@ -620,14 +675,21 @@ class Lab:
             self._touch()
             return kept and genome_name == self.genome_name
 
-    def show_cached_map(self, kind: str, grid: int, window, *, sensor_noise=False,
-                        motor_noise=False, seed=0, session=1) -> dict | None:
-        """Show a map of the current genome computed before with these settings again (the
-        entry), or None if there is none."""
+    def show_cached_map(self, kind: str, grid: int, window, *, genome: str | None = None,
+                        sensor_noise=False, motor_noise=False, seed=0,
+                        session=1) -> dict | None:
+        """Show a map of ``genome`` (default: the current one) computed before with these
+        settings again (the entry), or None if there is none; either way, the map of these
+        settings is the one asked for last (``MapCache.want``): a map of other settings
+        finishing later is kept, not shown."""
         with self.lock:
-            entry = self.maps.find(self.genome_name, kind, grid, window, sensor_noise,
-                                   motor_noise, seed, session)
+            name = self.genome_name if genome is None else genome
+            settings = dict(grid=grid, window=list(window), sensor_noise=sensor_noise,
+                            motor_noise=motor_noise, seed=seed, session=session)
+            self.maps.want(name, kind, settings)
+            entry = self.maps.find(name, kind, grid, window, sensor_noise, motor_noise, seed,
+                                   session)
             if entry is not None:
-                self.maps.show(self.genome_name, kind, entry)
+                self.maps.show(name, kind, entry)
                 self._touch()
             return entry

@@ -1,7 +1,9 @@
 """The finished maps of the lab, kept per genome for the server's lifetime.
 
 Per genome and kind ("tn", "bn") the cache keeps every map computed (each with the settings
-it was computed with: grid, window, noise, seed, session) and which of them the lab shows.
+it was computed with: grid, window, noise, seed, session) and which of them the lab shows:
+the one asked for last (``want``), so that a map asked for earlier and finishing later (a
+zoom still computing when *zoom out* showed a kept map) is kept but does not replace it.
 Loading another genome and coming back shows its maps again; a genome replaced under the same
 name (deleted and uploaded again) is recognised by its fingerprint and its old maps dropped.
 
@@ -39,6 +41,7 @@ class MapCache:
     def __init__(self):
         self._maps: dict[tuple[str, str], list[dict]] = {}
         self._shown: dict[tuple[str, str], dict] = {}
+        self._wanted: dict[tuple[str, str], tuple] = {}  # the settings asked for last
         self._prints: dict[str, str] = {}
 
     def select(self, genome: str, g=None) -> None:
@@ -56,11 +59,18 @@ class MapCache:
         for key in [k for k in self._maps if k[0] == genome]:
             del self._maps[key]
             self._shown.pop(key, None)
+            self._wanted.pop(key, None)
+
+    def want(self, genome: str, kind: str, settings: dict) -> None:
+        """The ``kind`` map of ``genome`` with ``settings`` (grid, window, noise, seed,
+        session) is the one asked for last: shown when it is stored, and no other then."""
+        self._wanted[(genome, kind)] = _settings(settings)
 
     def store(self, genome: str, kind: str, entry: dict, g=None) -> bool:
         """Keep ``entry`` (job, grid, genome, map, figure and its settings) as a ``kind`` map
-        of ``genome`` and show it; False (dropped) when ``g``, the genome it was computed
-        for, is not the genome now known by that name."""
+        of ``genome``, and show it if it is the one asked for last (``want``; or nothing was
+        asked); False (dropped) when ``g``, the genome it was computed for, is not the genome
+        now known by that name."""
         if g is not None:
             fp = fingerprint(g)
             if self._prints.setdefault(genome, fp) != fp:
@@ -69,7 +79,8 @@ class MapCache:
         maps[:] = [m for m in maps if _settings(m) != _settings(entry)]
         maps.append(entry)
         del maps[:-MAPS_PER_GENOME]
-        self._shown[(genome, kind)] = entry
+        if self._wanted.get((genome, kind), _settings(entry)) == _settings(entry):
+            self._shown[(genome, kind)] = entry
         return True
 
     def find(self, genome: str, kind: str, grid, window, sensor_noise=False, motor_noise=False,
@@ -115,8 +126,10 @@ class MapCache:
         return None
 
     def show(self, genome: str, kind: str, entry: dict) -> None:
-        """Show ``entry`` (one of the kept maps) as the ``kind`` map of ``genome``."""
+        """Show ``entry`` (one of the kept maps) as the ``kind`` map of ``genome``, the one
+        asked for last."""
         self._shown[(genome, kind)] = entry
+        self._wanted[(genome, kind)] = _settings(entry)
 
     def latest(self, genome: str, kind: str) -> dict:
         """The map shown, or ``NotFound`` that says how to compute one."""
@@ -135,12 +148,13 @@ class MapCache:
 
     def clear(self) -> None:
         """Forget every map."""
-        self._maps, self._shown, self._prints = {}, {}, {}
+        self._maps, self._shown, self._wanted, self._prints = {}, {}, {}, {}
 
     def copy(self) -> "MapCache":
         """A copy (to roll back a refused genome switch)."""
         other = MapCache()
         other._maps = {k: list(v) for k, v in self._maps.items()}
         other._shown = dict(self._shown)
+        other._wanted = dict(self._wanted)
         other._prints = dict(self._prints)
         return other

@@ -11,6 +11,7 @@ from typing import Optional
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import JSONResponse, StreamingResponse
 
+from app.errors import LabError
 from app.routes.deps import EvolutionDep, LabDep, WorkerDep
 from app.schemas import EvolutionPick, EvolutionResume, EvolutionStart
 
@@ -61,6 +62,9 @@ def evolution_runs(evo: EvolutionDep):
 def evolution_replay(evo: EvolutionDep, lab: LabDep, body: Optional[EvolutionPick] = None):
     """The lab state with the run's genome playing session 1."""
     body = body or EvolutionPick()
+    if body.name is not None:  # a name given and silently dropped would be a surprise
+        raise LabError("replay takes run and generation only; name is save's (the library "
+                       "name to save under)")
     lab.start_trial(genome=evo.genome_name(body.run, body.generation), session=1, play=True,
                     origin="script")
     return lab.snapshot()

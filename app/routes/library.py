@@ -64,7 +64,7 @@ def library_file(name: str, lib: LibraryDep):
 
 
 @router.delete("/{name}", summary="Delete a saved genome (shipped ones are read-only)")
-def library_delete(name: str, lib: LibraryDep):
-    """Which genome was deleted."""
-    lib.delete(name)
-    return {"deleted": name}
+def library_delete(name: str, lab: LabDep):
+    """Which genome was deleted, and ``loaded``: the genome the lab moved to where the one
+    deleted was loaded (the default genome), else null."""
+    return {"deleted": name, "loaded": lab.delete_genome(name)}

@@ -22,15 +22,17 @@ from engine.live import tn0_range
 router = APIRouter(prefix="/api", tags=["maps and jobs"])
 
 
-def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker) -> dict:
+def submit_map(kind: Literal["tn", "bn"], body: MapRequest, lab: Lab, worker: Worker,
+               current: tuple | None = None) -> dict:
     """Show the current genome's ``kind`` map of these settings if it is kept (an entry with
-    ``"cached": true``), else submit it to the worker (its job entry)."""
-    name, genome = lab.current_genome("a BN clamp map" if kind == "bn" else None)
+    ``"cached": true``), else submit it to the worker (its job entry). ``current``: the
+    (name, genome) to map, taken by the caller (default: the lab's now)."""
+    name, genome = current or lab.current_genome("a BN clamp map" if kind == "bn" else None)
     window = body.window_or_default
     _check_replayable(kind, window)
     settings = dict(grid=body.grid, window=list(window), sensor_noise=body.sensor_noise,
                     motor_noise=body.motor_noise, seed=body.seed, session=body.session)
-    kept = lab.show_cached_map(kind, **settings)
+    kept = lab.show_cached_map(kind, genome=name, **settings)
     if kept is not None:
         return {"id": kept["job"], "kind": f"{kind}_map", "status": "done", "cached": True,
                 "genome": name, "grid": body.grid, "window": list(window)}

@@ -17,6 +17,7 @@ from app.routes.maps import submit_map
 from app.schemas import AgainRequest, MapRequest, MarkerRequest, RepeatRequest
 from app.worker import Worker
 from app.worker.kinds import RepeatJob
+from engine.live import levels_unavailable
 
 router = APIRouter(prefix="/api", tags=["trial and controls"])
 
@@ -78,8 +79,12 @@ def default_maps(lab: Lab, worker: Worker) -> list[dict]:
     the network has levels) are shown, computing those not kept and not computing already
     (``submit_map`` answers with the job of the same map of the same genome, by content,
     where one is queued or running)."""
-    kinds = ["tn"] + (["bn"] if lab.lesion_unavailable() is None else [])
-    return [submit_map(kind, MapRequest(grid=DEFAULT_GRID), lab, worker) for kind in kinds]
+    # one genome for both maps, taken once: a genome switched meanwhile (another tab) must
+    # not get the TN map queued for one genome and the BN map refused for the next
+    name, genome = lab.current_genome()
+    kinds = ["tn"] + (["bn"] if levels_unavailable(genome.params.topology) is None else [])
+    return [submit_map(kind, MapRequest(grid=DEFAULT_GRID), lab, worker, (name, genome))
+            for kind in kinds]
 
 
 @router.post("/maps/defaults", summary="The current genome's maps at the paper's grid (21 x 21):"
