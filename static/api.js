@@ -10,6 +10,32 @@ export function userHolds(el) {
   return document.activeElement === el || el.classList.contains("invalid");
 }
 
+// A menu that acts when a value is picked: a mouse's pick (or a pick in the open list) at
+// once; the keys that step through a closed menu (the arrows, Home, End, a letter), which
+// change its value and fire "change" at each press, only choose, and Enter or leaving the
+// menu acts on the choice (Escape: back to the value it had before the keys). Arrowing
+// through the genome menu loaded every genome passed on the way.
+const BROWSE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Home", "End",
+                             "PageUp", "PageDown"]);
+
+export function onPick(el, apply) {
+  let from = null;  // the value before the keys began to choose; null: not choosing
+  const commit = () => {
+    const was = from;
+    from = null;
+    if (was !== null && el.value !== was) apply(el.value);
+  };
+  el.addEventListener("keydown", (e) => {
+    if (e.altKey || e.ctrlKey || e.metaKey) return;
+    if (BROWSE_KEYS.has(e.key) || (e.key.length === 1 && e.key !== " ")) {
+      if (from === null) from = el.value;
+    } else if (e.key === "Enter") commit();
+    else if (e.key === "Escape" && from !== null) { el.value = from; from = null; }
+  });
+  el.addEventListener("change", () => { if (from === null) apply(el.value); });
+  el.addEventListener("blur", commit);
+}
+
 // An error shown next to the control that caused it (an element of class field-error);
 // "" clears it.
 export function fieldError(id, text) {

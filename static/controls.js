@@ -8,7 +8,7 @@
 // genome has the upper and lower cut; a three-level genome also the cuts of BN1-BN2 from above
 // and BN3-BN4 from below (its middle level), and a choice of the pair the BN clamp holds.
 
-import {$, fieldError, userHolds} from "./api.js";
+import {$, fieldError, onPick, userHolds} from "./api.js";
 import {startRepeat} from "./repeat.js";
 import {act, current} from "./store.js";
 
@@ -342,9 +342,9 @@ export function wireControls() {
     const n = readField("repeat-n", limits.repeats, "repeats", "noise-error", true);
     if (n !== null) startRepeat(n);
   };
-  $("session").onchange = (e) => {
-    if (e.target.value) act("POST", "/api/trial", {session: Number(e.target.value), origin: "session", play: true});
-  };
+  onPick($("session"), (v) => {
+    if (v) act("POST", "/api/trial", {session: Number(v), origin: "session", play: true});
+  });
   for (const k of ["tn1", "tn2"]) {
     $(k).oninput = () => { editing = $(k); $(k + "-num").value = $(k).value; };
     $(k).onchange = () => {
@@ -378,5 +378,5 @@ export function wireControls() {
   };
   $("cut-upper").onchange = (e) => act("POST", "/api/lesion", {cut_upper: e.target.checked}, "levels-error");
   $("cut-lower").onchange = (e) => act("POST", "/api/lesion", {cut_lower: e.target.checked}, "levels-error");
-  $("genome").onchange = (e) => act("POST", "/api/genome", {name: e.target.value});
+  onPick($("genome"), (name) => act("POST", "/api/genome", {name}));
 }

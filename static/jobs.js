@@ -44,33 +44,55 @@ function jobTitle(j) {
   return kind;
 }
 
-function jobItem(j, kernels) {
+// A job's row, made once and then updated in place (a list rebuilt at each progress step
+// took the keyboard's focus off its cancel button, to the top of the page).
+function jobItem(j) {
   const li = document.createElement("li");
   li.dataset.job = String(j.id);
-  li.dataset.status = j.status;
   const name = document.createElement("span");
-  name.textContent = `${j.id}. ${jobTitle(j)}`;
+  name.className = "job-name";
   const status = document.createElement("span");
   status.className = "job-status muted";
-  status.textContent = jobStatusText(j, kernels);
   li.append(name, status);
+  return li;
+}
+
+function setText(el, text) {
+  if (el.textContent !== text) el.textContent = text;
+}
+
+function updateItem(li, j, kernels) {
+  li.dataset.status = j.status;
+  setText(li.querySelector(".job-name"), `${j.id}. ${jobTitle(j)}`);
+  setText(li.querySelector(".job-status"), jobStatusText(j, kernels));
+  let bar = li.querySelector("progress");
   if (j.status === "running" && j.total) {
-    const bar = document.createElement("progress");
+    if (!bar) {
+      bar = document.createElement("progress");
+      li.querySelector(".job-status").after(bar);
+    }
     bar.max = j.total;
     bar.value = j.done;
-    li.append(bar);
+    bar.setAttribute("aria-label", `job ${j.id} progress`);
+  } else if (bar) {
+    bar.remove();
   }
+  let b = li.querySelector(".job-cancel");
   if (j.status === "queued" || j.status === "running") {
-    const b = document.createElement("button");
-    b.className = "job-cancel";
-    b.textContent = "cancel";
-    b.onclick = async () => {
-      try { await api("POST", `/api/jobs/${j.id}/cancel`); } catch (e) { return; }
-      refresh();
-    };
-    li.append(b);
+    if (!b) {
+      b = document.createElement("button");
+      b.className = "job-cancel";
+      b.textContent = "cancel";
+      b.onclick = async () => {
+        try { await api("POST", `/api/jobs/${j.id}/cancel`); } catch (e) { return; }
+        refresh();
+      };
+      li.append(b);
+    }
+    b.setAttribute("aria-label", `cancel job ${j.id}, ${jobTitle(j)}`);
+  } else if (b) {
+    b.remove();  // (its focus, if it had it, goes on in its panel: focus.js)
   }
-  return li;
 }
 
 export function renderJobs(s) {
@@ -86,5 +108,17 @@ export function renderJobs(s) {
     el.replaceChildren(li);
     return;
   }
-  el.replaceChildren(...jobs.slice().reverse().map((j) => jobItem(j, s.kernels)));
+  // newest first; rows kept are never moved (a moved node loses the focus), a new job's row
+  // goes in above them, and rows of jobs no longer listed go
+  const want = jobs.slice().reverse();
+  const ids = new Set(want.map((j) => String(j.id)));
+  for (const li of Array.from(el.children)) if (!ids.has(li.dataset.job)) li.remove();
+  want.forEach((j, i) => {
+    let li = el.querySelector(`li[data-job="${j.id}"]`);
+    if (!li) {
+      li = jobItem(j);
+      el.insertBefore(li, el.children[i] || null);
+    }
+    updateItem(li, j, s.kernels);
+  });
 }

@@ -6,6 +6,7 @@
 import {pollTrace} from "./activity.js";
 import {renderControls, wireControls} from "./controls.js";
 import {initEvolution} from "./evolve.js";
+import {keepFocus} from "./focus.js";
 import {renderGraph} from "./graph.js";
 import {renderJobs} from "./jobs.js";
 import {initLibrary} from "./library.js";
@@ -32,6 +33,7 @@ function render(s) {
   renderRepeat(s);
   renderWorker(s.worker);
   renderShare(s);
+  keepFocus();
 }
 
 async function main() {

@@ -2,7 +2,7 @@
 // download, delete, load. Every check is the server's (the same as loading a file); the page
 // only shows its answer. Also the header's genome menu.
 
-import {$, api, authHeaders, withToken} from "./api.js";
+import {$, api, authHeaders, userHolds, withToken} from "./api.js";
 import {act, current, onState, refresh} from "./store.js";
 
 let library = null;  // the last GET /api/library
@@ -149,7 +149,7 @@ function renderGenomeSelect(genomes, now) {
     sel.replaceChildren(...nodes);
     sel.dataset.shown = key;
   }
-  if (now && sel.value !== now) sel.value = now;
+  if (now && sel.value !== now && !userHolds(sel)) sel.value = now;  // (a choice being made)
 }
 
 async function uploadGenome() {

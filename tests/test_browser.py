@@ -334,6 +334,78 @@ def test_the_keyboard_runs_a_bn_map_cell(lab):
     lab.assert_clean()
 
 
+def test_arrow_keys_on_a_menu_choose_and_enter_acts(lab):
+    """The arrow keys of a closed menu change its value at each press; on the session menu
+    each press started a trial, on the genome menu each loaded a genome. They choose now:
+    Enter acts on the choice, Escape goes back to the value the menu had."""
+    lab.open()
+    lab.api.post("/api/pause")
+    before = lab.trial()["id"]
+    genome = lab.state()["genome"]["name"]
+    lab.page.focus("#session")
+    start = lab.page.input_value("#session")
+    for _ in range(3):
+        lab.page.keyboard.press("ArrowDown")
+    chosen = lab.page.input_value("#session")
+    assert chosen != start
+    lab.pump(1.0)  # state polls come and go: the choice stays and nothing has started
+    assert lab.trial()["id"] == before and lab.page.input_value("#session") == chosen
+    lab.page.keyboard.press("Enter")
+    t = lab.wait(lambda: (t := lab.trial())["id"] > before and t, what="the chosen session")
+    assert t["setup"]["session"] == int(chosen)
+    lab.pump(0.5)
+    assert lab.trial()["id"] == t["id"]  # one trial for the three presses and the Enter
+    # the genome menu: browsing loads nothing, Escape puts the menu back
+    lab.page.focus("#genome")
+    lab.page.keyboard.press("ArrowDown")
+    lab.page.keyboard.press("ArrowDown")
+    assert lab.page.input_value("#genome") != genome
+    lab.pump(1.0)
+    assert lab.state()["genome"]["name"] == genome
+    lab.page.keyboard.press("Escape")
+    assert lab.page.input_value("#genome") == genome
+    lab.page.focus("#reset")  # leaving the menu after Escape loads nothing either
+    lab.pump(0.5)
+    assert lab.state()["genome"]["name"] == genome
+    # a pick with the mouse acts at once, the session chosen before with the keys included
+    # (the menu once remembered that choice and took the same pick again for no change)
+    lab.api.post("/api/trial", json={"tn0": [0.5, 0.5]})
+    lab.wait(lambda: lab.page.input_value("#session") == "", what="the menu at (sliders)")
+    before = lab.trial()["id"]
+    lab.page.select_option("#session", chosen)
+    t = lab.wait(lambda: (t := lab.trial())["id"] > before and t, what="the session picked")
+    assert t["setup"]["session"] == int(chosen)
+    lab.assert_clean()
+
+
+def test_a_job_cancel_button_keeps_the_keyboard_focus_while_the_job_runs(lab):
+    """The job list was rebuilt at each progress step, which took the focus off the cancel
+    button to the top of the page; rows are updated in place now, and when the button goes
+    (the job cancelled) the focus stays in the jobs panel."""
+    lab.open()
+    r = lab.api.post("/api/maps/tn", json={"grid": 201, "window": [-9.9, 9.9, -9.9, 9.9]})
+    job = r.json()["id"]
+    sel = f"#jobs li[data-job='{job}'] .job-cancel"
+    lab.wait(lambda: lab.page.locator(sel).count(), what="the job's cancel button")
+    lab.page.focus(sel)
+    shown = lab.page.evaluate("document.getElementById('jobs').dataset.shown")
+    lab.wait(lambda: lab.page.evaluate("document.getElementById('jobs').dataset.shown")
+             != shown, what="the job list to change (progress)")
+    lab.pump(1.0)
+    assert lab.page.evaluate("document.activeElement.closest('li') &&"
+                             " document.activeElement.closest('li').dataset.job") == str(job)
+    assert lab.page.get_attribute(sel, "aria-label").startswith(f"cancel job {job}, TN map")
+    lab.page.keyboard.press("Enter")
+    lab.wait(lambda: lab.api.get(f"/api/jobs/{job}").json()["status"] == "cancelled",
+             what="the job cancelled")
+    lab.wait(lambda: not lab.page.locator(sel).count(), what="the button to go")
+    lab.pump(0.6)
+    where = lab.page.evaluate("document.activeElement.closest('.panel') &&"
+                              " document.activeElement.closest('.panel').id")
+    assert where == "jobs-panel"
+    lab.assert_clean()
+
+
 def test_cut_lower_level_mid_trial_reaches_the_running_trial(lab):
     lab.open()
     if lab.state()["lesion_unavailable"]:
