@@ -79,10 +79,14 @@ export function readField(id, [lo, hi], what, errId, integer = false) {
       "the page carries exactly)";
   }
   el.classList.toggle("invalid", !!why);
+  // the reason is the field's description: a screen reader reads it with the field
+  el.setAttribute("aria-invalid", why ? "true" : "false");
+  if (why) el.setAttribute("aria-describedby", errId);
   fieldError(errId, why);
   if (why) {
     el.addEventListener("input", () => {
       el.classList.remove("invalid");
+      el.setAttribute("aria-invalid", "false");
       const err = $(errId);
       if (err && err.textContent === why) fieldError(errId, "");
     }, {once: true});

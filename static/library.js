@@ -90,14 +90,18 @@ export async function loadLibrary() {
 
 function libraryRow(g, now) {
   const cls = [g.name === now ? "current" : "", g.usable ? "" : "unusable"].filter(Boolean).join(" ");
+  // each button names its genome (a screen reader's list of buttons is six "load"s otherwise)
   const actions = el("td", {className: "actions"},
-    g.usable ? el("button", {className: "lib-load", "data-name": g.name}, "load") : null, " ",
-    el("a", {className: "lib-download", download: true,
+    g.usable ? el("button", {className: "lib-load", "data-name": g.name,
+                             "aria-label": `load ${g.name}`}, "load") : null, " ",
+    el("a", {className: "lib-download", download: true, "aria-label": `download ${g.name}`,
              href: withToken(`/api/library/${encodeURIComponent(g.name)}/file`)}, "download"), " ",
     el("button", {className: "lib-delete", "data-name": g.name, disabled: !!g.read_only,
+                  "aria-label": `delete ${g.name}`,
                   title: g.read_only ? "shipped genomes are read-only" : null}, "delete"));
-  const tr = el("tr", {className: cls || null, "data-name": g.name}, el("td", {}, g.name),
-                el("td", {}, show(g.source)));
+  const tr = el("tr", {className: cls || null, "data-name": g.name,
+                       "aria-current": g.name === now ? "true" : null},
+                el("td", {}, g.name), el("td", {}, show(g.source)));
   if (!g.usable) {
     const error = show(g.error);
     tr.append(el("td", {colspan: 5, title: error}, `unusable: ${error.slice(0, 90)}`), actions);

@@ -30,7 +30,17 @@ export function renderSceneReadout(t) {
   if (el.textContent !== text) el.textContent = text;
 }
 
+// For a screen reader, the trial's start and its end only (the banner and the scene's readout
+// change at every step, and a live region there would speak several times a second).
+function announce(t) {
+  const text = !t ? "" : t.result ? `trial ${t.id}: ${outcomeText(t.result)}, step ${t.result.steps}`
+    : `trial ${t.id}: ${t.status}`;
+  const el = $("trial-status");
+  if (el.textContent !== text) el.textContent = text;
+}
+
 export function renderOutcome(t) {
+  announce(t);
   const el = $("outcome");
   if (!t) { el.textContent = "no trial"; el.dataset.status = "none"; return; }
   if (t.result) {

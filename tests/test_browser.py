@@ -406,6 +406,69 @@ def test_a_job_cancel_button_keeps_the_keyboard_focus_while_the_job_runs(lab):
     lab.assert_clean()
 
 
+def test_a_screen_reader_hears_a_trial_start_and_end_not_every_step(lab):
+    """The scene's readout was a live region rewritten at every poll (16 announcements in 5
+    s of play); one status says a trial's start and its end now."""
+    lab.open()
+    lab.api.post("/api/controls", json={"speed": 4})
+    assert lab.page.get_attribute("#scene-readout", "aria-live") is None
+    lab.page.evaluate("""() => { window.__spoken = {};
+        for (const el of document.querySelectorAll('[aria-live], [role=status]')) {
+          const key = el.id || el.className;
+          new MutationObserver(() => { window.__spoken[key] = (window.__spoken[key] || 0) + 1; })
+            .observe(el, {childList: true, characterData: true, subtree: true}); } }""")
+    lab.api.post("/api/trial", json={"session": 1, "play": True})
+    lab.wait(lambda: lab.trial()["step"] > 50, what="the trial to play on")
+    lab.pump(2.0)
+    spoken = lab.page.evaluate("window.__spoken")
+    assert spoken.get("trial-status", 0) <= 2, spoken  # (a new trial; playing)
+    assert all(n <= 3 for n in spoken.values()), spoken
+    t = lab.trial()
+    assert lab.page.text_content("#trial-status") == f"trial {t['id']}: playing"
+    lab.api.post("/api/trial/finish")
+    lab.wait(lambda: lab.page.text_content("#trial-status").startswith(
+        f"trial {t['id']}: ") and "step" in lab.page.text_content("#trial-status"),
+        what="the trial's end said")
+    lab.api.post("/api/controls", json={"speed": 1})
+    lab.assert_clean()
+
+
+def test_text_on_the_page_has_aa_contrast(lab):
+    """Text of every kind the page writes, against what it stands on: WCAG AA, 4.5:1."""
+    lab.open()
+    ratios = lab.page.evaluate("""() => {
+      const rgb = (c) => c.match(/[\\d.]+/g).slice(0, 3).map(Number);
+      const lum = (c) => { const [r, g, b] = rgb(c).map((v) => { v /= 255;
+          return v <= 0.03928 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; });
+        return 0.2126 * r + 0.7152 * g + 0.0722 * b; };
+      const ratio = (a, b) => { const [x, y] = [lum(a), lum(b)].sort((p, q) => q - p);
+        return (x + 0.05) / (y + 0.05); };
+      const bg = (el) => { for (let e = el; e; e = e.parentElement) {
+          const c = getComputedStyle(e).backgroundColor;
+          if (c && !c.endsWith(', 0)') && c !== 'transparent') return c; }
+        return 'rgb(255, 255, 255)'; };
+      const out = {};
+      const probe = (key, parent, make) => { const el = make(); parent.append(el);
+        const cs = getComputedStyle(el); out[key] = ratio(cs.color, bg(el)); el.remove(); };
+      const panel = document.getElementById('controls');
+      const tag = (t, cls, attrs = {}) => () => { const e = document.createElement(t);
+        e.className = cls; e.textContent = 'text';
+        for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v); return e; };
+      for (const cls of ['muted', 'field-error', 'message', 'message ok', 'readout-inline'])
+        probe(cls, panel, tag('span', cls));
+      for (const st of ['none', 'playing', 'goal', 'collision', 'timeout', 'checkpoint'])
+        probe('outcome ' + st, document.querySelector('header'),
+              tag('span', 'outcome', {'data-status': st}));
+      const tbody = document.querySelector('#lib-table tbody');
+      probe('unusable row', tbody, () => { const tr = document.createElement('tr');
+        tr.className = 'unusable'; const td = document.createElement('td');
+        td.textContent = 'unusable'; tr.append(td); return tr; });
+      return out; }""")
+    low = {k: round(v, 2) for k, v in ratios.items() if v < 4.5}
+    assert not low, low
+    lab.assert_clean()
+
+
 def test_cut_lower_level_mid_trial_reaches_the_running_trial(lab):
     lab.open()
     if lab.state()["lesion_unavailable"]:
