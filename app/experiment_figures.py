@@ -5,6 +5,7 @@ from __future__ import annotations
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
+from app.figures import HTML_PLOT_CONFIG
 from engine.network import topology
 
 COLOURS = {"bottleneck": "#1f77b4", "full": "#d62728", "full11": "#ff7f0e",
@@ -146,8 +147,9 @@ def study_html(summary: dict, runs: list[dict], dimension: dict | None = None) -
     figs = [goals_per_run(summary), fitness_curves(runs), tau_per_neuron(runs)]
     if dimension and any(k.get("estimates") for k in dimension.values()):
         figs.append(tn_dimension_per_champion(dimension))
-    parts = [figs[0].to_html(full_html=False, include_plotlyjs=True)]
-    parts += [f.to_html(full_html=False, include_plotlyjs=False) for f in figs[1:]]
+    parts = [figs[0].to_html(full_html=False, include_plotlyjs=True, config=HTML_PLOT_CONFIG)]
+    parts += [f.to_html(full_html=False, include_plotlyjs=False, config=HTML_PLOT_CONFIG)
+              for f in figs[1:]]
     return ("<!doctype html><html><head><meta charset='utf-8'><title>ctrnn-lab study: "
             f"{summary['condition_label']}</title></head><body>" + "".join(parts) +
             "</body></html>\n")

@@ -28,6 +28,11 @@ from engine.network import Topology
 from engine.tn_dimension import UncertaintyExponent
 from engine.trial import TrialResult
 
+# The plotly configuration of every figure the project writes into a page of its own (report,
+# study pages): no plotly logo, and no "Share chart" button (plotly.js 4 shows one by default,
+# and it uploads the figure's data to Plotly's cloud: nothing of the lab leaves the machine).
+HTML_PLOT_CONFIG = {"displaylogo": False, "responsive": True, "showSendToCloud": False}
+
 # one colour per neuron label, the same in every figure
 NEURON_COLOURS = {"TN1": "#d62728", "TN2": "#ff7f0e", "BN1": "#1f77b4", "BN2": "#17becf",
                   "motor L": "#2ca02c", "motor R": "#9467bd",

@@ -26,7 +26,7 @@ from engine.constants import MODEL_VERSION
 from engine.genome_file import Genome
 from engine.maze import build_maze
 
-PLOT_CONFIG = {"displaylogo": False, "responsive": True, "showSendToCloud": False}
+PLOT_CONFIG = F.HTML_PLOT_CONFIG
 
 _CSS = """
 body { font-family: system-ui, sans-serif; margin: 0 auto; max-width: 1150px; padding: 1em 2em;

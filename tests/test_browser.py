@@ -433,6 +433,19 @@ def test_a_screen_reader_hears_a_trial_start_and_end_not_every_step(lab):
     lab.assert_clean()
 
 
+def test_no_plot_offers_to_upload_its_data_to_plotlys_cloud(lab):
+    """plotly.js 4 puts a "Share chart" button in every mode bar by default; it sends the
+    figure's data to cloud.plotly.com."""
+    lab.open()
+    lab.compute_map("tn", 5)
+    for plot in ("tn-map", "activity"):
+        wait_js(lab.page, f"document.getElementById('{plot}')._context !== undefined")
+        assert lab.page.evaluate(
+            f"document.getElementById('{plot}')._context.showSendToCloud") is False
+    assert lab.page.locator(".modebar-btn[data-title^='Share']").count() == 0
+    lab.assert_clean()
+
+
 def test_text_on_the_page_has_aa_contrast(lab):
     """Text of every kind the page writes, against what it stands on: WCAG AA, 4.5:1."""
     lab.open()

@@ -145,6 +145,9 @@ def test_experiment_command_writes_summary_figures_and_ships(tmp_path):
     html = (out / "figures.html").read_text()
     assert "Goals per run" in html
     assert 'src="http' not in html and len(html) > 1_000_000  # plotly.js inlined, no CDN
+    # every figure without plotly.js 4's "Share chart" button (it uploads the data)
+    n_figures = html.count("Plotly.newPlot(")
+    assert n_figures >= 3 and html.count('"showSendToCloud": false') == n_figures
     for name in ("summary.json", "summary.md", "figures.html", "full-01/champion.json",
                  "bottleneck-01/history.jsonl"):
         assert (dest / name).exists(), name

@@ -144,6 +144,8 @@ def test_report_is_self_contained(report):
     # bottleneck: trace, paths, BN map, cut lower, TN map; full: trace, paths, TN map; Fig. 7
     assert page_figures(page) == 9 and page.count("Plotly.newPlot") >= 9
     assert len(page) > 3_000_000  # plotly.js is inlined
+    # no figure offers plotly.js 4's "Share chart" upload to Plotly's cloud
+    assert page.count('"showSendToCloud": false') == page.count("Plotly.newPlot(")
 
 
 def test_report_states_every_claim_and_its_verdict(report, champion):
