@@ -70,11 +70,24 @@ function marks(kind) {
     out.push(outline(kind, c.x, c.y, {color: "#d62728", width: 3}, "clicked cell"));
   }
   if (k && k.job === shown[kind] && keyed[kind]) {
+    // two tones, white under black, to be seen on every goal's colour, and at least
+    // CURSOR_MIN_PX across where a cell is smaller (a 121 x 121 map's cells are 2 px)
     const [x, y] = cellAt(kind, k.r, k.c);
-    out.push(outline(kind, x, y, {color: "#111", width: 2, dash: "dot"}, "keyboard cell"));
+    const ring = outline(kind, x, y, {color: "#fff", width: 5}, "keyboard cell");
+    const gd = $(`${kind}-map`), fl = gd._fullLayout;
+    if (fl && fl.xaxis && fl.yaxis) {
+      const perPx = (ax) => 1 / Math.abs(ax.l2p(1) - ax.l2p(0));
+      const hx = CURSOR_MIN_PX / 2 * perPx(fl.xaxis), hy = CURSOR_MIN_PX / 2 * perPx(fl.yaxis);
+      if (ring.x1 - x < hx) Object.assign(ring, {x0: x - hx, x1: x + hx});
+      if (ring.y1 - y < hy) Object.assign(ring, {y0: y - hy, y1: y + hy});
+    }
+    out.push(ring, Object.assign({}, ring, {line: {color: "#111", width: 2, dash: "dot"},
+                                            name: "keyboard cell (inner)"}));
   }
   return out;
 }
+
+const CURSOR_MIN_PX = 12;
 
 function drawMarks(kind) {
   const fig = figures[kind];
@@ -138,6 +151,12 @@ function placeCursor(kind) {
   cursor[kind] = {r: mid, c: mid, job: shown[kind]};
 }
 
+function nearest(axis, v) {
+  let best = 0;
+  axis.forEach((a, i) => { if (Math.abs(a - v) < Math.abs(axis[best] - v)) best = i; });
+  return best;
+}
+
 const STEPS = {ArrowLeft: [0, -1], ArrowRight: [0, 1], ArrowUp: [1, 0], ArrowDown: [-1, 0]};
 
 function replay(kind, x, y) {
@@ -191,10 +210,13 @@ async function loadMap(kind, job) {
   // the figure's own shapes, kept apart: plotly keeps the layout it is given and its
   // relayouts write the marks into it (read back, marks drawn before would pile up)
   figures[kind] = {data: fig.data, layout, shapes: [...(fig.layout.shapes || [])]};
+  // a new map (another grid, a zoom): the cursor goes on from the cell nearest to its place
+  const was = cursor[kind] && axes[kind] ? cellAt(kind, cursor[kind].r, cursor[kind].c) : null;
   drawn[kind] = {grid: entry.grid, window: entry.window};
   const h = heat(kind);
   axes[kind] = {x: values(h.x), y: values(h.y)};
-  cursor[kind] = null;  // a new map: the cursor starts again where placeCursor puts it
+  cursor[kind] = was ? {r: nearest(axes[kind].y, was[1]), c: nearest(axes[kind].x, was[0]),
+                        job: entry.job} : null;
   layout.shapes = [...figures[kind].shapes, ...marks(kind)];
   await Plotly.react(`${kind}-map`, fig.data, layout, MAP_CONFIG);
   $(`${kind}-map`).dataset.job = String(entry.job);
@@ -286,6 +308,9 @@ function askDefaults(s) {
 
 export function renderMaps(s) {
   for (const kind of KINDS) {
+    // a tab stop only while a map is drawn (no dead stop for a network without levels)
+    const stop = shown[kind] !== null ? 0 : -1;
+    if ($(`${kind}-map`).tabIndex !== stop) $(`${kind}-map`).tabIndex = stop;
     const m = s.maps[kind];
     if (m && m.job !== shown[kind] && m.job !== loading[kind]) loadMap(kind, m.job);
     if (!m && shown[kind] !== null) {

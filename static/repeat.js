@@ -1,6 +1,7 @@
 // Repeat x N: the current trial's setup run N times in the worker, each with a fresh noise seed
 // (POST /api/repeat), and what the repeats reached drawn as a histogram with the success rate.
-// A click on a bar replays one of its trials (its seed) in the scene, step for step.
+// A click on a bar (or its button under the bars) replays one of its trials (its seed) in the
+// scene, step for step.
 
 import {$, api, fieldError} from "./api.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
@@ -49,6 +50,15 @@ function draw(entry) {
     xaxis: {type: "category", title: {text: "outcome"}},
     yaxis: {title: {text: "trials"}, rangemode: "tozero", dtick: r.n <= 10 ? 1 : undefined},
   }, PLOT_CONFIG);
+  // the same from the keyboard: a button per outcome under the bars
+  $("repeat-replays").replaceChildren(...labels.map((label) => {
+    const b = document.createElement("button");
+    b.className = "repeat-replay";
+    b.dataset.outcome = label;
+    b.textContent = `replay one: ${label}`;
+    b.onclick = () => { if (shown) replay(shown, label); };
+    return b;
+  }));
   const plot = $("repeat-plot");
   if (!plot.dataset.bound) {
     plot.dataset.bound = "1";

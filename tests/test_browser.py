@@ -482,6 +482,15 @@ def test_text_on_the_page_has_aa_contrast(lab):
     lab.assert_clean()
 
 
+def test_the_bn_map_is_no_tab_stop_for_a_network_without_levels(lab):
+    lab.open()
+    lab.api.post("/api/genome", json={"name": "rand-f"})
+    lab.wait(lambda: lab.state()["genome"]["name"] == "rand-f", what="the full network")
+    wait_js(lab.page, "document.getElementById('bn-map').tabIndex === -1"
+                      " && document.getElementById('tn-map').tabIndex === 0")
+    lab.assert_clean()
+
+
 def test_cut_lower_level_mid_trial_reaches_the_running_trial(lab):
     lab.open()
     if lab.state()["lesion_unavailable"]:
