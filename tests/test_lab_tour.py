@@ -310,6 +310,18 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
     assert not pg.is_checked("#sensor-noise") and not pg.is_checked("#motor-noise")
     finish(user)
     wait_js(pg, "document.getElementById('noise-oneoff').hidden")
+    # the same from the keyboard: each outcome has a button under the bars
+    buttons = pg.locator("#repeat-replays button")
+    assert buttons.all_text_contents() == [f"replay one: {x}" for x in bars["x"]]
+    last = bars["x"][-1]
+    buttons.nth(len(bars["x"]) - 1).focus()
+    pg.keyboard.press("Enter")
+    t5 = user.wait(lambda: (t := trial(user))["id"] != t4["id"]
+                   and t["setup"]["origin"] == "repeat" and t, what="the button's trial")
+    assert t5["setup"]["seed"] in [r["seed"] for r in result["repeats"]
+                                   if (f"goal {r['goal']}" if r["goal"] > 0
+                                       else r["outcome_name"]) == last]
+    finish(user)
     # under another genome a bar replays nothing (its seed is of the champion's repeats): the
     # page says which genome they ran on
     pg.select_option("#genome", "full-best")
