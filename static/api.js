@@ -36,6 +36,31 @@ export function onPick(el, apply) {
   el.addEventListener("blur", commit);
 }
 
+// A button that is off for a reason stays in the Tab order: a disabled button cannot have the
+// focus, so its reason (a tooltip) is out of the keyboard's reach. It is announced as
+// unavailable with the reason as its description, and a press says the reason in errId.
+// ``setOff(el, "")`` puts it back on; ``refusedOff(el, errId)`` is its click's first line.
+export function setOff(el, reason, title = "") {
+  const off = !!reason;
+  if (el.getAttribute("aria-disabled") !== String(off)) el.setAttribute("aria-disabled", String(off));
+  el.title = off ? reason : title;
+  let why = document.getElementById(`${el.id}-why`);
+  if (!why) {
+    why = document.createElement("span");
+    why.id = `${el.id}-why`;
+    why.className = "sr-only";
+    el.after(why);
+    el.setAttribute("aria-describedby", why.id);
+  }
+  if (why.textContent !== reason) why.textContent = reason;
+}
+
+export function refusedOff(el, errId) {
+  if (el.getAttribute("aria-disabled") !== "true") return false;
+  fieldError(errId, el.title);
+  return true;
+}
+
 // An error shown next to the control that caused it (an element of class field-error);
 // "" clears it.
 export function fieldError(id, text) {

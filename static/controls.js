@@ -8,7 +8,7 @@
 // genome has the upper and lower cut; a three-level genome also the cuts of BN1-BN2 from above
 // and BN3-BN4 from below (its middle level), and a choice of the pair the BN clamp holds.
 
-import {$, fieldError, onPick, userHolds} from "./api.js";
+import {$, fieldError, onPick, refusedOff, setOff, userHolds} from "./api.js";
 import {startRepeat} from "./repeat.js";
 import {act, current} from "./store.js";
 
@@ -264,9 +264,9 @@ export function renderControls(s) {
   // that is the same trial again
   const random = t && (t.setup.sensor_noise || t.setup.motor_noise ||
                        (g && g.conditions && g.conditions.slip > 0));
-  $("new-noise").disabled = !random;
-  $("new-noise").title = random ? "this trial's setup again with a fresh noise seed" :
-    "this trial runs without noise: another seed would give the same trial (turn noise on)";
+  setOff($("new-noise"), random ? "" :
+    "this trial runs without noise: another seed would give the same trial (turn noise on)",
+    "this trial's setup again with a fresh noise seed");
   renderHint(t, g);
   // levels: disabled (with the engine's reason) for a network without them
   buildLevels(g);
@@ -341,7 +341,9 @@ export function wireControls() {
     const seed = readField("seed", seedRange(), "the seed", "noise-error", true);
     if (seed !== null) act("POST", "/api/trial/again", {seed}, "noise-error");
   };
-  $("new-noise").onclick = () => act("POST", "/api/trial/again", {}, "noise-error");
+  $("new-noise").onclick = () => {
+    if (!refusedOff($("new-noise"), "noise-error")) act("POST", "/api/trial/again", {}, "noise-error");
+  };
   $("repeat").onclick = () => {
     const n = readField("repeat-n", limits.repeats, "repeats", "noise-error", true);
     if (n !== null) startRepeat(n);

@@ -491,6 +491,40 @@ def test_the_bn_map_is_no_tab_stop_for_a_network_without_levels(lab):
     lab.assert_clean()
 
 
+def test_new_noise_off_for_a_reason_the_keyboard_can_reach(lab):
+    """*new noise* is off while the trial runs without noise. A disabled button is no tab
+    stop and its reason was a tooltip; it stays a tab stop now, says it is unavailable and
+    why, and a press gives the reason and starts nothing."""
+    lab.open()
+    lab.api.post("/api/controls", json={"sensor_noise": False, "motor_noise": False})
+    lab.api.post("/api/trial", json={"session": 2, "play": False})
+    lab.wait(lambda: lab.page.get_attribute("#new-noise", "aria-disabled") == "true",
+             what="new noise off")
+    before = lab.trial()["id"]
+    lab.page.focus("#seed")
+    lab.page.keyboard.press("Tab")
+    assert lab.page.evaluate("document.activeElement.id") == "new-noise"
+    why = lab.page.evaluate("""() => { const b = document.getElementById('new-noise');
+        return document.getElementById(b.getAttribute('aria-describedby')).textContent; }""")
+    assert why.startswith("this trial runs without noise")
+    lab.page.keyboard.press("Enter")
+    lab.wait(lambda: lab.page.text_content("#noise-error") == why, what="the reason said")
+    lab.pump(0.5)
+    assert lab.trial()["id"] == before
+    lab.api.post("/api/controls", json={"sensor_noise": True, "motor_noise": True})
+    lab.api.post("/api/trial", json={"session": 2, "play": False})
+    lab.wait(lambda: lab.page.get_attribute("#new-noise", "aria-disabled") == "false",
+             what="new noise on")
+    seeded = lab.trial()
+    lab.page.focus("#new-noise")
+    lab.page.keyboard.press("Enter")
+    t = lab.wait(lambda: (t := lab.trial())["id"] > seeded["id"] and t, what="new noise")
+    assert t["setup"]["seed"] != seeded["setup"]["seed"]
+    assert t["setup"]["session"] == 2
+    lab.api.post("/api/controls", json={"sensor_noise": False, "motor_noise": False})
+    lab.assert_clean()
+
+
 def test_cut_lower_level_mid_trial_reaches_the_running_trial(lab):
     lab.open()
     if lab.state()["lesion_unavailable"]:

@@ -209,7 +209,7 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
     t0 = trial(user)
     if not (t0["setup"]["sensor_noise"] or t0["setup"]["motor_noise"]):
         # a trial without noise: another seed would give the same trial
-        wait_js(pg, "document.getElementById('new-noise').disabled")
+        wait_js(pg, "document.getElementById('new-noise').ariaDisabled === 'true'")
     pg.check("#sensor-noise")
     pg.check("#motor-noise")
     user.wait(lambda: user.state()["controls"]["motor_noise"], what="noise on")
@@ -218,7 +218,7 @@ def test_noise_seeds_new_noise_repeat_and_a_shared_link(user, browser, server):
                    and t["setup"]["sensor_noise"] and t, what="session 3 with noise")
     seed1 = t1["setup"]["seed"]
     wait_js(pg, f"document.getElementById('seed').value === '{seed1}'")  # shown
-    wait_js(pg, "!document.getElementById('new-noise').disabled")
+    wait_js(pg, "document.getElementById('new-noise').ariaDisabled === 'false'")
     pg.click("#new-noise")
     t2 = user.wait(lambda: (t := trial(user))["id"] != t1["id"] and t, what="new noise")
     assert t2["setup"]["seed"] != seed1
