@@ -183,6 +183,29 @@ function measuresText(g) {
   return lines;
 }
 
+// The same numbers as the drawing's tooltips, in two tables: the keyboard's and a screen
+// reader's way to them (a tooltip needs a pointer).
+function row(cells) {
+  const tr = document.createElement("tr");
+  for (const c of cells) {
+    const td = document.createElement("td");
+    td.textContent = c;
+    tr.appendChild(td);
+  }
+  return tr;
+}
+
+function drawTables(g) {
+  const label = Object.fromEntries(g.neurons.map((n) => [n.index, n.label]));
+  const sep = new Set(g.measures.separator.first || []);
+  document.querySelector("#graph-neurons tbody").replaceChildren(...g.neurons.map((n) => row([
+    String(n.index), n.label,
+    (ROLE_NAMES[n.role] || n.role) + (sep.has(n.index) ? ", in the separator" : ""),
+    n.tau.toFixed(1), n.theta.toFixed(2), n.sensors ? "IR sensors" : ""])));
+  document.querySelector("#graph-edges tbody").replaceChildren(...g.connections.map(([i, j, w]) =>
+    row([`${label[i]} (${i})`, `${label[j]} (${j})`, `${w >= 0 ? "+" : ""}${w.toFixed(3)}`])));
+}
+
 function drawMeasures(g) {
   const box = $("graph-measures");
   box.replaceChildren(...measuresText(g).map((t) => {
@@ -200,6 +223,7 @@ async function load(key) {
     if (`${g.name}|${g.load}` !== key) return;  // another genome since: the next render asks
     drawGraph(g);
     drawMeasures(g);
+    drawTables(g);
     shownKey = key;
   } catch (e) { /* shown in the message line */ } finally { fetching = null; }
 }
@@ -211,6 +235,9 @@ export function renderGraph(s) {
     if (shownKey !== null) {
       $("graph").replaceChildren();
       $("graph-measures").replaceChildren();
+      for (const t of ["graph-neurons", "graph-edges"]) {
+        document.querySelector(`#${t} tbody`).replaceChildren();
+      }
       setText("graph-title", "no genome loaded");
       shownKey = null;
     }

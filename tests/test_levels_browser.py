@@ -186,3 +186,35 @@ def test_a_masked_genome_shows_its_emerged_graph_and_its_levels_work(page):
                     " && !document.getElementById('levels').disabled")
     graph_of(p, "three-a")
     p.assert_clean()
+
+
+def test_the_graphs_numbers_are_tables_for_the_keyboard(page):
+    """What pointing at a neuron or an arrow shows (an SVG tooltip, out of a keyboard's and
+    a screen reader's reach) is in two tables under the graph, row for row the genome's."""
+    p = page
+    p.goto()
+    select_genome(p, "three-a")
+    graph_of(p, "three-a")
+    g = p.api.get("/api/genome/graph").json()
+    p.page.focus("#graph-numbers summary")
+    p.page.keyboard.press("Enter")
+    wait_js(p.page, "document.getElementById('graph-numbers').open")
+    assert p.page.is_visible("#graph-edges")
+    neurons = p.page.eval_on_selector_all(
+        "#graph-neurons tbody tr", "rs => rs.map((r) => [...r.cells].map((c) => c.textContent))")
+    assert [int(r[0]) for r in neurons] == [n["index"] for n in g["neurons"]]
+    assert [r[1] for r in neurons] == [n["label"] for n in g["neurons"]]
+    assert [r[3] for r in neurons] == [f"{n['tau']:.1f}" for n in g["neurons"]]
+    assert [r[2].endswith(", in the separator") for r in neurons] == \
+        [n["index"] in g["measures"]["separator"]["first"] for n in g["neurons"]]
+    edges = p.page.eval_on_selector_all(
+        "#graph-edges tbody tr", "rs => rs.map((r) => [...r.cells].map((c) => c.textContent))")
+    assert len(edges) == len(g["connections"]) == 113
+    label = {n["index"]: n["label"] for n in g["neurons"]}
+    assert edges == [[f"{label[i]} ({i})", f"{label[j]} ({j})", f"{w:+.3f}"]
+                     for i, j, w in g["connections"]]
+    # the tooltip of each arrow says the same weight as its row
+    titles = p.page.eval_on_selector_all("#graph g.edges path title",
+                                         "ts => ts.map((t) => t.textContent)")
+    assert [t.split(" = ")[1] for t in titles] == [e[2] for e in edges]
+    p.assert_clean()
