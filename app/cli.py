@@ -9,7 +9,7 @@ import pkgutil
 import sys
 
 from app import commands
-from app.commands import CommandError
+from app.commands import CommandError, UsageError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -66,7 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except CommandError as e:
-        print(f"ctrnn-lab {args.command}: error: {e}", file=sys.stderr)
+        prog = _subparser(parser, args).prog  # the innermost command: ctrnn-lab genome import
+        hint = f" (see {prog} --help)" if isinstance(e, UsageError) else ""
+        print(f"{prog}: error: {e}{hint}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -55,3 +55,52 @@ def test_serve_on_a_folder_of_studies_points_at_one(tmp_path):
     assert hint == (f"; its sub-folders hold some: try --genome-dir {tmp_path / 'default'} "
                     "(or one of its 1 other sub-folders)")
     assert _subfolder_hint(tmp_path / "empty") == ""
+
+
+def _options(parser, name="ctrnn-lab"):
+    """(command, option) for every option of every sub-command."""
+    import argparse
+
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for k, sp in a.choices.items():
+                yield from _options(sp, f"{name} {k}")
+        elif a.option_strings:
+            yield name, a
+
+
+def test_every_option_with_a_default_says_it_in_its_help():
+    """README: every command's --help lists its options with their defaults. An option whose
+    default is a value (not None, an empty list or a switch's False) says it."""
+    import argparse
+
+    from app.cli import build_parser
+
+    silent = []
+    for command, a in _options(build_parser()):
+        if isinstance(a, (argparse._HelpAction, argparse._VersionAction,
+                          argparse._StoreTrueAction)) or a.required:
+            continue
+        if a.default in (None, [], False):
+            continue
+        if "default" not in (a.help or ""):
+            silent.append(f"{command} {a.option_strings[0]} (default {a.default!r})")
+    assert not silent, silent
+
+
+@pytest.mark.parametrize("argv, prog, usage", [
+    (["tn-map", "genomes/bottleneck-best.json", "--grid", "3", "--seed", "3"],
+     "ctrnn-lab tn-map", True),
+    (["genome", "import", "--net", "bottleneck", "--bits", "0101", "--out", "x.json"],
+     "ctrnn-lab genome import", False),
+])
+def test_a_commands_own_error_names_it_and_a_usage_error_points_at_its_help(
+        argv, prog, usage, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    if argv[0] == "tn-map":
+        from pathlib import Path
+        argv[1] = str(Path(__file__).resolve().parent.parent / argv[1])
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"{prog}: error: ")
+    assert err.endswith(f"(see {prog} --help)") == usage, err

@@ -77,6 +77,16 @@ def test_screen_command_runs_each_reading_and_writes_its_table(tmp_path, monkeyp
     assert (tmp_path / "screen.md").read_text() == out
 
 
+def test_summarise_only_on_no_screen_says_so_and_writes_nothing(tmp_path, capsys):
+    from app.cli import main
+
+    missing = tmp_path / "genomes" / "screen"
+    assert main(["screen", "--out", str(missing), "--summarise-only"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ctrnn-lab screen: error: ") and "holds no screen" in err
+    assert not (tmp_path / "genomes").exists()
+
+
 def test_a_screen_stopped_part_way_keeps_the_rows_it_had(tmp_path, monkeypatch):
     """A resumed screen writes its table before it reaches each reading: a reading it has not
     reached yet (or the one it stopped in) keeps the pairs that have finished on disk, rather

@@ -13,7 +13,7 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
-from app.commands import CommandError
+from app.commands import CommandError, UsageError
 from engine.maze import goal_char
 
 PROGRESS_MIN_CELLS = 2000
@@ -48,7 +48,8 @@ def register(sub) -> None:
                     help="zero every weight into and out of neuron I (0-based; repeatable)")
     tr.add_argument("--zero-weight", type=int, nargs=2, action="append", default=[],
                     metavar=("I", "J"), help="zero w_IJ, from neuron J into I (repeatable)")
-    tr.add_argument("--noise", choices=NOISE_CHOICES, default="off")
+    tr.add_argument("--noise", choices=NOISE_CHOICES, default="off",
+                    help="sensor noise, sensor and motor noise, or none (default)")
     tr.add_argument("--seed", type=int, default=None, help="noise seed (with --noise; default 0)")
     tr.add_argument("--json", action="store_true", help="print one JSON object with the trace")
     tr.set_defaults(func=run_trace)
@@ -58,7 +59,7 @@ def register(sub) -> None:
     rp.add_argument("--out", required=True, help="HTML file to write")
     rp.add_argument("--grid", type=int, default=21, help="TN map cells per side (default 21)")
     rp.add_argument("--bn-grid", type=int, default=21, help="BN map cells per side (default 21)")
-    rp.add_argument("--threads", type=int, default=None)
+    rp.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
     rp.add_argument("--json", action="store_true", help="also print the claims as JSON")
     rp.set_defaults(func=run_report)
 
@@ -134,7 +135,7 @@ def _noise(args) -> dict:
     """The trial's noise switches and seed; a seed without noise is refused (CommandError):
     it would seed nothing, and the user would think the trial depends on it."""
     if args.seed is not None and args.noise == "off":
-        raise CommandError("--seed goes with --noise sensor or --noise both: with noise off "
+        raise UsageError("--seed goes with --noise sensor or --noise both: with noise off "
                            "every trial is the same and there is nothing to seed")
     return {"sensor_noise": args.noise in ("sensor", "both"), "motor_noise": args.noise == "both",
             "seed": 0 if args.seed is None else args.seed}

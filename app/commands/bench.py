@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from app.commands import CommandError
+from app.commands import CommandError, UsageError
 
 PYMUNK_MISSING = ("the pymunk reference needs pymunk, which is not installed: "
                   "pip install 'ctrnn-lab[bench]' (in a checkout: pip install -e '.[bench]')")
@@ -39,7 +39,7 @@ def register(sub) -> None:
                    help="timed evaluations per thread count, the best counts (default 7)")
     p.add_argument("--threads", type=int, default=None,
                    help="the 'all threads' figure uses this many (default: every numba thread)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random population")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random population (default 0)")
     p.add_argument("--champion", default=None, metavar="GENOME.json",
                    help=f"champion genome for the second workload (default: the shipped "
                         f"{DEFAULT_CHAMPION})")
@@ -96,12 +96,12 @@ def run(args) -> int:
     for name in ("genomes", "repeats"):
         v = getattr(args, name)
         if v is not None and v < 1:
-            raise CommandError(f"--{name} must be at least 1")
+            raise UsageError(f"--{name} must be at least 1")
     if args.threads is not None and not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
-        raise CommandError(f"--threads must be 1-{numba.config.NUMBA_NUM_THREADS}")
+        raise UsageError(f"--threads must be 1-{numba.config.NUMBA_NUM_THREADS}")
     champion = _champion_path(args.champion)
     if args.tn and champion is None:
-        raise CommandError("--tn times the champion's TN map: give --champion GENOME.json")
+        raise UsageError("--tn times the champion's TN map: give --champion GENOME.json")
     try:
         report = run_benchmark(
             quick=args.quick, size=args.genomes, repeats=args.repeats, seed=args.seed,

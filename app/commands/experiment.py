@@ -15,8 +15,10 @@ def register(sub) -> None:
     """Add the ``experiment`` sub-command."""
     p = sub.add_parser("experiment",
                        help="N paired runs per network kind and their statistics (resumable)")
-    p.add_argument("--runs", type=positive_int, default=20)
-    p.add_argument("--generations", type=positive_int, default=200)
+    p.add_argument("--runs", type=positive_int, default=20,
+                   help="paired runs per network kind (default %(default)s)")
+    p.add_argument("--generations", type=positive_int, default=200,
+                   help="generations per run (default %(default)s)")
     p.add_argument("--out", required=True, help="study folder (one sub-folder per run)")
     p.add_argument("--kinds", default=None, metavar="KIND,KIND",
                    help="network kinds to evolve (default bottleneck,full; a study can gain a "

@@ -13,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from app.commands import CommandError
+from app.commands import CommandError, UsageError
 from app.commands.evolve import positive_int
 
 
@@ -88,7 +88,7 @@ def run(args) -> int:
 
     studies_root, screen_root = Path(args.studies), Path(args.screen)
     if args.study and not args.run:
-        raise CommandError("--study names the study that --run runs")
+        raise UsageError("--study names the study that --run runs")
     if args.run:
         for study in PLAN:
             if args.study and study.key != args.study:

@@ -17,9 +17,12 @@ def register(sub) -> None:
 
     p = sub.add_parser("screen", help="every pre-registered reading as a small paired study, "
                                       "in one Holm-corrected table (resumable)")
-    p.add_argument("--out", default="genomes/screen", help="screen folder (one study each)")
-    p.add_argument("--runs", type=positive_int, default=SCREEN_RUNS)
-    p.add_argument("--generations", type=positive_int, default=SCREEN_GENERATIONS)
+    p.add_argument("--out", default="genomes/screen",
+                   help="screen folder, one study each (default %(default)s)")
+    p.add_argument("--runs", type=positive_int, default=SCREEN_RUNS,
+                   help="paired runs per network kind and reading (default %(default)s)")
+    p.add_argument("--generations", type=positive_int, default=SCREEN_GENERATIONS,
+                   help="generations per run (default %(default)s)")
     p.add_argument("--workers", type=positive_int, default=None,
                    help="local processes (default: one per core)")
     p.add_argument("--summarise-only", action="store_true",
@@ -68,6 +71,11 @@ def run_screen(out: Path, runs: int, generations: int, workers: int | None,
     # every reading as it stands on disk, so that a table written before a reading is resumed
     # (or by a screen stopped part-way) keeps the rows it had: a reading not reached yet in
     # this invocation still shows its finished pairs
+    if summarise_only and not out.is_dir():
+        # (a screen begun elsewhere, or a typo: a table of nothing would say the screen is
+        # not started, and leave an empty folder behind)
+        raise CommandError(f"{out} holds no screen to tabulate: ctrnn-lab screen without "
+                           f"--summarise-only starts one there")
     summaries = {reading_label(r): _summary(out / reading_label(r)) for r in READINGS}
     if summarise_only:
         return write(summaries)

@@ -17,7 +17,7 @@ import re
 import signal
 from pathlib import Path
 
-from app.commands import CommandError
+from app.commands import CommandError, UsageError
 from app.security import WILDCARD_HOSTS, is_loopback
 
 
@@ -80,7 +80,7 @@ def _subfolder_hint(folder: Path) -> str:
 
 def _check_port(value: int, what: str) -> None:
     if not 0 <= value <= 65535:
-        raise CommandError(f"{what} must be 0-65535, got {value}")
+        raise UsageError(f"{what} must be 0-65535, got {value}")
 
 
 def run_serve(args) -> int:
@@ -125,7 +125,7 @@ def run_serve(args) -> int:
     except OSError as e:
         raise CommandError(f"cannot create the data folder {data_dir}: {e.strerror or e}") from None
     if args.token is not None and not _TOKEN_RE.match(args.token):
-        raise CommandError("--token must be 16-200 letters, digits, '-' or '_'")
+        raise UsageError("--token must be 16-200 letters, digits, '-' or '_'")
     config = LabConfig(genome_dir=genome_dir, genome=genome, extra_genomes=extra,
                        host=args.host, viser_port=args.viser_port,
                        worker_threads=args.worker_threads, data_dir=data_dir,

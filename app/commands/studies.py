@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from app.commands import CommandError
+from app.commands import CommandError, UsageError
 
 
 def register(sub) -> None:
@@ -37,12 +37,13 @@ def register(sub) -> None:
                         "after each in the study's tn_dimension.json, so it resumes) and print "
                         "its distribution per study and network, with paired differences")
     p.add_argument("--kinds", default=None, metavar="KIND,KIND",
-                   help="with --tn-dimension: only these network kinds")
+                   help="with --tn-dimension: only these network kinds (default: every kind "
+                        "the folders hold)")
     p.add_argument("--cached", action="store_true",
                    help="with --tn-dimension: report the champions estimated so far and "
                         "estimate none (no trial runs)")
     p.add_argument("--threads", type=int, default=None,
-                   help="numba threads for --claims and --tn-dimension")
+                   help="numba threads for --claims and --tn-dimension (default: all)")
     p.set_defaults(func=run)
 
 
@@ -75,7 +76,7 @@ def _kinds(text: str | None) -> list[str] | None:
     kinds = [k.strip() for k in text.split(",") if k.strip()]
     bad = [k for k in kinds if k not in NETWORK_KINDS]
     if bad or not kinds:
-        raise CommandError(f"unknown network kind {bad[0] if bad else text!r} (known: "
+        raise UsageError(f"unknown network kind {bad[0] if bad else text!r} (known: "
                            f"{', '.join(NETWORK_KINDS)})")
     return kinds
 
@@ -96,16 +97,16 @@ def run(args) -> int:
 
     kinds = _kinds(args.kinds)
     if args.cached and not args.tn_dimension:
-        raise CommandError("--cached goes with --tn-dimension")
+        raise UsageError("--cached goes with --tn-dimension")
     if args.kinds is not None and not args.tn_dimension:
-        raise CommandError("--kinds goes with --tn-dimension (the networks whose champions' "
+        raise UsageError("--kinds goes with --tn-dimension (the networks whose champions' "
                            "TN-map dimensions are estimated); the studies table shows every "
                            "network")
     if args.per_champion and not args.claims:
-        raise CommandError("--per-champion goes with --claims")
+        raise UsageError("--per-champion goes with --claims")
     if args.threads is not None:
         if not (args.claims or args.tn_dimension):
-            raise CommandError("--threads goes with --claims or --tn-dimension (the studies "
+            raise UsageError("--threads goes with --claims or --tn-dimension (the studies "
                                "table is read from the studies' files; nothing runs)")
         from engine.trial import resolve_threads
 

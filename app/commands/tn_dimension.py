@@ -13,7 +13,7 @@ import math
 import sys
 from contextlib import contextmanager
 
-from app.commands import CommandError
+from app.commands import UsageError
 from app.commands.analysis import engine_errors, load_genome_arg
 
 MIN_LEVELS = 6  # MODEL.md section 11: at least 6 values of eps
@@ -81,11 +81,11 @@ def run(args) -> int:
     from engine.tn_dimension import tn_dimension
 
     if args.levels < MIN_LEVELS:
-        raise CommandError(f"--levels must be at least {MIN_LEVELS}, got {args.levels}")
+        raise UsageError(f"--levels must be at least {MIN_LEVELS}, got {args.levels}")
     if args.max_points < 1:
-        raise CommandError(f"--max-points must be at least 1, got {args.max_points}")
+        raise UsageError(f"--max-points must be at least 1, got {args.max_points}")
     if args.seed < 0:
-        raise CommandError(f"--seed must be 0 or more, got {args.seed}")
+        raise UsageError(f"--seed must be 0 or more, got {args.seed}")
     g = load_genome_arg(args.genome)
     window = args.window or DEFAULT_WINDOW
     with _progress(args.quiet) as (level, trials), engine_errors():
