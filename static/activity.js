@@ -4,7 +4,9 @@
 // holds its second BN pair (BN3, BN4, dashed) and its middle level (dotted), each in the
 // colour the server gives its label. Marks are the server's (engine.live
 // builds them); a second exit of one junction is labelled as the re-exit after a U-turn.
-// Pointing at the trace marks the robot's pose at that step in the 3-D scene (a ghost).
+// Pointing at the trace marks the robot's pose at that step in the 3-D scene (a ghost); from the
+// keyboard the trace is one tab stop whose arrow keys move a step cursor that does the same and
+// reads out every neuron's activity at that step (what the pointer's hover label shows).
 
 import {$, api, authHeaders} from "./api.js";
 import {PLOT_CONFIG, Plotly} from "./plot.js";
@@ -115,12 +117,66 @@ function bindHover() {
   const el = $("activity");
   $("trace-readout").textContent = "";
   markStep(null);  // a new trial: no step of it pointed at yet
+  keyStep = null;
+  $("trace-cursor").textContent = "";
   if (el.dataset.pointer) return;
   el.dataset.pointer = "1";
   el.addEventListener("mousemove", (ev) => {
     const step = stepUnder(ev);
     if (step !== null) markStep(step);
   });
+  el.addEventListener("keydown", (ev) => { if (ev.target === el) onKey(ev); });
+  // a click puts the keys' cursor at the step clicked; Tab, where the robot is now
+  el.addEventListener("mousedown", (ev) => {
+    const step = stepUnder(ev);
+    if (step !== null) keyStep = step;
+  });
+  el.addEventListener("focus", () => {
+    if (!el.matches(":focus-visible")) return;
+    if (keyStep === null) keyStep = traceUpto;
+    showKeyStep();
+  });
+  el.addEventListener("blur", () => drawEvents(shownEvents));  // the cursor line goes
+}
+
+// --- the same from the keyboard: a step cursor ---------------------------------------------
+let keyStep = null;  // the step the keys point at (of the trial drawn); null: none yet
+
+function stepValues(step) {
+  // the row of step k is drawn at x = k + 1 (the pose after k + 1 steps): x = step here
+  const gd = $("activity");
+  if (step < 1 || !gd.data) return "the start, before the first step";
+  const parts = [], ir = [];
+  for (const t of gd.data) {
+    const v = t.y[step - 1];
+    if (v === undefined) continue;
+    if (t.legendgroup === "sensors") ir.push(v.toFixed(2));
+    else parts.push(`${t.name} ${v.toFixed(2)}`);
+  }
+  return parts.join(", ") + (ir.length ? `; IR ${ir.join(" ")}` : "");
+}
+
+function showKeyStep() {
+  if (keyStep === null) return;
+  keyStep = Math.min(Math.max(keyStep, 0), traceUpto);
+  markStep(keyStep);  // the ghost in the scene, and the pose in the readout
+  const text = `step ${keyStep} of ${traceUpto}: ${stepValues(keyStep)}`;
+  if ($("trace-cursor").textContent !== text) $("trace-cursor").textContent = text;
+  drawEvents(shownEvents);  // the cursor's line
+}
+
+const KEY_MOVES = {ArrowLeft: -1, ArrowRight: 1, ArrowDown: -1, ArrowUp: 1,
+                   PageDown: -100, PageUp: 100};
+
+function onKey(ev) {
+  if (ev.altKey || ev.ctrlKey || ev.metaKey) return;
+  if (keyStep === null) keyStep = traceUpto;
+  if (ev.key in KEY_MOVES) keyStep += KEY_MOVES[ev.key] * (ev.shiftKey ? 10 : 1);
+  else if (ev.key === "Home") keyStep = 0;
+  else if (ev.key === "End") keyStep = traceUpto;
+  else return;
+  ev.preventDefault();  // the page does not scroll under the trace
+  showKeyStep();
 }
 
 const MARK_COLOURS = {turn: "#4c566a", P1: "#d08770", P2: "#d08770", lesion: "#bf616a",
@@ -204,13 +260,18 @@ function drawEvents(events) {
   }
   // the labels stand over their step's line, in the row labelRows gives (the plot's x range
   // grows as the trial runs, bringing labels closer: they are placed again at each read)
+  const gd = $("activity");
+  if (keyStep !== null && document.activeElement === gd) {  // the keyboard's step
+    shapes.push({type: "line", xref: "x", yref: "paper", x0: keyStep, x1: keyStep, y0: 0, y1: 1,
+                 line: {color: "#1f5fbf", width: 2}, name: "keyboard step"});
+  }
   const {rows, used} = labelRows(labels);
   const annotations = labels.map((l, i) => ({
     x: l.x, y: 1, xref: "x", yref: "paper", text: l.text, showarrow: false,
     xanchor: "center", yanchor: "bottom", yshift: 2 + LABEL_ROW * rows[i],
     font: {size: LABEL_FONT, color: l.color}}));
   const top = LABEL_MARGIN + MODEBAR_BAND + LABEL_ROW * Math.max(used, 1);
-  const el = $("activity");
+  const el = gd;
   const key = JSON.stringify([shapes, annotations, top]);
   if (el.dataset.events === key) return;
   el.dataset.events = key;

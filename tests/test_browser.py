@@ -525,6 +525,52 @@ def test_new_noise_off_for_a_reason_the_keyboard_can_reach(lab):
     lab.assert_clean()
 
 
+def test_the_keyboard_steps_through_the_activity_trace(lab):
+    """Pointing at the trace (a ghost in the scene, every neuron's value in plotly's hover
+    label) needed a pointer. The trace is one tab stop now: the arrow keys move a step
+    cursor that marks the same pose in the scene and reads out the same values."""
+    lab.open()
+    lab.api.post("/api/controls", json={"sensor_noise": False, "motor_noise": False})
+    lab.api.post("/api/trial", json={"session": 1, "play": False})
+    lab.api.post("/api/trial/finish")
+    t = lab.wait(lambda: (t := lab.trial())["status"] == "done" and t, what="the trial's end")
+    n = t["result"]["steps"]
+    tr = lab.api.get("/api/trace").json()
+    lab.wait(lambda: lab.page.evaluate(
+        "(document.getElementById('activity').data || [{x: []}])[0].x.length") == n,
+        what="the whole trace drawn")
+    lab.page.focus("#activity")
+    lab.page.keyboard.press("Home")
+    lab.wait(lambda: lab.page.text_content("#trace-cursor").startswith(f"step 0 of {n}: the start"),
+             what="step 0")
+    for _ in range(3):
+        lab.page.keyboard.press("ArrowRight")
+    lab.page.keyboard.press("Shift+ArrowRight")  # ten more: step 13
+    text = lab.wait(lambda: (x := lab.page.text_content("#trace-cursor")).startswith(
+        f"step 13 of {n}: ") and x, what="step 13")
+    tn1 = next(nr["index"] for nr in tr["neurons"] if nr["label"] == "TN1")
+    m1 = next(nr for nr in tr["neurons"] if nr["role"] == "motor")
+    assert f"TN1 {tr['act'][12][tn1]:.2f}" in text
+    assert f"{m1['label']} {tr['act'][12][m1['index']]:.2f}" in text
+    assert "; IR " + " ".join(f"{v:.2f}" for v in tr["inputs"][12]) in text
+    # the scene marks that step's pose, as pointing at it does
+    m = lab.wait(lambda: (m := lab.api.get("/api/scene").json()["marker"])
+                 and m["label"].startswith("step 13") and m, what="the scene's mark")
+    assert [m["pose"]["x_mm"], m["pose"]["y_mm"]] == tr["pose"][12][:2]
+    lab.wait(lambda: lab.page.text_content("#trace-readout").startswith("step 13:"),
+             what="the pose read out")
+    line = lab.page.evaluate("""() => document.getElementById('activity').layout.shapes
+        .filter((s) => s.name === 'keyboard step').map((s) => s.x0)""")
+    assert line == [13]
+    lab.page.keyboard.press("End")
+    lab.wait(lambda: lab.page.text_content("#trace-cursor").startswith(f"step {n} of {n}: "),
+             what="the last step")
+    lab.page.keyboard.press("PageDown")
+    lab.wait(lambda: lab.page.text_content("#trace-cursor").startswith(
+        f"step {max(n - 100, 0)} of {n}: "), what="a hundred back")
+    lab.assert_clean()
+
+
 def test_cut_lower_level_mid_trial_reaches_the_running_trial(lab):
     lab.open()
     if lab.state()["lesion_unavailable"]:
