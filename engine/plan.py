@@ -369,6 +369,10 @@ def plan_markdown(rows: list[dict], cores: int | None = None) -> str:
     known = [r["left"]["cpu_seconds_left"] for r in rows
              if r.get("left", {}).get("cpu_seconds_left") is not None]
     cores = cores or os.cpu_count() or 1
+    if not known:  # (a sum of nothing would read as "about 0.0": done, which it is not)
+        return "\n".join(lines + ["", f"CPU-hours left: unknown: none of the {len(rows)} "
+                                   "studies has a rate to go by yet (each is measured in a "
+                                   "study's folder as its runs run)."]) + "\n"
     lines += ["", f"CPU-hours left: about {sum(known) / 3600:.1f}, or about "
               f"{sum(known) / 3600 / cores:.1f} hours on this machine's {cores} cores "
               f"(one single-threaded run per core; {len(rows) - len(known)} "

@@ -167,6 +167,22 @@ def test_plan_run_runs_a_study_as_experiment_would_and_then_reports_it(tmp_path,
     assert (run / "champion.json").stat().st_mtime_ns == stamp  # done: nothing runs again
 
 
+def test_a_plan_read_where_there_are_no_studies_says_so(tmp_path, monkeypatch, capsys):
+    """Run from another folder, the default folders are not there: the table is of nothing
+    started, and the command says where it looked; no hours are made up."""
+    from app.cli import main
+    from engine.plan import PLAN
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["plan"]) == 0
+    out, err = capsys.readouterr()
+    assert f"no genomes/replication and no genomes/screen in {tmp_path}" in err
+    assert (f"CPU-hours left: unknown: none of the {len(PLAN)} studies has a rate to go by "
+            "yet") in out
+    assert "about 0.0" not in out
+    assert list(tmp_path.iterdir()) == []  # and nothing written
+
+
 def test_study_without_run_is_refused(capsys):
     from app.cli import main
 

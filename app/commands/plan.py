@@ -97,6 +97,12 @@ def run(args) -> int:
                        if r["key"] == study.key)
             if row["state"] != "done":
                 _run_study(study, studies_root, screen_root, args.workers)
+    if not args.run and not studies_root.is_dir() and not screen_root.is_dir():
+        # (relative defaults read from the working folder: elsewhere every study reads as
+        # not started, which is true of that folder only)
+        print(f"plan: no {studies_root} and no {screen_root} in {Path.cwd()}: every study "
+              f"reads as not started here; run it from the project's folder or name the "
+              f"folders with --studies and --screen", file=sys.stderr)
     rows = plan_status(studies_root, screen_root)
     if args.json:
         print(json.dumps(rows, indent=1))
