@@ -516,3 +516,194 @@ def run_batch(tau_inv, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val, s
             for e in range(out_exits.shape[1]):
                 for r in range(3):
                     out_exits[k, e, r] = exits[e, r]
+
+
+# --- many trials of one genome: lanes in lockstep ---------------------------------------------
+
+LANES = 16  # trials a thread runs side by side in run_batch_lanes
+
+
+@njit_leaf
+def network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV):
+    """``network_step`` for LANES trials of one genome at once: G, A, NG (N, LANES), IN
+    (8, LANES), CV (N, LANES) hold lane l's gamma, activities, next gamma, inputs and clamp
+    values in column l. The loops over lanes are innermost, where the compiler vectorises
+    them; each lane adds its terms in network_step's order (-gamma_i, then j = 0..n-1, then
+    the sensors), so every lane is bit-identical to network_step on its own."""
+    n = G.shape[0]
+    n_in = ws.shape[0]
+    n_sens = ws.shape[1]
+    for i in range(n):
+        for ln in range(LANES):
+            acc[ln] = -G[i, ln]
+        for j in range(n):
+            wij = w[i, j]
+            for ln in range(LANES):
+                acc[ln] += wij * A[j, ln]
+        if i < n_in:
+            for k in range(n_sens):
+                wk = ws[i, k]
+                for ln in range(LANES):
+                    acc[ln] += wk * IN[k, ln]
+        t = tau_inv[i]
+        for ln in range(LANES):
+            NG[i, ln] = G[i, ln] + acc[ln] * t
+    for i in range(n):
+        th = theta[i]
+        if clamp_mask[i]:
+            for ln in range(LANES):
+                G[i, ln] = CV[i, ln]
+        else:
+            for ln in range(LANES):
+                G[i, ln] = NG[i, ln]
+        for ln in range(LANES):
+            A[i, ln] = sigmoid(G[i, ln] - th)
+
+
+@njit_parallel
+def run_batch_lanes(tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val, seeds, sensors,
+                    walls, grid, cell_start, cell_walls, junctions, goals, checkpoints, home,
+                    cond, flags, max_steps, out_outcome, out_steps, out_pfirst, out_fsum,
+                    out_nexits, out_exits, n_workers):
+    """``run_batch`` for K trials of one genome (tau_inv, theta (N,); w (N, N); ws (5, 8)),
+    every trial bit-identical to run_batch's: each thread keeps LANES trials going side by
+    side and steps their networks together (``network_step_lanes``); sensing, noise, motion
+    and the ends of trials stay per lane, in trial_advance's order. A lane whose trial ends
+    takes the thread's next trial (worker q runs trials q, q + n_workers, ..., as run_batch).
+    """
+    n_workers = max(1, min(n_workers, gamma0.shape[0]))
+    n = gamma0.shape[1]
+    n_sens = sensors.shape[1]
+    for q in prange(n_workers):
+        # a worker's lanes, allocated by its own thread (buffers of two workers side by side
+        # in one array would share cache lines, written at every step by both threads);
+        # the worker itself is a leaf: no reference counts, whose atomic updates at every
+        # view of a lane's state would cost more than the lanes save
+        _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val,
+                      seeds, sensors, walls, grid, cell_start, cell_walls, junctions, goals,
+                      checkpoints, home, cond, flags, max_steps, out_outcome, out_steps,
+                      out_pfirst, out_fsum, out_nexits, out_exits,
+                      np.zeros((4, n, LANES)), np.zeros((n_sens, LANES)), np.zeros((2, LANES)),
+                      np.zeros((LANES, N_FSTATE)), np.zeros((LANES, N_ISTATE), dtype=np.int64),
+                      np.zeros((LANES, 1), dtype=np.uint64),
+                      np.zeros((LANES, out_exits.shape[1], 3), dtype=np.int64),
+                      np.full(LANES, -1, dtype=np.int64), np.zeros((2, n)), np.zeros(n_sens))
+
+
+@njit_leaf
+def _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val, seeds,
+                  sensors, walls, grid, cell_start, cell_walls, junctions, goals, checkpoints,
+                  home, cond, flags, max_steps, out_outcome, out_steps, out_pfirst, out_fsum,
+                  out_nexits, out_exits, net, IN, vec, fs, ist, rng, exits, trial_of, one, in1):
+    """Worker q of run_batch_lanes: trials q, q + n_workers, ..., LANES at a time, in the
+    buffers run_batch_lanes gave it."""
+    n_trials = gamma0.shape[0]
+    n_sens = sensors.shape[1]
+    cmd_max = cond[C_CMD_MAX]
+    n_sub = max(1, int(cond[C_NET_SUBSTEPS]))
+    G = net[0]
+    A = net[1]
+    NG = net[2]
+    CV = net[3]
+    acc = vec[0]
+    smax = vec[1]
+    g1 = one[0]
+    a1 = one[1]
+    nxt = q
+    active = 0
+    for ln in range(LANES):  # each lane its first trial
+        if nxt < n_trials:
+            trial_of[ln] = nxt
+            nxt += n_workers
+            active += 1
+            _lane_start(trial_of[ln], ln, gamma0, theta, clamp_mask, clamp_val, home,
+                        seeds, g1, a1, G, A, CV, fs, ist, rng, exits)
+    while active > 0:
+        # 1. per lane: sense, noise. (trial_advance's checks at the top of its loop never
+        # fire here: max_steps >= 1, run_trials checks it, and a lane whose trial ends at
+        # the end of a step takes its next trial there)
+        for ln in range(LANES):
+            if trial_of[ln] < 0:
+                continue
+            sense(fs[ln, S_X], fs[ln, S_Y], fs[ln, S_COS], fs[ln, S_SIN], sensors,
+                  cond[C_RANGE_MM], walls, grid, cell_start, cell_walls, in1)
+            if flags[F_SENSOR_NOISE]:
+                amp = cond[C_SENSOR_NOISE]
+                z = rng[ln, 0]
+                for k in range(n_sens):
+                    z += _GOLDEN
+                    v = in1[k] * (1.0 + amp * (2.0 * uniform_of(z) - 1.0))
+                    in1[k] = min(max(v, 0.0), 1.0)
+                rng[ln, 0] = z
+            s = 0.0
+            for k in range(n_sens):
+                IN[k, ln] = in1[k]
+                if in1[k] > s:
+                    s = in1[k]
+            smax[ln] = s
+        if active == 0:
+            break
+        # 2. the networks of all lanes together (an idle lane's columns are left over
+        # from its last trial: stepped, never read)
+        for _sub in range(n_sub):
+            network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV)
+        # 3. per lane: wheels, the obstacle-avoidance term, motion, the end of a trial
+        for ln in range(LANES):
+            kt = trial_of[ln]
+            if kt < 0:
+                continue
+            cl = wheel_command(A[0, ln], cmd_max)
+            cr = wheel_command(A[1, ln], cmd_max)
+            if flags[F_MOTOR_NOISE]:
+                p = cond[C_MOTOR_NOISE_P]
+                cl = motor_noise(cl, p, cmd_max, rng[ln])
+                cr = motor_noise(cr, p, cmd_max, rng[ln])
+            vbar = (abs(cl) + abs(cr)) / (2.0 * cmd_max)
+            dv = abs(cl - cr) / (2.0 * cmd_max)
+            fs[ln, S_FSUM] += vbar * (1.0 - math.sqrt(dv)) * (1.0 - smax[ln])
+            step = ist[ln, I_STEP]
+            robot_step(cl, cr, fs[ln], ist[ln], rng[ln], walls, grid, cell_start,
+                       cell_walls, junctions, goals, checkpoints, cond, flags, exits[ln])
+            ist[ln, I_STEP] = step + 1
+            if ist[ln, I_OUTCOME] == OUT_RUNNING and ist[ln, I_STEP] >= max_steps:
+                ist[ln, I_OUTCOME] = OUT_TIMEOUT
+            if ist[ln, I_OUTCOME] != OUT_RUNNING:
+                _lane_end(kt, ln, fs, ist, exits, out_outcome, out_steps, out_pfirst,
+                          out_fsum, out_nexits, out_exits)
+                trial_of[ln] = -1
+                active -= 1
+                if nxt < n_trials:
+                    trial_of[ln] = nxt
+                    nxt += n_workers
+                    active += 1
+                    _lane_start(trial_of[ln], ln, gamma0, theta, clamp_mask, clamp_val,
+                                home, seeds, g1, a1, G, A, CV, fs, ist, rng, exits)
+
+
+@njit_leaf
+def _lane_start(k, ln, gamma0, theta, clamp_mask, clamp_val, home, seeds, g1, a1, G, A, CV,
+                fs, ist, rng, exits):
+    """Lane ``ln`` starts trial ``k`` (trial_init, into the lane's column and rows)."""
+    trial_init(gamma0[k], theta, clamp_mask, clamp_val[k], home, seeds[k], g1, a1, fs[ln],
+               ist[ln], rng[ln])
+    for i in range(g1.shape[0]):
+        G[i, ln] = g1[i]
+        A[i, ln] = a1[i]
+        CV[i, ln] = clamp_val[k, i]
+    for e in range(exits.shape[1]):
+        for r in range(3):
+            exits[ln, e, r] = 0
+
+
+@njit_leaf
+def _lane_end(k, ln, fs, ist, exits, out_outcome, out_steps, out_pfirst, out_fsum, out_nexits,
+              out_exits):
+    """Trial ``k``, ended in lane ``ln``: its results, as run_batch writes them."""
+    out_outcome[k] = ist[ln, I_OUTCOME]
+    out_steps[k] = ist[ln, I_STEP]
+    out_pfirst[k] = ist[ln, I_PFIRST]
+    out_fsum[k] = fs[ln, S_FSUM]
+    out_nexits[k] = ist[ln, I_NEXITS]
+    for e in range(exits.shape[1]):
+        for r in range(3):
+            out_exits[k, e, r] = exits[ln, e, r]

@@ -476,9 +476,14 @@ def resolve_threads(threads: int | None) -> int:
 def run_trials(tau, theta, w, ws, genome_of, gamma0, seeds, conditions: Conditions, *,
                sensor_noise: bool, motor_noise: bool, clamp_mask=None, clamp_val=None,
                stop_at_checkpoint: bool = False, max_steps: int = MAX_STEPS,
-               threads: int | None = None) -> BatchResult:
+               threads: int | None = None, lanes: bool | None = None) -> BatchResult:
     """K independent trials in parallel. tau, theta (G, N); w (G, N, N); ws (G, 5, 8);
-    genome_of (K,); gamma0 (K, N); seeds (K,) uint64."""
+    genome_of (K,); gamma0 (K, N); seeds (K,) uint64.
+
+    ``lanes``: run the trials of a single genome LANES at a time per thread
+    (``kernels.run_batch_lanes``, the same results bit for bit, faster for a map's many
+    trials); None, as it is by default, uses it wherever there is one genome and at least
+    LANES trials."""
     tau = np.ascontiguousarray(np.atleast_2d(tau), dtype=np.float64)
     g, n = tau.shape
     theta = np.ascontiguousarray(theta, dtype=np.float64).reshape(g, n)
@@ -504,12 +509,23 @@ def run_trials(tau, theta, w, ws, genome_of, gamma0, seeds, conditions: Conditio
     numba.set_num_threads(threads)
     # Trials differ in length by 100x (an early crash vs a timeout): run_batch strides them
     # over the threads so that the threads finish together.
+    if lanes is None:
+        lanes = g == 1 and k >= K.LANES
+    if lanes and g != 1:
+        raise ValueError("lanes run the trials of one genome: give one")
+    flags = flag_vector(sensor_noise, motor_noise, stop_at_checkpoint)
     try:
-        K.run_batch(1.0 / tau, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val, seeds,
-                    SENSORS, *maze, home, condition_vector(conditions),
-                    flag_vector(sensor_noise, motor_noise, stop_at_checkpoint),
-                    _check_max_steps(max_steps), out.outcome, out.steps, out.p_first,
-                    out.f_oa_sum, out.n_exits, out.exits, threads)
+        if lanes:
+            K.run_batch_lanes(1.0 / tau[0], theta[0], w[0], ws[0], gamma0, clamp_mask,
+                              clamp_val, seeds, SENSORS, *maze, home,
+                              condition_vector(conditions), flags, _check_max_steps(max_steps),
+                              out.outcome, out.steps, out.p_first, out.f_oa_sum, out.n_exits,
+                              out.exits, threads)
+        else:
+            K.run_batch(1.0 / tau, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val,
+                        seeds, SENSORS, *maze, home, condition_vector(conditions), flags,
+                        _check_max_steps(max_steps), out.outcome, out.steps, out.p_first,
+                        out.f_oa_sum, out.n_exits, out.exits, threads)
     finally:
         numba.set_num_threads(prev)
     return out

@@ -6,11 +6,13 @@ A last test runs whole trials in a subprocess with NUMBA_DISABLE_JIT=1 (every ke
 included, interpreted) and expects the identical TrialResult.
 """
 
+import dataclasses
 import json
 import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -325,6 +327,71 @@ def test_run_batch_matches_py_func(n_workers):
     assert np.all(jit[1] >= 1) and np.all(jit[1] <= 150)
 
 
+@pytest.mark.parametrize("kind, noise, clamp, n_workers, substeps", [
+    ("bottleneck", False, False, 2, 1),
+    ("bottleneck", True, False, 1, 1),
+    ("bottleneck", True, True, 3, 1),
+    ("full", True, False, 2, 2),
+    ("three-level", False, True, 2, 1),
+    ("masked", True, False, 2, 1),
+])
+def test_lanes_give_every_trial_bit_for_bit_as_run_batch(kind, noise, clamp, n_workers,
+                                                          substeps):
+    """run_batch_lanes (one genome's trials, LANES side by side per thread, their networks
+    stepped together) against run_batch, trial by trial: outcome, steps, first checkpoint,
+    F_OA sum and every junction exit. 37 trials over 1-3 workers: lanes refill as trials end,
+    and some stay idle at the end."""
+    from engine.genome_file import load_genome
+    from engine.trial import run_trials
+
+    # a shipped champion of the kind: trials of many lengths (random genomes mostly stand
+    # still until the time runs out)
+    g = load_genome(Path(__file__).resolve().parent.parent / "genomes" / f"{kind}-best.json")
+    p = g.params
+    cond = dataclasses.replace(g.conditions, net_substeps=substeps)
+    top = p.topology
+    rng = np.random.default_rng(7)
+    k = 37
+    gamma0 = np.zeros((k, top.n_neurons))
+    gamma0[:, list(top.task)] = rng.uniform(-10, 10, (k, len(top.task)))
+    seeds = rng.integers(0, 2 ** 63, k).astype(np.uint64)
+    kw = dict(sensor_noise=noise, motor_noise=noise, max_steps=1500, threads=min(n_workers, 2))
+    if clamp:
+        mask = np.zeros(top.n_neurons, np.bool_)
+        mask[list(top.bottleneck)[:2] or [5, 6]] = True
+        val = np.zeros((k, top.n_neurons))
+        val[:, mask] = rng.uniform(-10, 10, (k, 2))
+        kw.update(clamp_mask=mask, clamp_val=val, stop_at_checkpoint=True)
+    args = (p.tau, p.theta, p.w, p.ws, np.zeros(k, np.int64), gamma0, seeds, cond)
+    one = run_trials(*args, lanes=False, **kw)
+    lanes = run_trials(*args, lanes=True, **kw)
+    auto = run_trials(*args, **kw)  # one genome, 37 >= LANES trials: lanes
+    for field in ("outcome", "steps", "p_first", "f_oa_sum", "n_exits", "exits"):
+        assert np.array_equal(getattr(one, field), getattr(lanes, field)), field
+        assert np.array_equal(getattr(one, field), getattr(auto, field)), field
+    assert len(set(one.steps.tolist())) > 5  # trials of many lengths: lanes ended apart
+    if n_workers == 3:  # three workers on numba's threads: the kernel's own count
+        out = [np.empty(k, np.int64), np.empty(k, np.int64), np.empty(k, np.int64),
+               np.empty(k), np.empty(k, np.int64), np.zeros((k, K.MAX_EXITS, 3), np.int64)]
+        mazes = kernel_maze(cond)
+        K.run_batch_lanes(1.0 / p.tau, p.theta, p.w, p.ws, gamma0, kw["clamp_mask"],
+                          kw["clamp_val"], seeds, SENSORS, *mazes, maze_arrays(cond).home,
+                          condition_vector(cond), flag_vector(noise, noise, True), 1500, *out, 3)
+        assert np.array_equal(out[1], one.steps) and np.array_equal(out[0], one.outcome)
+
+
+def test_lanes_are_refused_for_several_genomes():
+    from engine.trial import run_trials
+
+    bits = random_population("bottleneck", 2, np.random.default_rng(3))
+    from engine.genome import decode_population
+    d = decode_population("bottleneck", bits)
+    with pytest.raises(ValueError, match="one genome"):
+        run_trials(d["tau"], d["theta"], d["w"], d["ws"], np.zeros(20, np.int64),
+                   np.zeros((20, 11)), np.zeros(20, np.uint64), COND, sensor_noise=False,
+                   motor_noise=False, lanes=True)
+
+
 # --- a whole trial with the JIT switched off ----------------------------------------------------
 
 _NO_JIT_SCRIPT = r"""
@@ -384,10 +451,17 @@ K.robot_step(5.0, 6.0, fs, ist, rng, *m, condition_vector(Conditions()), flag_ve
              np.zeros((K.MAX_EXITS, 3), np.int64))
 K.sense(0.0, 100.0, 0.0, 1.0, SENSORS, 50.0, *m[:4], np.zeros(8))
 K.motor_noise(3.0, 0.2, 10.0, rng)
+from engine.genome import decode, random_population
+from engine.trial import run_trials
+p = decode("bottleneck", random_population("bottleneck", 1, np.random.default_rng(1))[0])
+g0 = np.zeros((20, 11))
+run_trials(p.tau, p.theta, p.w, p.ws, np.zeros(20, np.int64), g0, np.zeros(20, np.uint64),
+           Conditions(), sensor_noise=True, motor_noise=True, max_steps=50, lanes=True)
 out = {}
-for f in (K.robot_step, K.sense, K.motor_noise):
+for f in (K.robot_step, K.sense, K.motor_noise, K._lanes_worker, K.network_step_lanes):
     ir = "".join(f.inspect_llvm().values())
-    out[f.__name__] = len(re.findall(r"call void @NRT_(incref|decref)", ir))
+    # (no code at all would count no reference either: a kernel not compiled says so)
+    out[f.__name__] = len(re.findall(r"call void @NRT_(incref|decref)", ir)) if ir else "none"
 print(json.dumps(out))
 """
 
@@ -401,4 +475,5 @@ def test_per_step_kernels_do_no_reference_counting(root, tmp_path):
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     counts = json.loads(res.stdout.strip().splitlines()[-1])
-    assert counts == {"robot_step": 0, "sense": 0, "motor_noise": 0}
+    assert counts == {"robot_step": 0, "sense": 0, "motor_noise": 0, "_lanes_worker": 0,
+                      "network_step_lanes": 0}
