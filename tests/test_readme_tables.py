@@ -167,7 +167,9 @@ def test_tn_dimension_prose_quotes_the_finished_study():
         assert phrase in bullet, phrase
     fine = {f"{med(k, 'boundary_dimension_fine'):.2f}" for k in (b, f)}
     assert len(fine) == 1  # the summary's "for both networks"
-    assert (f"median dimension {fine.pop()} for both networks, {2 * n} champions"
+    n_fine = sum(k["boundary_dimension_fine"]["n"] for k in (b, f))
+    assert (f"median dimension {fine.pop()} for both networks on each maze, over the champions "
+            f"whose fine scales could be fitted: {n_fine} of {2 * n} on the paper's maze"
             in _top())
 
 
@@ -261,7 +263,12 @@ def test_the_16_goal_tn_dimension_prose_quotes_the_finished_networks():
     assert f"({pair['mean']:.3f} against -0.071)" in bullet
     fine = {f"{x['boundary_dimension_fine']['median']:.2f}" for x in (b, f)}
     assert fine == {"1.04"}  # the summary's "1.04 for both networks ... on each maze"
-    assert "(median dimension 1.04 for both networks, 40 champions, on each maze;" in _top()
+    dflt = _cached_dimensions("default")
+    n_def = sum(dflt["kinds"][k]["boundary_dimension_fine"]["n"] for k in ("bottleneck", "full"))
+    n_d4 = b["boundary_dimension_fine"]["n"] + f["boundary_dimension_fine"]["n"]
+    assert ("(median dimension 1.04 for both networks on each maze, over the champions whose "
+            f"fine scales could be fitted: {n_def} of 40 on the paper's maze, {n_d4} of 40 on "
+            "the 16-goal one;") in _top()
 
 
 
@@ -306,8 +313,8 @@ def test_the_16_goal_three_level_tn_dimension_prose_quotes_its_cache():
     assert len(above) == 3 and 3 * max(above) < 0.05  # Bonferroni for the three
     assert (f"(the largest, {max(above):.2g}, times 3 is {3 * max(above):.2g})" in bullet)
     assert f"{fine['median']:.2f}" == "1.04"
-    assert (f"1.04 too for the {t['champions']} three-level champions on the 16-goal maze, "
-            f"no different paired by seed)" in _top())
+    assert (f"1.04 too for {n_fine} of the {t['champions']} three-level champions, with no "
+            f"difference detected paired by seed)" in _top())
     # the bullet's answer: "median dimension 1.04 for every network on both mazes ... at fine
     # scales no network's is rougher than another's"
     default = _cached_dimensions("default")
@@ -424,7 +431,7 @@ def test_claims_prose_quotes_the_claims_table():
         f"every study",
         f"(bottleneck {_and(held('tn_first_turn_order', 'bottleneck', seven))} on the 16-goal "
         f"maze; full {_and(held('tn_first_turn_order', 'full', seven))}; full11 "
-        f"{cell[('tn_first_turn_order', 'default full11')]})",
+        f"only half, {cell[('tn_first_turn_order', 'default full11')]})",
         f"(bottleneck {_and(held('tn_hierarchy', 'bottleneck', seven), ', ')}; full "
         f"{_and(held('tn_hierarchy', 'full', seven), ', ')}; full11 "
         f"{cell[('tn_hierarchy', 'default full11')]})",
@@ -451,6 +458,7 @@ def test_claims_prose_quotes_the_claims_table():
         f"{cell[('tn_first_turn_order', 'default full')]}), by first and second turn together "
         f"for {cell[('tn_hierarchy', 'default full11')].replace('/', ' of ')}"]
     assert min(map(fraction, avoid[:-1])) >= 0.5 > fraction(avoid[-1])  # the words' reading
+    assert fraction(cell[("tn_first_turn_order", "default full11")]) == 0.5  # "only half"
     assert cell[("tn_map_goals", "connection_cost=0.1 masked")] == \
         cell[("tn_map_goals", "default masked")] == "19/20"
     for phrase in phrases:
@@ -585,8 +593,10 @@ def test_interference_and_learning_prose_quotes_the_study_claims():
             f"{full11['p']:.2g})",
             f"Interference is lower in the bottleneck network ({m['mean_a']:.3f} against "
             f"{m['mean_b']:.3f}, p = {_sci(m['p'])})",
-            f"(the smallest Holm-corrected Wilcoxon p is {smallest_holm(STUDIES[:6]):.2f} on the "
-            f"8-goal maze, {smallest_holm(['depth=4']):.2f} on the 16-goal one)",
+            f"(the smallest Holm-corrected Wilcoxon p is {smallest_holm(STUDIES[:6]):.2f} in the "
+            f"six 8-goal studies of fixed goals, "
+            f"{smallest_holm(['goal_schedule=mvg:20']):.2g} under modularly varying goals, "
+            f"{smallest_holm(['depth=4']):.2f} on the 16-goal maze)",
             f"(5 goals after a median of {d5['median_b']:g} generations against "
             f"{d5['median_a']:g}; Wilcoxon p = {d5['p']:.1g} before the correction for four "
             f"thresholds, {d5['p_holm']:.2f} after)",
@@ -773,9 +783,9 @@ def test_evolvable_connections_prose_quotes_its_three_studies():
                                   for a in adapt.values()])
             + " informative switches; " + _and([str(a["censored"]) for a in adapt.values()])
             + " never within their period)",
-            f"The masked network reaches {_goals(default, 'masked')} goals, as many as the "
-            f"bottleneck network (bottleneck - masked "
-            f"{_diff(default, 'bottleneck', 'masked', '95 % CI ')}) and the fully connected "
+            f"The masked network reaches {_goals(default, 'masked')} goals, with no "
+            f"difference detected from the bottleneck network (bottleneck - masked "
+            f"{_diff(default, 'bottleneck', 'masked', '95 % CI ')}) or the fully connected "
             f"one (full - masked {_diff(default, 'full', 'masked')};",
             f"the champions keep fewer connections, {graph(cost, 'connections')},",
             f"It reaches {_goals(cost, 'masked')} goals (bottleneck - masked "
@@ -784,11 +794,11 @@ def test_evolvable_connections_prose_quotes_its_three_studies():
             f"the masked champions keep {graph(mvg, 'connections')} connections",
             f"the runs' mean speeds ({speed('bottleneck')}, {speed('full')} and "
             f"{speed('masked')} generations)",
-            f"The masked network reaches the most goals under this schedule: "
-            f"{_goals(mvg, 'masked')}, ahead of the bottleneck network by "
+            f"The masked network has the highest mean under this schedule, "
+            f"{_goals(mvg, 'masked')}: ahead of the bottleneck network by "
             f"{_diff(mvg, 'masked', 'bottleneck', p='.1g', paired='paired ', then=' (')} "
-            f"before any correction for the three pairs, {p_mvg[1]:.1g} after Holm's) and of "
-            f"the full one by {_diff(mvg, 'masked', 'full', then=' (')})"):
+            f"before any correction for the three pairs, {p_mvg[1]:.1g} after Holm's, so not "
+            f"a finding) and of the full one by {_diff(mvg, 'masked', 'full', then=' (')})"):
         assert phrase in bullet, phrase
 
 
