@@ -387,5 +387,5 @@ def plan_markdown(rows: list[dict], cores: int | None = None) -> str:
               "time: an upper bound when other work shared the cores). An estimate: a "
               "machine's speed varies with the day "
               "and its load (this one ran the defaults at 0.66 s per generation in one study "
-              "and 9.5 s in the screen)."]
+              "and 7.7-8.9 s in the screen, the median of its runs' means)."]
     return "\n".join(lines) + "\n"
