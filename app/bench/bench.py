@@ -32,8 +32,9 @@ Figures per workload:
 
 With a champion: ``tn_map.tn_map_21_s`` and ``tn_map.tn_map_201_s``, one TN map of that grid
 (noise off, warm cache; issue targets 0.5 s and 30 s).
-And per run: ``compile_s``, the time from the first import to the end of the first evaluation
-and first stepped trial in a fresh process with an empty ``NUMBA_CACHE_DIR``; ``cache_load_s``,
+And per run: ``compile_s``, the time from the first import to the end of the first evaluation,
+first stepped trial and first TN map (every kernel the lab runs) in a fresh process with an
+empty ``NUMBA_CACHE_DIR``; ``cache_load_s``,
 the same in a second fresh process with that cache (numba's own import and start-up included).
 
 This module imports pymunk (through ``app.bench.reference``) only when the pymunk figure is
@@ -360,8 +361,11 @@ evaluate_population("bottleneck", bits, max_steps=100)
 t2 = time.perf_counter()
 run_trial(decode("bottleneck", bits[0]), max_steps=100, sensor_noise=True, motor_noise=True)
 t3 = time.perf_counter()
+from engine.analysis import tn_map
+tn_map(decode("bottleneck", bits[0]), 5)  # 25 trials of one genome: the maps' lanes kernel
+t4 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "first_evaluation_s": t2 - t1,
-                  "first_live_trial_s": t3 - t2, "total_s": t3 - t0}))
+                  "first_live_trial_s": t3 - t2, "first_map_s": t4 - t3, "total_s": t4 - t0}))
 """
 
 
