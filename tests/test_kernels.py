@@ -417,6 +417,14 @@ b = run_trials(q.tau, q.theta, q.w, q.ws, np.zeros(3, np.int64), g0,
 out["batch"] = {"outcome": b.outcome.tolist(), "steps": b.steps.tolist(),
                 "f_oa_sum": b.f_oa_sum.tolist(), "exits": b.exits.tolist(),
                 "p_first": b.p_first.tolist()}
+# one genome's 20 trials: the lanes kernel, interpreted and compiled
+g0 = np.zeros((20, 11)); g0[:, 9:] = np.linspace(-10, 10, 40).reshape(20, 2)
+b = run_trials(q.tau, q.theta, q.w, q.ws, np.zeros(20, np.int64), g0,
+               np.arange(20, dtype=np.uint64), Conditions(), sensor_noise=True,
+               motor_noise=True, max_steps=40, threads=2, lanes=True)
+out["lanes"] = {"outcome": b.outcome.tolist(), "steps": b.steps.tolist(),
+                "f_oa_sum": b.f_oa_sum.tolist(), "exits": b.exits.tolist(),
+                "p_first": b.p_first.tolist()}
 print(json.dumps(out))
 """
 
