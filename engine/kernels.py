@@ -379,6 +379,26 @@ def robot_step(cmd_l, cmd_r, fs, ist, rng, walls, grid, cell_start, cell_walls, 
     return OUT_RUNNING
 
 
+@njit_leaf
+def sensor_noise(inputs, amp, rng):
+    """Multiplicative sensor noise on the 8 readings, in place: value * (1 + u), u ~ U[-amp,
+    amp], clipped to [0, 1]; one draw per sensor, in order (the state kept in a local)."""
+    z = rng[0]
+    for k in range(inputs.shape[0]):
+        z += _GOLDEN
+        v = inputs[k] * (1.0 + amp * (2.0 * uniform_of(z) - 1.0))
+        inputs[k] = min(max(v, 0.0), 1.0)
+    rng[0] = z
+
+
+@njit
+def f_oa_term(cl, cr, cmd_max, smax):
+    """This step's Floreano-Mondada obstacle-avoidance term (Eq. 5, MODEL.md section 5)."""
+    vbar = (abs(cl) + abs(cr)) / (2.0 * cmd_max)
+    dv = abs(cl - cr) / (2.0 * cmd_max)
+    return vbar * (1.0 - math.sqrt(dv)) * (1.0 - smax)
+
+
 @njit
 def trial_init(gamma0, theta, clamp_mask, clamp_val, home, seed, gamma, act, fs, ist, rng):
     """Start a trial at the home pose with initial network state ``gamma0``."""
@@ -426,13 +446,7 @@ def trial_advance(tau_inv, theta, w, ws, clamp_mask, clamp_val, sensors, walls, 
               cell_start, cell_walls, inputs)
         smax = 0.0
         if flags[F_SENSOR_NOISE]:
-            amp = cond[C_SENSOR_NOISE]
-            z = rng[0]  # the draws of rng_uniform, with the state kept in a local
-            for k in range(n_sens):
-                z += _GOLDEN
-                v = inputs[k] * (1.0 + amp * (2.0 * uniform_of(z) - 1.0))
-                inputs[k] = min(max(v, 0.0), 1.0)
-            rng[0] = z
+            sensor_noise(inputs, cond[C_SENSOR_NOISE], rng)
         for k in range(n_sens):
             if inputs[k] > smax:
                 smax = inputs[k]
@@ -444,10 +458,7 @@ def trial_advance(tau_inv, theta, w, ws, clamp_mask, clamp_val, sensors, walls, 
             p = cond[C_MOTOR_NOISE_P]
             cl = motor_noise(cl, p, cmd_max, rng)
             cr = motor_noise(cr, p, cmd_max, rng)
-        # Floreano-Mondada obstacle-avoidance term of this step (Eq. 5, MODEL.md section 5)
-        vbar = (abs(cl) + abs(cr)) / (2.0 * cmd_max)
-        dv = abs(cl - cr) / (2.0 * cmd_max)
-        fs[S_FSUM] += vbar * (1.0 - math.sqrt(dv)) * (1.0 - smax)
+        fs[S_FSUM] += f_oa_term(cl, cr, cmd_max, smax)
         step = ist[I_STEP]
         robot_step(cl, cr, fs, ist, rng, walls, grid, cell_start, cell_walls, junctions, goals,
                    checkpoints, cond, flags, exits)
@@ -628,13 +639,7 @@ def _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp
             sense(fs[ln, S_X], fs[ln, S_Y], fs[ln, S_COS], fs[ln, S_SIN], sensors,
                   cond[C_RANGE_MM], walls, grid, cell_start, cell_walls, in1)
             if flags[F_SENSOR_NOISE]:
-                amp = cond[C_SENSOR_NOISE]
-                z = rng[ln, 0]
-                for k in range(n_sens):
-                    z += _GOLDEN
-                    v = in1[k] * (1.0 + amp * (2.0 * uniform_of(z) - 1.0))
-                    in1[k] = min(max(v, 0.0), 1.0)
-                rng[ln, 0] = z
+                sensor_noise(in1, cond[C_SENSOR_NOISE], rng[ln])
             s = 0.0
             for k in range(n_sens):
                 IN[k, ln] = in1[k]
@@ -658,9 +663,7 @@ def _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp
                 p = cond[C_MOTOR_NOISE_P]
                 cl = motor_noise(cl, p, cmd_max, rng[ln])
                 cr = motor_noise(cr, p, cmd_max, rng[ln])
-            vbar = (abs(cl) + abs(cr)) / (2.0 * cmd_max)
-            dv = abs(cl - cr) / (2.0 * cmd_max)
-            fs[ln, S_FSUM] += vbar * (1.0 - math.sqrt(dv)) * (1.0 - smax[ln])
+            fs[ln, S_FSUM] += f_oa_term(cl, cr, cmd_max, smax[ln])
             step = ist[ln, I_STEP]
             robot_step(cl, cr, fs[ln], ist[ln], rng[ln], walls, grid, cell_start,
                        cell_walls, junctions, goals, checkpoints, cond, flags, exits[ln])
