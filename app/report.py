@@ -26,8 +26,6 @@ from engine.constants import MODEL_VERSION
 from engine.genome_file import Genome
 from engine.maze import build_maze
 
-PLOT_CONFIG = F.HTML_PLOT_CONFIG
-
 _CSS = """
 body { font-family: system-ui, sans-serif; margin: 0 auto; max-width: 1150px; padding: 1em 2em;
        color: #222; }
@@ -98,7 +96,7 @@ class _Figures:
 
     def __call__(self, fig, caption: str, paper: str | None = None) -> str:
         self.count += 1
-        div = pio.to_html(fig, include_plotlyjs=False, full_html=False, config=PLOT_CONFIG,
+        div = pio.to_html(fig, include_plotlyjs=False, full_html=False, config=F.HTML_PLOT_CONFIG,
                           div_id=f"fig{self.count}", default_height=f"{fig.layout.height}px")
         lead = f"As the paper's Fig. {paper}: " if paper else ""
         return f"<div class='fig'>{div}<p class='note'>{_e(lead + caption)}</p></div>"

@@ -504,28 +504,27 @@ def run_trials(tau, theta, w, ws, genome_of, gamma0, seeds, conditions: Conditio
                       np.empty(k), np.empty(k, np.int64), np.zeros((k, K.MAX_EXITS, 3), np.int64))
     maze = kernel_maze(conditions)
     home = maze_arrays(conditions).home
-    threads = resolve_threads(threads)
-    prev = numba.get_num_threads()
-    numba.set_num_threads(threads)
-    # Trials differ in length by 100x (an early crash vs a timeout): run_batch strides them
-    # over the threads so that the threads finish together.
     if lanes is None:
         lanes = g == 1 and k >= K.LANES
     if lanes and g != 1:
         raise ValueError("lanes run the trials of one genome: give one")
-    flags = flag_vector(sensor_noise, motor_noise, stop_at_checkpoint)
+    threads = resolve_threads(threads)
+    # the kernels' arguments after the genome's and the trials' own
+    rest = (SENSORS, *maze, home, condition_vector(conditions),
+            flag_vector(sensor_noise, motor_noise, stop_at_checkpoint),
+            _check_max_steps(max_steps), out.outcome, out.steps, out.p_first, out.f_oa_sum,
+            out.n_exits, out.exits, threads)
+    prev = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    # Trials differ in length by 100x (an early crash vs a timeout): both kernels stride them
+    # over the threads so that the threads finish together.
     try:
         if lanes:
             K.run_batch_lanes(1.0 / tau[0], theta[0], w[0], ws[0], gamma0, clamp_mask,
-                              clamp_val, seeds, SENSORS, *maze, home,
-                              condition_vector(conditions), flags, _check_max_steps(max_steps),
-                              out.outcome, out.steps, out.p_first, out.f_oa_sum, out.n_exits,
-                              out.exits, threads)
+                              clamp_val, seeds, *rest)
         else:
             K.run_batch(1.0 / tau, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val,
-                        seeds, SENSORS, *maze, home, condition_vector(conditions), flags,
-                        _check_max_steps(max_steps), out.outcome, out.steps, out.p_first,
-                        out.f_oa_sum, out.n_exits, out.exits, threads)
+                        seeds, *rest)
     finally:
         numba.set_num_threads(prev)
     return out

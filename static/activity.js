@@ -271,10 +271,9 @@ function drawEvents(events) {
     xanchor: "center", yanchor: "bottom", yshift: 2 + LABEL_ROW * rows[i],
     font: {size: LABEL_FONT, color: l.color}}));
   const top = LABEL_MARGIN + MODEBAR_BAND + LABEL_ROW * Math.max(used, 1);
-  const el = gd;
   const key = JSON.stringify([shapes, annotations, top]);
-  if (el.dataset.events === key) return;
-  el.dataset.events = key;
+  if (gd.dataset.events === key) return;
+  gd.dataset.events = key;
   Plotly.relayout("activity", {shapes, annotations, "margin.t": top});
 }
 

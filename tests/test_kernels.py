@@ -386,10 +386,14 @@ def test_lanes_are_refused_for_several_genomes():
     bits = random_population("bottleneck", 2, np.random.default_rng(3))
     from engine.genome import decode_population
     d = decode_population("bottleneck", bits)
+    import numba
+
+    before = numba.get_num_threads()
     with pytest.raises(ValueError, match="one genome"):
         run_trials(d["tau"], d["theta"], d["w"], d["ws"], np.zeros(20, np.int64),
                    np.zeros((20, 11)), np.zeros(20, np.uint64), COND, sensor_noise=False,
-                   motor_noise=False, lanes=True)
+                   motor_noise=False, lanes=True, threads=1)
+    assert numba.get_num_threads() == before  # refused before the thread count was set
 
 
 # --- a whole trial with the JIT switched off ----------------------------------------------------

@@ -136,7 +136,7 @@ def _noise(args) -> dict:
     it would seed nothing, and the user would think the trial depends on it."""
     if args.seed is not None and args.noise == "off":
         raise UsageError("--seed goes with --noise sensor or --noise both: with noise off "
-                           "every trial is the same and there is nothing to seed")
+                         "every trial is the same and there is nothing to seed")
     return {"sensor_noise": args.noise in ("sensor", "both"), "motor_noise": args.noise == "both",
             "seed": 0 if args.seed is None else args.seed}
 

@@ -77,7 +77,7 @@ def _kinds(text: str | None) -> list[str] | None:
     bad = [k for k in kinds if k not in NETWORK_KINDS]
     if bad or not kinds:
         raise UsageError(f"unknown network kind {bad[0] if bad else text!r} (known: "
-                           f"{', '.join(NETWORK_KINDS)})")
+                         f"{', '.join(NETWORK_KINDS)})")
     return kinds
 
 
@@ -100,14 +100,14 @@ def run(args) -> int:
         raise UsageError("--cached goes with --tn-dimension")
     if args.kinds is not None and not args.tn_dimension:
         raise UsageError("--kinds goes with --tn-dimension (the networks whose champions' "
-                           "TN-map dimensions are estimated); the studies table shows every "
-                           "network")
+                         "TN-map dimensions are estimated); the studies table shows every "
+                         "network")
     if args.per_champion and not args.claims:
         raise UsageError("--per-champion goes with --claims")
     if args.threads is not None:
         if not (args.claims or args.tn_dimension):
             raise UsageError("--threads goes with --claims or --tn-dimension (the studies "
-                               "table is read from the studies' files; nothing runs)")
+                             "table is read from the studies' files; nothing runs)")
         from engine.trial import resolve_threads
 
         try:  # checked before anything is read or run, even where the results are cached
