@@ -30,9 +30,16 @@ only, never on the thread that runs it.
 from __future__ import annotations
 
 import math
+import struct
+from decimal import Decimal, localcontext
+from fractions import Fraction
 
+import numba
 import numpy as np
-from numba import prange
+from llvmlite import ir
+from numba import prange, types
+from numba.core import cgutils
+from numba.core.extending import intrinsic
 
 from ._jit import njit, njit_leaf, njit_parallel
 
@@ -105,6 +112,123 @@ def round_half_even(v):
 def sigmoid(x):
     """The logistic function 1 / (1 + exp(-x))."""
     return 1.0 / (1.0 + math.exp(-x))
+
+
+# --- libm's exp, in a form the compiler vectorises -------------------------------------------
+#
+# A sigmoid is one libm ``exp``: a call the compiler cannot vectorise, so the lanes kernel's
+# 16 lanes make 16 calls per neuron and step. ``exp_glibc`` is the algorithm of glibc's exp
+# (glibc 2.28 and later; the build its x86-64 libm selects on a CPU with FMA), written out
+# operation by operation: x = k ln2/128 + r, exp(x) = 2^(k/128) (1 + tail_k + p(r)), with the
+# same table, constants and fused multiply-adds, so that it gives libm's result bit for bit
+# wherever libm takes that path (2^-54 <= |x| < 512; ``exp_glibc_in_range``). Outside it, and
+# on any machine where ``exp_glibc_matches_libm`` finds a different libm, the kernels call
+# libm itself: results never depend on which path ran.
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """Return a * b + c, rounded once (LLVM's fma; one instruction on a CPU with FMA)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+    return sig, codegen
+
+
+@intrinsic
+def _f64_bits(typingctx, a):
+    """The IEEE bits of a float64, as an int64."""
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return sig, codegen
+
+
+@intrinsic
+def _bits_f64(typingctx, a):
+    """The float64 with these IEEE bits."""
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return sig, codegen
+
+
+def _exp_table():
+    """The table of 2^(k/128), k = 0..127, of glibc's exp, from first principles.
+
+    H_k, the double nearest 2^(k/128), is kept as its bits less k << 45 (the exponent that k
+    adds back); tail_k is the double nearest 2^(k/128) / H_k - 1."""
+    tail = np.empty(128)
+    scale_bits = np.empty(128, np.int64)
+    with localcontext() as ctx:
+        ctx.prec = 60
+        for k in range(128):
+            exact = Fraction(Decimal(2) ** (Decimal(k) / Decimal(128)))
+            h = float(exact)  # rounds to nearest
+            tail[k] = float(exact / Fraction(h) - 1)
+            scale_bits[k] = struct.unpack("<q", struct.pack("<d", h))[0] - (k << 45)
+    return tail, scale_bits
+
+
+_EXP_TAIL, _EXP_SCALE_BITS = _exp_table()
+_EXP_INV_LN2_N = float.fromhex("0x1.71547652b82fep0") * 128
+_EXP_SHIFT = float.fromhex("0x1.8p52")
+_EXP_NEG_LN2_HI_N = float.fromhex("-0x1.62e42fefa0000p-8")
+_EXP_NEG_LN2_LO_N = float.fromhex("-0x1.cf79abc9e3b3ap-47")
+_EXP_C2 = float.fromhex("0x1.ffffffffffdbdp-2")
+_EXP_C3 = float.fromhex("0x1.555555555543cp-3")
+_EXP_C4 = float.fromhex("0x1.55555cf172b91p-5")
+_EXP_C5 = float.fromhex("0x1.1111167a4d017p-7")
+
+
+@njit_leaf
+def exp_glibc(x):
+    """exp(x) by glibc's algorithm, branch-free; libm's result for 2^-54 <= |x| < 512."""
+    kd = _fma(_EXP_INV_LN2_N, x, _EXP_SHIFT)  # k = round(x 128 / ln 2), in the low bits
+    ki = _f64_bits(kd)
+    kd -= _EXP_SHIFT
+    r = _fma(kd, _EXP_NEG_LN2_LO_N, _fma(kd, _EXP_NEG_LN2_HI_N, x))
+    idx = ki & 127
+    tail = _EXP_TAIL[idx]
+    scale = _bits_f64(_EXP_SCALE_BITS[idx] + (ki << 45))
+    r2 = r * r
+    tmp = _fma(r2 * r2, _fma(r, _EXP_C5, _EXP_C4), _fma(r2, _fma(r, _EXP_C3, _EXP_C2), tail + r))
+    return _fma(scale, tmp, scale)
+
+
+@njit_leaf
+def exp_glibc_in_range(x):
+    """1 where glibc's exp takes the path exp_glibc follows (2^-54 <= |x| < 512), else 0."""
+    top = (_f64_bits(x) >> 52) & 0x7FF
+    return 1 if (top >= 0x3C9) & (top < 0x408) else 0
+
+
+@njit_leaf
+def _exp_glibc_many(xs, out):
+    for i in range(xs.shape[0]):
+        out[i] = exp_glibc(xs[i]) if exp_glibc_in_range(xs[i]) else math.exp(xs[i])
+
+
+_EXP_CHECK = []
+
+
+def exp_glibc_matches_libm() -> bool:
+    """Whether exp_glibc gives libm's exp here, bit for bit, on a fixed set of 300 001
+    arguments over (-512, 512) (every table entry many times over); checked once per process.
+    False where numba's JIT is off (NUMBA_DISABLE_JIT: the kernels then call libm)."""
+    if not _EXP_CHECK:
+        ok = False
+        if not numba.config.DISABLE_JIT:
+            xs = np.concatenate([np.linspace(-511.9, 511.9, 200_001),
+                                 np.random.default_rng(0).normal(0.0, 8.0, 100_000)])
+            out = np.empty_like(xs)
+            _exp_glibc_many(xs, out)
+            ref = np.array([math.exp(v) for v in xs.tolist()])
+            ok = bool(np.array_equal(out.view(np.int64), ref.view(np.int64)))
+        _EXP_CHECK.append(ok)
+    return _EXP_CHECK[0]
 
 
 # --- geometry --------------------------------------------------------------------------------
@@ -531,34 +655,141 @@ def run_batch(tau_inv, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val, s
 
 # --- many trials of one genome: lanes in lockstep ---------------------------------------------
 
-LANES = 16  # trials a thread runs side by side in run_batch_lanes
+LANES = 32  # trials a thread runs side by side in run_batch_lanes
+
+# The network step of LANES trials as whole rows of LANES values. Written as loops over the
+# lanes, the compiler unrolls them (their trip count is a constant) and then keeps every lane
+# a scalar of its own: it cannot tell that the accumulator does not overlap the arrays it
+# reads, so it does not vectorise them. These intrinsics say it in the compiled code itself:
+# one row of LANES float64 is one <LANES x double> load, multiply, add or store, and the
+# accumulator is a vector on the stack that the compiler keeps in registers. Every lane still
+# takes one product and one sum per term, each rounded, in the loops' order (no fused
+# multiply-add), so each lane's result is what network_step gives.
+
+_ROW = ir.VectorType(ir.DoubleType(), LANES)
+
+
+def _row_ptr(context, builder, aryty, ary, row):
+    """Pointer to row ``row`` of a C-contiguous (n, LANES) float64 array, as one vector."""
+    arr = context.make_array(aryty)(context, builder, ary)
+    zero = context.get_constant(types.intp, 0)
+    ptr = cgutils.get_item_pointer(context, builder, aryty, arr, [row, zero])
+    return builder.bitcast(ptr, _ROW.as_pointer())
+
+
+def _splat(builder, x):
+    """A vector with ``x`` in every lane."""
+    v = builder.insert_element(ir.Constant(_ROW, ir.Undefined), x, ir.Constant(ir.IntType(32), 0))
+    return builder.shuffle_vector(v, ir.Constant(_ROW, ir.Undefined),
+                                  ir.Constant(ir.VectorType(ir.IntType(32), LANES), [0] * LANES))
+
+
+def _check_rows(*arrays):
+    for a in arrays:
+        if not (isinstance(a, types.Array) and a.ndim == 2 and a.layout == "C"
+                and a.dtype == types.float64):
+            raise TypeError(f"a row intrinsic needs a C-contiguous 2-D float64 array, not {a}")
+
+
+@intrinsic
+def _row_acc(typingctx):
+    """A LANES-wide float64 accumulator on the caller's stack."""
+    sig = types.CPointer(types.float64)()
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(cgutils.alloca_once(builder, _ROW), ir.DoubleType().as_pointer())
+    return sig, codegen
+
+
+@intrinsic
+def _row_neg(typingctx, acc, M, i):
+    """Set acc = -M[i, :]."""
+    _check_rows(M)
+    sig = types.void(acc, M, i)
+
+    def codegen(context, builder, signature, args):
+        row = builder.load(_row_ptr(context, builder, signature.args[1], args[1], args[2]),
+                           align=8)
+        builder.store(builder.fneg(row), builder.bitcast(args[0], _ROW.as_pointer()), align=8)
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+@intrinsic
+def _row_axpy(typingctx, acc, a, M, j):
+    """Add a * M[j, :] to acc: per lane the product, rounded, then the sum, rounded."""
+    _check_rows(M)
+    sig = types.void(acc, a, M, j)
+
+    def codegen(context, builder, signature, args):
+        accp = builder.bitcast(args[0], _ROW.as_pointer())
+        row = builder.load(_row_ptr(context, builder, signature.args[2], args[2], args[3]),
+                           align=8)
+        prod = builder.fmul(_splat(builder, args[1]), row)
+        builder.store(builder.fadd(builder.load(accp, align=8), prod), accp, align=8)
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+@intrinsic
+def _row_euler(typingctx, NG, G, i, acc, t):
+    """Set NG[i, :] = G[i, :] + acc * t."""
+    _check_rows(NG, G)
+    sig = types.void(NG, G, i, acc, t)
+
+    def codegen(context, builder, signature, args):
+        g = builder.load(_row_ptr(context, builder, signature.args[1], args[1], args[2]),
+                         align=8)
+        a = builder.load(builder.bitcast(args[3], _ROW.as_pointer()), align=8)
+        out = builder.fadd(g, builder.fmul(a, _splat(builder, args[4])))
+        builder.store(out, _row_ptr(context, builder, signature.args[0], args[0], args[2]),
+                      align=8)
+        return context.get_dummy_value()
+    return sig, codegen
 
 
 @njit_leaf
-def network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV):
+def network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV, rows,
+                       glibc_exp):
     """``network_step`` for LANES trials of one genome at once: G, A, NG (N, LANES), IN
     (8, LANES), CV (N, LANES) hold lane l's gamma, activities, next gamma, inputs and clamp
-    values in column l. The loops over lanes are innermost, where the compiler vectorises
-    them; each lane adds its terms in network_step's order (-gamma_i, then j = 0..n-1, then
-    the sensors), so every lane is bit-identical to network_step on its own."""
+    values in column l; ``acc`` (LANES,) is scratch. Each lane adds its terms in
+    network_step's order (-gamma_i, then j = 0..n-1, then the sensors), so every lane is
+    bit-identical to network_step on its own.
+
+    ``rows``: the sums as whole rows of vectors (the row intrinsics; compiled code only),
+    else as loops over the lanes. ``glibc_exp``: the sigmoids through ``exp_glibc``,
+    vectorised, where ``exp_glibc_matches_libm``, else through libm. Either way the same
+    numbers."""
     n = G.shape[0]
     n_in = ws.shape[0]
     n_sens = ws.shape[1]
-    for i in range(n):
-        for ln in range(LANES):
-            acc[ln] = -G[i, ln]
-        for j in range(n):
-            wij = w[i, j]
+    if rows:
+        va = _row_acc()
+        for i in range(n):
+            _row_neg(va, G, i)
+            for j in range(n):
+                _row_axpy(va, w[i, j], A, j)
+            if i < n_in:
+                for k in range(n_sens):
+                    _row_axpy(va, ws[i, k], IN, k)
+            _row_euler(NG, G, i, va, tau_inv[i])
+    else:
+        for i in range(n):
             for ln in range(LANES):
-                acc[ln] += wij * A[j, ln]
-        if i < n_in:
-            for k in range(n_sens):
-                wk = ws[i, k]
+                acc[ln] = -G[i, ln]
+            for j in range(n):
+                wij = w[i, j]
                 for ln in range(LANES):
-                    acc[ln] += wk * IN[k, ln]
-        t = tau_inv[i]
-        for ln in range(LANES):
-            NG[i, ln] = G[i, ln] + acc[ln] * t
+                    acc[ln] += wij * A[j, ln]
+            if i < n_in:
+                for k in range(n_sens):
+                    wk = ws[i, k]
+                    for ln in range(LANES):
+                        acc[ln] += wk * IN[k, ln]
+            t = tau_inv[i]
+            for ln in range(LANES):
+                NG[i, ln] = G[i, ln] + acc[ln] * t
     for i in range(n):
         th = theta[i]
         if clamp_mask[i]:
@@ -567,6 +798,16 @@ def network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV)
         else:
             for ln in range(LANES):
                 G[i, ln] = NG[i, ln]
+        if glibc_exp:
+            # sigmoid(x) = 1 / (1 + exp(-x)) with exp_glibc, vectorised over the lanes; if
+            # any lane's argument is outside exp_glibc's range, libm redoes the neuron
+            n_out = 0
+            for ln in range(LANES):
+                m = -(G[i, ln] - th)
+                n_out += 1 - exp_glibc_in_range(m)
+                A[i, ln] = 1.0 / (1.0 + exp_glibc(m))
+            if n_out == 0:
+                continue
         for ln in range(LANES):
             A[i, ln] = sigmoid(G[i, ln] - th)
 
@@ -575,12 +816,14 @@ def network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV)
 def run_batch_lanes(tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val, seeds, sensors,
                     walls, grid, cell_start, cell_walls, junctions, goals, checkpoints, home,
                     cond, flags, max_steps, out_outcome, out_steps, out_pfirst, out_fsum,
-                    out_nexits, out_exits, n_workers):
+                    out_nexits, out_exits, n_workers, rows, glibc_exp):
     """``run_batch`` for K trials of one genome (tau_inv, theta (N,); w (N, N); ws (5, 8)),
     every trial bit-identical to run_batch's: each thread keeps LANES trials going side by
     side and steps their networks together (``network_step_lanes``); sensing, noise, motion
     and the ends of trials stay per lane, in trial_advance's order. A lane whose trial ends
     takes the thread's next trial (worker q runs trials q, q + n_workers, ..., as run_batch).
+    ``rows`` and ``glibc_exp``: how ``network_step_lanes`` computes (the same numbers either
+    way; ``engine.trial.run_trials`` sets both where they apply).
     """
     n_workers = max(1, min(n_workers, gamma0.shape[0]))
     n = gamma0.shape[1]
@@ -593,7 +836,7 @@ def run_batch_lanes(tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val, seeds,
         _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val,
                       seeds, sensors, walls, grid, cell_start, cell_walls, junctions, goals,
                       checkpoints, home, cond, flags, max_steps, out_outcome, out_steps,
-                      out_pfirst, out_fsum, out_nexits, out_exits,
+                      out_pfirst, out_fsum, out_nexits, out_exits, rows, glibc_exp,
                       np.zeros((4, n, LANES)), np.zeros((n_sens, LANES)), np.zeros((2, LANES)),
                       np.zeros((LANES, N_FSTATE)), np.zeros((LANES, N_ISTATE), dtype=np.int64),
                       np.zeros((LANES, 1), dtype=np.uint64),
@@ -605,7 +848,8 @@ def run_batch_lanes(tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val, seeds,
 def _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val, seeds,
                   sensors, walls, grid, cell_start, cell_walls, junctions, goals, checkpoints,
                   home, cond, flags, max_steps, out_outcome, out_steps, out_pfirst, out_fsum,
-                  out_nexits, out_exits, net, IN, vec, fs, ist, rng, exits, trial_of, one, in1):
+                  out_nexits, out_exits, rows, glibc_exp, net, IN, vec, fs, ist, rng, exits,
+                  trial_of, one, in1):
     """Worker q of run_batch_lanes: trials q, q + n_workers, ..., LANES at a time, in the
     buffers run_batch_lanes gave it."""
     n_trials = gamma0.shape[0]
@@ -651,7 +895,8 @@ def _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp
         # 2. the networks of all lanes together (an idle lane's columns are left over
         # from its last trial: stepped, never read)
         for _sub in range(n_sub):
-            network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV)
+            network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV,
+                               rows, glibc_exp)
         # 3. per lane: wheels, the obstacle-avoidance term, motion, the end of a trial
         for ln in range(LANES):
             kt = trial_of[ln]

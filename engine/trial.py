@@ -521,7 +521,8 @@ def run_trials(tau, theta, w, ws, genome_of, gamma0, seeds, conditions: Conditio
     try:
         if lanes:
             K.run_batch_lanes(1.0 / tau[0], theta[0], w[0], ws[0], gamma0, clamp_mask,
-                              clamp_val, seeds, *rest)
+                              clamp_val, seeds, *rest, not numba.config.DISABLE_JIT,
+                              K.exp_glibc_matches_libm())
         else:
             K.run_batch(1.0 / tau, theta, w, ws, genome_of, gamma0, clamp_mask, clamp_val,
                         seeds, *rest)

@@ -97,6 +97,50 @@ def test_round_half_even_matches_numpy_rint():
     assert K.round_half_even(-2.5) == -2.0 and K.round_half_even(-3.5) == -4.0
 
 
+def _libm_is_glibc_fma_exp() -> bool:
+    """Whether this machine's libm exp should be the one exp_glibc writes out: glibc 2.28 or
+    later on x86-64, whose libm picks its FMA build on a CPU with FMA and AVX2."""
+    import platform
+
+    lib, ver = platform.libc_ver()
+    if platform.machine() != "x86_64" or lib != "glibc":
+        return False
+    if tuple(int(v) for v in ver.split(".")[:2]) < (2, 28):
+        return False
+    try:
+        flags = Path("/proc/cpuinfo").read_text().split("flags", 1)[1].split("\n", 1)[0].split()
+    except (OSError, IndexError):
+        return False
+    return "fma" in flags and "avx2" in flags
+
+
+def test_exp_glibc_is_libms_exp_bit_for_bit():
+    """exp_glibc (the vectorisable exp of the lanes kernel) against math.exp (libm) on 3
+    million arguments over its whole range, and its range test at the edges."""
+    if not _libm_is_glibc_fma_exp():
+        pytest.skip("libm here is not glibc's FMA exp: the lanes kernel calls libm instead")
+    assert K.exp_glibc_matches_libm()
+    rng = np.random.default_rng(11)
+    xs = np.concatenate([rng.uniform(-511.99, 511.99, 1_000_000),
+                         rng.normal(0.0, 4.0, 1_000_000),
+                         # every table entry at both ends of its interval
+                         (np.arange(-65536, 65536) + rng.uniform(-0.5, 0.5, 131072))
+                         * math.log(2) / 128,
+                         np.array([1e-16, -1e-16, 2.0 ** -54, -(2.0 ** -54), 511.999, -511.999,
+                                   math.log(2), 0.5, -0.5, 30.0, -30.0])])
+    out = np.empty_like(xs)
+    K._exp_glibc_many(xs, out)
+    assert all(K.exp_glibc_in_range(x) for x in xs[:2_000_000])
+    ref = np.array([math.exp(x) for x in xs.tolist()])
+    bad = np.flatnonzero(out.view(np.int64) != ref.view(np.int64))
+    assert bad.size == 0, xs[bad[:5]]
+    # the edges of the range: libm's other paths (tiny, large, inf, nan) are not written out
+    for x, inside in [(2.0 ** -54, 1), (np.nextafter(2.0 ** -54, 0.0), 0), (0.0, 0), (-0.0, 0),
+                      (np.nextafter(512.0, 0.0), 1), (512.0, 0), (-512.0, 0), (1e300, 0),
+                      (math.inf, 0), (-math.inf, 0), (math.nan, 0)]:
+        assert K.exp_glibc_in_range(x) == inside, x
+
+
 def test_sigmoid_and_wheel_command_match_py_func():
     rng = np.random.default_rng(3)
     for x in rng.uniform(-30, 30, 2000):
@@ -339,8 +383,8 @@ def test_lanes_give_every_trial_bit_for_bit_as_run_batch(kind, noise, clamp, n_w
                                                           substeps):
     """run_batch_lanes (one genome's trials, LANES side by side per thread, their networks
     stepped together) against run_batch, trial by trial: outcome, steps, first checkpoint,
-    F_OA sum and every junction exit. 37 trials over 1-3 workers: lanes refill as trials end,
-    and some stay idle at the end."""
+    F_OA sum and every junction exit. 150 trials over 1-3 workers (more than LANES per
+    worker): lanes refill as trials end, and some stay idle at the end."""
     from engine.genome_file import load_genome
     from engine.trial import run_trials
 
@@ -351,7 +395,8 @@ def test_lanes_give_every_trial_bit_for_bit_as_run_batch(kind, noise, clamp, n_w
     cond = dataclasses.replace(g.conditions, net_substeps=substeps)
     top = p.topology
     rng = np.random.default_rng(7)
-    k = 37
+    k = 150
+    assert k > 3 * K.LANES
     gamma0 = np.zeros((k, top.n_neurons))
     gamma0[:, list(top.task)] = rng.uniform(-10, 10, (k, len(top.task)))
     seeds = rng.integers(0, 2 ** 63, k).astype(np.uint64)
@@ -365,7 +410,7 @@ def test_lanes_give_every_trial_bit_for_bit_as_run_batch(kind, noise, clamp, n_w
     args = (p.tau, p.theta, p.w, p.ws, np.zeros(k, np.int64), gamma0, seeds, cond)
     one = run_trials(*args, lanes=False, **kw)
     lanes = run_trials(*args, lanes=True, **kw)
-    auto = run_trials(*args, **kw)  # one genome, 37 >= LANES trials: lanes
+    auto = run_trials(*args, **kw)  # one genome, at least LANES trials: lanes
     for field in ("outcome", "steps", "p_first", "f_oa_sum", "n_exits", "exits"):
         assert np.array_equal(getattr(one, field), getattr(lanes, field)), field
         assert np.array_equal(getattr(one, field), getattr(auto, field)), field
@@ -376,8 +421,57 @@ def test_lanes_give_every_trial_bit_for_bit_as_run_batch(kind, noise, clamp, n_w
         mazes = kernel_maze(cond)
         K.run_batch_lanes(1.0 / p.tau, p.theta, p.w, p.ws, gamma0, kw["clamp_mask"],
                           kw["clamp_val"], seeds, SENSORS, *mazes, maze_arrays(cond).home,
-                          condition_vector(cond), flag_vector(noise, noise, True), 1500, *out, 3)
+                          condition_vector(cond), flag_vector(noise, noise, True), 1500, *out, 3,
+                          True, K.exp_glibc_matches_libm())
         assert np.array_equal(out[1], one.steps) and np.array_equal(out[0], one.outcome)
+
+
+@pytest.mark.parametrize("rows, glibc_exp", [(False, False), (True, False), (False, True),
+                                             (True, True)])
+def test_lanes_network_step_is_the_same_by_rows_or_loops_and_either_exp(rows, glibc_exp):
+    """network_step_lanes's two ways of summing (vector rows, loops over lanes) and two ways
+    to the sigmoids (exp_glibc vectorised, libm), each against network_step lane by lane, on
+    states that take the sigmoid outside exp_glibc's range too: a neuron held at its own bias
+    (exp of -0), one at 600 past it (exp of -600) and one that runs away (weights of 1e3)."""
+    if glibc_exp and not K.exp_glibc_matches_libm():
+        pytest.skip("exp_glibc is not this machine's libm exp (the kernels do not use it)")
+    rng = np.random.default_rng(12)
+    n, lanes = 11, K.LANES
+    for trial in range(20):
+        tau_inv = 1.0 / rng.uniform(1.0, 70.0, n)
+        theta = rng.uniform(-1, 1, n)
+        w = rng.uniform(-5, 5, (n, n)) * (rng.random((n, n)) < 0.7)
+        ws = rng.uniform(-5, 5, (5, 8))
+        if trial % 4 == 3:
+            w[4, :] = 1e3
+        clamp_mask = np.zeros(n, np.bool_)
+        CV = np.zeros((n, lanes))
+        if trial % 2:
+            clamp_mask[[5, 6]] = True
+            CV[5] = theta[5]  # sigmoid(0): exp(-0), below exp_glibc's range
+            # exp of -600 and of +600, past exp_glibc's range both, and ordinary values
+            CV[6] = rng.choice([theta[6] + 600.0, theta[6] - 600.0, rng.uniform(-10, 10)], lanes)
+        G = rng.uniform(-15, 15, (n, lanes))
+        A = 1.0 / (1.0 + np.exp(-(G - theta[:, None])))
+        IN = rng.uniform(0, 1, (8, lanes))
+        ref_g, ref_a = G.copy(), A.copy()
+        for ln in range(lanes):
+            g, a = ref_g[:, ln].copy(), ref_a[:, ln].copy()
+            K.network_step(g, a, tau_inv, theta, w, ws, IN[:, ln].copy(), clamp_mask, CV[:, ln])
+            ref_g[:, ln], ref_a[:, ln] = g, a
+        for _ in range(3):  # later steps from the kernel's own state
+            NG, acc = np.zeros((n, lanes)), np.zeros(lanes)
+            K.network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV, rows,
+                                 glibc_exp)
+            assert np.array_equal(G.view(np.int64), ref_g.view(np.int64))
+            assert np.array_equal(A.view(np.int64), ref_a.view(np.int64))
+            for ln in range(lanes):
+                g, a = ref_g[:, ln].copy(), ref_a[:, ln].copy()
+                K.network_step(g, a, tau_inv, theta, w, ws, IN[:, ln].copy(), clamp_mask,
+                               CV[:, ln])
+                ref_g[:, ln], ref_a[:, ln] = g, a
+        if trial % 2:
+            assert A[5, 0] == 0.5
 
 
 def test_lanes_are_refused_for_several_genomes():
@@ -421,10 +515,13 @@ b = run_trials(q.tau, q.theta, q.w, q.ws, np.zeros(3, np.int64), g0,
 out["batch"] = {"outcome": b.outcome.tolist(), "steps": b.steps.tolist(),
                 "f_oa_sum": b.f_oa_sum.tolist(), "exits": b.exits.tolist(),
                 "p_first": b.p_first.tolist()}
-# one genome's 20 trials: the lanes kernel, interpreted and compiled
-g0 = np.zeros((20, 11)); g0[:, 9:] = np.linspace(-10, 10, 40).reshape(20, 2)
-b = run_trials(q.tau, q.theta, q.w, q.ws, np.zeros(20, np.int64), g0,
-               np.arange(20, dtype=np.uint64), Conditions(), sensor_noise=True,
+# one genome's 70 trials on 2 workers (more than LANES each: lanes refill): the lanes
+# kernel, interpreted (its loops, libm's exp) and compiled (vector rows, exp_glibc)
+from engine.kernels import LANES
+assert 70 > 2 * LANES
+g0 = np.zeros((70, 11)); g0[:, 9:] = np.linspace(-10, 10, 140).reshape(70, 2)
+b = run_trials(q.tau, q.theta, q.w, q.ws, np.zeros(70, np.int64), g0,
+               np.arange(70, dtype=np.uint64), Conditions(), sensor_noise=True,
                motor_noise=True, max_steps=40, threads=2, lanes=True)
 out["lanes"] = {"outcome": b.outcome.tolist(), "steps": b.steps.tolist(),
                 "f_oa_sum": b.f_oa_sum.tolist(), "exits": b.exits.tolist(),
