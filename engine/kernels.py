@@ -837,7 +837,7 @@ def run_batch_lanes(tau_inv, theta, w, ws, gamma0, clamp_mask, clamp_val, seeds,
                       seeds, sensors, walls, grid, cell_start, cell_walls, junctions, goals,
                       checkpoints, home, cond, flags, max_steps, out_outcome, out_steps,
                       out_pfirst, out_fsum, out_nexits, out_exits, rows, glibc_exp,
-                      np.zeros((4, n, LANES)), np.zeros((n_sens, LANES)), np.zeros((2, LANES)),
+                      np.zeros((4, n, LANES)), np.zeros((n_sens, LANES)), np.zeros((5, LANES)),
                       np.zeros((LANES, N_FSTATE)), np.zeros((LANES, N_ISTATE), dtype=np.int64),
                       np.zeros((LANES, 1), dtype=np.uint64),
                       np.zeros((LANES, out_exits.shape[1], 3), dtype=np.int64),
@@ -862,6 +862,8 @@ def _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp
     CV = net[3]
     acc = vec[0]
     smax = vec[1]
+    FOA = vec[2]
+    CMD = vec[3:5]
     g1 = one[0]
     a1 = one[1]
     nxt = q
@@ -897,18 +899,27 @@ def _lanes_worker(q, n_workers, tau_inv, theta, w, ws, gamma0, clamp_mask, clamp
         for _sub in range(n_sub):
             network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV,
                                rows, glibc_exp)
-        # 3. per lane: wheels, the obstacle-avoidance term, motion, the end of a trial
+        # 3. the wheel commands and the obstacle-avoidance term: loops over every lane
+        # (idle ones too, never read), which the compiler vectorises; motor noise per lane
+        for ln in range(LANES):
+            CMD[0, ln] = wheel_command(A[0, ln], cmd_max)
+            CMD[1, ln] = wheel_command(A[1, ln], cmd_max)
+        if flags[F_MOTOR_NOISE]:
+            p = cond[C_MOTOR_NOISE_P]
+            for ln in range(LANES):
+                if trial_of[ln] >= 0:
+                    CMD[0, ln] = motor_noise(CMD[0, ln], p, cmd_max, rng[ln])
+                    CMD[1, ln] = motor_noise(CMD[1, ln], p, cmd_max, rng[ln])
+        for ln in range(LANES):
+            FOA[ln] = f_oa_term(CMD[0, ln], CMD[1, ln], cmd_max, smax[ln])
+        # 4. per lane: motion, the end of a trial
         for ln in range(LANES):
             kt = trial_of[ln]
             if kt < 0:
                 continue
-            cl = wheel_command(A[0, ln], cmd_max)
-            cr = wheel_command(A[1, ln], cmd_max)
-            if flags[F_MOTOR_NOISE]:
-                p = cond[C_MOTOR_NOISE_P]
-                cl = motor_noise(cl, p, cmd_max, rng[ln])
-                cr = motor_noise(cr, p, cmd_max, rng[ln])
-            fs[ln, S_FSUM] += f_oa_term(cl, cr, cmd_max, smax[ln])
+            cl = CMD[0, ln]
+            cr = CMD[1, ln]
+            fs[ln, S_FSUM] += FOA[ln]
             step = ist[ln, I_STEP]
             robot_step(cl, cr, fs[ln], ist[ln], rng[ln], walls, grid, cell_start,
                        cell_walls, junctions, goals, checkpoints, cond, flags, exits[ln])
