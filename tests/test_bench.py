@@ -146,3 +146,19 @@ def test_bench_lab_without_a_browser_says_why(monkeypatch):
     assert "is missing" in bench_lab.browser_missing("/nowhere/chromium")
     monkeypatch.setattr("importlib.util.find_spec", lambda name: None)
     assert "Playwright is not installed" in bench_lab.browser_missing()
+
+
+def test_startup_figure_includes_the_maps_lanes_kernel(monkeypatch):
+    """The compile figure's first map has at least LANES trials of one genome, so that it
+    compiles (and times) the lanes kernel that every map runs, not only the one-trial one."""
+    import engine.kernels as K
+    from app.bench import bench
+    from engine.genome import decode, random_population
+
+    calls = []
+    real = K.run_batch_lanes
+    monkeypatch.setattr(K, "run_batch_lanes", lambda *a: (calls.append(a[4].shape[0]), real(*a)))
+    map_part = bench._STARTUP.split("t3 = time.perf_counter()", 1)[1].split("t4 =", 1)[0]
+    bits = random_population("bottleneck", 2, np.random.default_rng(0))
+    exec(map_part, {"decode": decode, "bits": bits})
+    assert calls and calls[0] >= K.LANES

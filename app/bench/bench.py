@@ -362,7 +362,10 @@ t2 = time.perf_counter()
 run_trial(decode("bottleneck", bits[0]), max_steps=100, sensor_noise=True, motor_noise=True)
 t3 = time.perf_counter()
 from engine.analysis import tn_map
-tn_map(decode("bottleneck", bits[0]), 5)  # 25 trials of one genome: the maps' lanes kernel
+from engine.kernels import LANES
+import math
+side = math.isqrt(LANES - 1) + 1  # side * side >= LANES trials of one genome: the lanes kernel
+tn_map(decode("bottleneck", bits[0]), side)
 t4 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "first_evaluation_s": t2 - t1,
                   "first_live_trial_s": t3 - t2, "first_map_s": t4 - t3, "total_s": t4 - t0}))
