@@ -116,14 +116,15 @@ def sigmoid(x):
 
 # --- libm's exp, in a form the compiler vectorises -------------------------------------------
 #
-# A sigmoid is one libm ``exp``: a call the compiler cannot vectorise, so the lanes kernel's
-# 16 lanes make 16 calls per neuron and step. ``exp_glibc`` is the algorithm of glibc's exp
-# (glibc 2.28 and later; the build its x86-64 libm selects on a CPU with FMA), written out
-# operation by operation: x = k ln2/128 + r, exp(x) = 2^(k/128) (1 + tail_k + p(r)), with the
-# same table, constants and fused multiply-adds, so that it gives libm's result bit for bit
-# wherever libm takes that path (2^-54 <= |x| < 512; ``exp_glibc_in_range``). Outside it, and
-# on any machine where ``exp_glibc_matches_libm`` finds a different libm, the kernels call
-# libm itself: results never depend on which path ran.
+# A sigmoid is one libm ``exp``: a call the compiler cannot vectorise, so each of the lanes
+# kernel's lanes makes its own call per neuron and step. ``exp_glibc`` is the algorithm of
+# glibc's exp (glibc 2.28 and later; the build its x86-64 libm selects on a CPU with FMA),
+# written out operation by operation: x = k ln2/128 + r, exp(x) = 2^(k/128) (1 + tail_k +
+# p(r)), with the same table, constants and fused multiply-adds, so that it gives libm's
+# result bit for bit wherever libm takes that path (2^-54 <= |x| < 512;
+# ``exp_glibc_in_range``). Outside it, and on any machine where ``exp_glibc_matches_libm``
+# finds a different libm, the kernels call libm itself: results never depend on which path
+# ran. Only the lanes kernel uses it; the one-trial kernels call libm.
 
 @intrinsic
 def _fma(typingctx, a, b, c):
