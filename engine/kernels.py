@@ -118,7 +118,7 @@ def sigmoid(x):
 #
 # A sigmoid is one libm ``exp``: a call the compiler cannot vectorise, so each of the lanes
 # kernel's lanes makes its own call per neuron and step. ``exp_glibc`` is the algorithm of
-# glibc's exp (glibc 2.28 and later; the build its x86-64 libm selects on a CPU with FMA),
+# glibc's exp (glibc 2.28 and later; the build x86-64 glibc selects on a CPU with FMA and AVX2),
 # written out operation by operation: x = k ln2/128 + r, exp(x) = 2^(k/128) (1 + tail_k +
 # p(r)), with the same table, constants and fused multiply-adds, so that it gives libm's
 # result bit for bit wherever libm takes that path (2^-54 <= |x| < 512;
@@ -215,13 +215,26 @@ def _exp_glibc_many(xs, out):
 _EXP_CHECK = []
 
 
+def _compiles_with_fma() -> bool:
+    """Whether numba compiles for a CPU with FMA (without it, each of exp_glibc's fused
+    multiply-adds is a software call, slower than libm's exp)."""
+    import llvmlite.binding as llvm
+
+    if numba.config.CPU_FEATURES is not None:
+        return "+fma" in numba.config.CPU_FEATURES.split(",")
+    if numba.config.CPU_NAME not in (None, "host"):
+        return False  # a named target (a portable cache): do not assume FMA
+    return bool(llvm.get_host_cpu_features().get("fma", False))
+
+
 def exp_glibc_matches_libm() -> bool:
-    """Whether exp_glibc gives libm's exp here, bit for bit, on a fixed set of 300 001
-    arguments over (-512, 512) (every table entry many times over); checked once per process.
-    False where numba's JIT is off (NUMBA_DISABLE_JIT: the kernels then call libm)."""
+    """Whether the lanes kernel may use exp_glibc: numba's JIT is on (NUMBA_DISABLE_JIT: the
+    kernels call libm), compiles for a CPU with FMA, and exp_glibc gives libm's exp here, bit
+    for bit, on a fixed set of 300 001 arguments over (-512, 512) (every table entry many
+    times over). Checked once per process."""
     if not _EXP_CHECK:
         ok = False
-        if not numba.config.DISABLE_JIT:
+        if not numba.config.DISABLE_JIT and _compiles_with_fma():
             xs = np.concatenate([np.linspace(-511.9, 511.9, 200_001),
                                  np.random.default_rng(0).normal(0.0, 8.0, 100_000)])
             out = np.empty_like(xs)
@@ -765,6 +778,14 @@ def network_step_lanes(G, A, NG, acc, tau_inv, theta, w, ws, IN, clamp_mask, CV,
     n = G.shape[0]
     n_in = ws.shape[0]
     n_sens = ws.shape[1]
+    # the whole-row loads and stores read and write LANES values per row: check the shapes
+    # (a few compares a step) rather than read or write past an array
+    if (G.shape[1] != LANES or A.shape[0] != n or A.shape[1] != LANES or NG.shape[0] != n
+            or NG.shape[1] != LANES or CV.shape[0] != n or CV.shape[1] != LANES
+            or IN.shape[0] != n_sens or IN.shape[1] != LANES or acc.shape[0] < LANES
+            or w.shape[0] != n or w.shape[1] != n or n_in > n or tau_inv.shape[0] != n
+            or theta.shape[0] != n or clamp_mask.shape[0] != n):
+        raise ValueError("network_step_lanes: arrays of LANES columns and matching rows")
     if rows:
         va = _row_acc()
         for i in range(n):

@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -115,8 +116,10 @@ def _libm_is_glibc_fma_exp() -> bool:
 
 
 def test_exp_glibc_is_libms_exp_bit_for_bit():
-    """exp_glibc (the vectorisable exp of the lanes kernel) against math.exp (libm) on 3
+    """exp_glibc (the vectorisable exp of the lanes kernel) against math.exp (libm) on 2.1
     million arguments over its whole range, and its range test at the edges."""
+    if numba.config.DISABLE_JIT:
+        pytest.skip("exp_glibc's intrinsics run compiled only (the kernels call libm then)")
     if not _libm_is_glibc_fma_exp():
         pytest.skip("libm here is not glibc's FMA exp: the lanes kernel calls libm instead")
     assert K.exp_glibc_matches_libm()
@@ -139,6 +142,23 @@ def test_exp_glibc_is_libms_exp_bit_for_bit():
                       (np.nextafter(512.0, 0.0), 1), (512.0, 0), (-512.0, 0), (1e300, 0),
                       (math.inf, 0), (-math.inf, 0), (math.nan, 0)]:
         assert K.exp_glibc_in_range(x) == inside, x
+
+
+def test_exp_glibc_needs_a_target_with_fma(monkeypatch):
+    """exp_glibc is used only where numba compiles for FMA: with a named, portable target
+    (NUMBA_CPU_NAME) its fused multiply-adds would be software calls."""
+    import llvmlite.binding as llvm
+
+    monkeypatch.setattr(numba.config, "CPU_NAME", "generic")
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", None)
+    assert K._compiles_with_fma() is False
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", "+sse4.2,+avx2")
+    assert K._compiles_with_fma() is False
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", "+avx2,+fma")
+    assert K._compiles_with_fma() is True
+    monkeypatch.setattr(numba.config, "CPU_NAME", None)
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", None)
+    assert K._compiles_with_fma() is bool(llvm.get_host_cpu_features().get("fma", False))
 
 
 def test_sigmoid_and_wheel_command_match_py_func():
@@ -426,6 +446,25 @@ def test_lanes_give_every_trial_bit_for_bit_as_run_batch(kind, noise, clamp, n_w
         assert np.array_equal(out[1], one.steps) and np.array_equal(out[0], one.outcome)
 
 
+@pytest.mark.parametrize("rows", [False, True])
+def test_lanes_network_step_refuses_arrays_of_other_shapes(rows):
+    """The lanes step reads and writes whole rows of LANES values: an array of another width
+    or length is refused, not read or written past its end."""
+    if rows and numba.config.DISABLE_JIT:
+        pytest.skip("the row intrinsics run compiled only")
+    n, L = 11, K.LANES
+
+    def args(cols=L, rows_in=8, n_a=n):
+        return (np.zeros((n, cols)), np.zeros((n_a, cols)), np.zeros((n, cols)), np.zeros(cols),
+                np.ones(n), np.zeros(n), np.zeros((n, n)), np.zeros((5, 8)),
+                np.zeros((rows_in, cols)), np.zeros(n, np.bool_), np.zeros((n, cols)), rows, False)
+
+    K.network_step_lanes(*args())
+    for bad in (args(cols=L // 2), args(cols=L + 1), args(rows_in=7), args(n_a=n - 1)):
+        with pytest.raises(ValueError, match="LANES columns"):
+            K.network_step_lanes(*bad)
+
+
 @pytest.mark.parametrize("rows, glibc_exp", [(False, False), (True, False), (False, True),
                                              (True, True)])
 def test_lanes_network_step_is_the_same_by_rows_or_loops_and_either_exp(rows, glibc_exp):
@@ -433,6 +472,8 @@ def test_lanes_network_step_is_the_same_by_rows_or_loops_and_either_exp(rows, gl
     to the sigmoids (exp_glibc vectorised, libm), each against network_step lane by lane, on
     states that take the sigmoid outside exp_glibc's range too: a neuron held at its own bias
     (exp of -0), one at 600 past it (exp of -600) and one that runs away (weights of 1e3)."""
+    if (rows or glibc_exp) and numba.config.DISABLE_JIT:
+        pytest.skip("the row intrinsics and exp_glibc run compiled only")
     if glibc_exp and not K.exp_glibc_matches_libm():
         pytest.skip("exp_glibc is not this machine's libm exp (the kernels do not use it)")
     rng = np.random.default_rng(12)
