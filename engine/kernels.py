@@ -29,11 +29,13 @@ only, never on the thread that runs it.
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from decimal import Decimal, localcontext
 from fractions import Fraction
 
+import llvmlite.binding as llvm
 import numba
 import numpy as np
 from llvmlite import ir
@@ -212,14 +214,9 @@ def _exp_glibc_many(xs, out):
         out[i] = exp_glibc(xs[i]) if exp_glibc_in_range(xs[i]) else math.exp(xs[i])
 
 
-_EXP_CHECK = []
-
-
 def _compiles_with_fma() -> bool:
     """Whether numba compiles for a CPU with FMA (without it, each of exp_glibc's fused
     multiply-adds is a software call, slower than libm's exp)."""
-    import llvmlite.binding as llvm
-
     if numba.config.CPU_FEATURES is not None:
         return "+fma" in numba.config.CPU_FEATURES.split(",")
     if numba.config.CPU_NAME not in (None, "host"):
@@ -227,22 +224,20 @@ def _compiles_with_fma() -> bool:
     return bool(llvm.get_host_cpu_features().get("fma", False))
 
 
+@functools.cache
 def exp_glibc_matches_libm() -> bool:
     """Whether the lanes kernel may use exp_glibc: numba's JIT is on (NUMBA_DISABLE_JIT: the
     kernels call libm), compiles for a CPU with FMA, and exp_glibc gives libm's exp here, bit
     for bit, on a fixed set of 300 001 arguments over (-512, 512) (every table entry many
     times over). Checked once per process."""
-    if not _EXP_CHECK:
-        ok = False
-        if not numba.config.DISABLE_JIT and _compiles_with_fma():
-            xs = np.concatenate([np.linspace(-511.9, 511.9, 200_001),
-                                 np.random.default_rng(0).normal(0.0, 8.0, 100_000)])
-            out = np.empty_like(xs)
-            _exp_glibc_many(xs, out)
-            ref = np.array([math.exp(v) for v in xs.tolist()])
-            ok = bool(np.array_equal(out.view(np.int64), ref.view(np.int64)))
-        _EXP_CHECK.append(ok)
-    return _EXP_CHECK[0]
+    if numba.config.DISABLE_JIT or not _compiles_with_fma():
+        return False
+    xs = np.concatenate([np.linspace(-511.9, 511.9, 200_001),
+                         np.random.default_rng(0).normal(0.0, 8.0, 100_000)])
+    out = np.empty_like(xs)
+    _exp_glibc_many(xs, out)
+    ref = np.array([math.exp(v) for v in xs.tolist()])
+    return bool(np.array_equal(out.view(np.int64), ref.view(np.int64)))
 
 
 # --- geometry --------------------------------------------------------------------------------

@@ -103,16 +103,15 @@ def _libm_is_glibc_fma_exp() -> bool:
     later on x86-64, whose libm picks its FMA build on a CPU with FMA and AVX2."""
     import platform
 
+    import llvmlite.binding as llvm
+
     lib, ver = platform.libc_ver()
     if platform.machine() != "x86_64" or lib != "glibc":
         return False
     if tuple(int(v) for v in ver.split(".")[:2]) < (2, 28):
         return False
-    try:
-        flags = Path("/proc/cpuinfo").read_text().split("flags", 1)[1].split("\n", 1)[0].split()
-    except (OSError, IndexError):
-        return False
-    return "fma" in flags and "avx2" in flags
+    host = llvm.get_host_cpu_features()
+    return bool(host.get("fma", False) and host.get("avx2", False))
 
 
 def test_exp_glibc_is_libms_exp_bit_for_bit():
